@@ -1,0 +1,167 @@
+"""The ``pru-upr`` command line.
+
+Run ``pru-upr --help`` for the subcommands. Every subcommand accepts ``--params FILE`` to use a
+parameter set of your own (TOML, the layout of ``paper.toml``). Errors from the package's
+exception tree are printed as one line and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from pru_upr.errors import PruUprError
+from pru_upr.parameters import Parameters
+from pru_upr.robot import Robot
+from pru_upr.trajectory import Trajectory, paper_helix
+
+log = logging.getLogger("pru_upr")
+
+
+def _params(args: argparse.Namespace) -> Parameters:
+    return Parameters.from_toml(args.params) if args.params else Parameters.paper()
+
+
+def _trajectory(spec: str, samples: int) -> Trajectory:
+    if spec == "paper":
+        return paper_helix(samples=samples)
+    return Trajectory.from_csv(spec)
+
+
+def _floats(text: str, n: int, name: str) -> np.ndarray:
+    try:
+        values = [float(x) for x in text.replace(",", " ").split()]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{name}: expected {n} numbers, got {text!r}") from exc
+    if len(values) != n:
+        raise argparse.ArgumentTypeError(f"{name}: expected {n} numbers, got {len(values)}")
+    return np.array(values)
+
+
+def _print_kinematics(robot: Robot, traj: Trajectory, every: int) -> None:
+    q = robot.inverse_kinematics(traj.eta)
+    rep = robot.check(traj.eta)
+    print(f"{'t [s]':>7} {'z [m]':>10} {'alpha':>10} {'beta':>10} {'q1 [m]':>10} {'q2 [m]':>10} {'q3 [m]':>10} {'cond J_d':>9}")
+    for i in range(0, len(traj), every):
+        z, a, b = traj.eta[i]
+        print(
+            f"{traj.t[i]:7.3f} {z:10.6f} {a:10.6f} {b:10.6f} {q[i, 0]:10.6f} {q[i, 1]:10.6f} {q[i, 2]:10.6f} "
+            f"{rep.actuator_condition[i]:9.2f}"
+        )
+
+
+def cmd_kinematics(args: argparse.Namespace) -> int:
+    """Print the inverse kinematics of a trajectory."""
+    robot = Robot(_params(args))
+    traj = _trajectory(args.trajectory, args.samples)
+    robot.check_trajectory(traj)
+    _print_kinematics(robot, traj, max(1, len(traj) // args.rows))
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """The main job: the paper helix (eq. 48) through the kinematics, written to --out."""
+    robot = Robot(_params(args))
+    traj = paper_helix(samples=args.samples)
+    robot.check_trajectory(traj)
+    _print_kinematics(robot, traj, max(1, len(traj) // 12))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    q = robot.inverse_kinematics(traj.eta)
+    np.savetxt(
+        out / "kinematics.csv",
+        np.column_stack([traj.t, traj.eta, q]),
+        delimiter=",",
+        header="t,z,alpha,beta,q1,q2,q3",
+        comments="",
+    )
+    print(f"wrote {out / 'kinematics.csv'}")
+    return 0
+
+
+def cmd_ik(args: argparse.Namespace) -> int:
+    """Inverse kinematics of one pose."""
+    robot = Robot(_params(args))
+    eta = _floats(args.eta, 3, "eta")
+    q = robot.inverse_kinematics(eta)
+    print("q = " + " ".join(f"{x:.10f}" for x in q) + "  [m]")
+    return 0
+
+
+def cmd_fk(args: argparse.Namespace) -> int:
+    """Forward kinematics of one actuator vector."""
+    robot = Robot(_params(args))
+    q = _floats(args.q, 3, "q")
+    eta = robot.forward_kinematics(q)
+    print("eta = " + " ".join(f"{x:.10f}" for x in eta) + "  [m, rad, rad]")
+    return 0
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    """Workspace and singularity report of one pose."""
+    robot = Robot(_params(args))
+    rep = robot.check(_floats(args.eta, 3, "eta"))
+    print(f"reachable: {bool(rep.reachable)}" + (f" ({rep.reason})" if not rep.reachable else ""))
+    if rep.reachable:
+        print("q = " + " ".join(f"{x:.10f}" for x in rep.q) + "  [m]")
+        print(f"condition number of J_d: {rep.actuator_condition:.4g}")
+        print(f"condition number of the actuation + constraint wrenches: {rep.parallel_condition:.4g}")
+        print(f"singular (either above {rep.limit:.0e}): {bool(rep.singular)}")
+    return 0 if rep.reachable else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``pru-upr``."""
+    p = argparse.ArgumentParser(prog="pru-upr", description=__doc__.splitlines()[0])
+    p.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--params", metavar="FILE", help="parameter set (TOML); the paper's by default")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("kinematics", parents=[common], help="inverse kinematics along a trajectory")
+    s.add_argument("--trajectory", default="paper", help="'paper' (eq. 48) or a CSV file")
+    s.add_argument("--samples", type=int, default=601)
+    s.add_argument("--rows", type=int, default=13, help="rows to print")
+    s.set_defaults(func=cmd_kinematics)
+
+    s = sub.add_parser("compare", parents=[common], help="the paper helix through the model (the main job)")
+    s.add_argument("--samples", type=int, default=601)
+    s.add_argument("--out", default="out/compare", help="output folder")
+    s.set_defaults(func=cmd_compare)
+
+    s = sub.add_parser("ik", parents=[common], help="inverse kinematics of one pose")
+    s.add_argument("eta", help="'z alpha beta' in m and rad")
+    s.set_defaults(func=cmd_ik)
+
+    s = sub.add_parser("fk", parents=[common], help="forward kinematics of one actuator vector")
+    s.add_argument("q", help="'q1 q2 q3' in m")
+    s.set_defaults(func=cmd_fk)
+
+    s = sub.add_parser("check", parents=[common], help="workspace and singularity report of one pose")
+    s.add_argument("eta", help="'z alpha beta' in m and rad")
+    s.set_defaults(func=cmd_check)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``pru-upr`` command."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s")
+    try:
+        return int(args.func(args))
+    except PruUprError as exc:
+        print(f"pru-upr {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except argparse.ArgumentTypeError as exc:
+        print(f"pru-upr {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

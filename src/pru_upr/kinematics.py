@@ -1,0 +1,776 @@
+"""Kinematics of the 2PRU-UPR robot in the package's conventions (``docs/conventions.md``).
+
+Independent coordinates ``eta = (z, alpha, beta)``; actuated coordinates ``q = (q1, q2, q3)``.
+Every function takes one pose of shape (3,) or a batch of shape (N, 3) and returns arrays with
+the same leading shape (no axis for a single pose). Nothing here loops over samples.
+
+The passive joint angles of the URDF tree are closed-form functions of eta. They are written
+once and evaluated on hyper-dual numbers (:mod:`pru_upr._jets`), which gives their rates, the
+tree Jacobian ``G = d(tree q)/d(eta)`` and its time derivative exactly, with no finite
+differences.
+
+Where the paper and the conventions differ: the paper's eq. (11) for the platform twist is
+inconsistent with its eqs. (7), (8), (13) and (48); :func:`twist_jacobian` uses the twist of the
+conventions instead (the orientation is ``R = Rx(-alpha) Ry(beta)``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from pru_upr import _jets as J
+from pru_upr.errors import ConvergenceError, InputError, SingularityError, WorkspaceError
+from pru_upr.parameters import Geometry, Limits
+
+Array = NDArray[np.float64]
+
+#: The 12 joints of the URDF tree, in the order of every (N, 12) tree array of this package.
+TREE_JOINT_NAMES: tuple[str, ...] = (
+    "slider_1_joint",
+    "link_1_joint",
+    "u_1a_joint",
+    "u_1b_joint",
+    "slider_2_joint",
+    "link_2_joint",
+    "u_2a_joint",
+    "u_2b_joint",
+    "u_3a_joint",
+    "u_3b_joint",
+    "piston_3_joint",
+    "platform_joint",
+)
+#: Indices of q1, q2, q3 in the tree arrays.
+ACTUATED_INDICES: tuple[int, int, int] = (0, 4, 10)
+#: Limb (1, 2, 3) of each tree joint.
+JOINT_LIMB: tuple[int, ...] = (1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3)
+
+#: Condition number of J_d or of the wrench matrix beyond which a pose is called singular.
+SINGULAR_CONDITION = 1e8
+
+
+def as_batch(x: ArrayLike, name: str, width: int = 3) -> tuple[Array, bool]:
+    """Validate an array of shape (width,) or (N, width); return it as (N, width) and a flag.
+
+    Raises:
+        InputError: Wrong shape, empty, or non-finite entries.
+    """
+    try:
+        a = np.array(x, dtype=np.float64, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be numeric, got {x!r}", name=name) from exc
+    single = a.ndim == 1
+    if single:
+        a = a[None, :]
+    if a.ndim != 2 or a.shape[1] != width or a.shape[0] == 0:
+        raise InputError(
+            f"{name} must have shape ({width},) or (N, {width}) with N >= 1, got {np.shape(x)}",
+            name=name,
+            shape=tuple(np.shape(x)),
+        )
+    bad = ~np.isfinite(a)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        where = f"{name}[{j}]" if single else f"{name}[{i}, {j}]"
+        raise InputError(f"{where} is {a[i, j]}; every entry must be finite", name=name, shape=a.shape)
+    a.setflags(write=False)
+    return a, single
+
+
+def _out(a: Array, single: bool) -> Array:
+    return a[0] if single else a
+
+
+def _matching(x: ArrayLike, ref: Array, name: str) -> Array:
+    a, _ = as_batch(x, name)
+    if a.shape[0] == 1 and ref.shape[0] > 1:
+        a = np.broadcast_to(a, ref.shape)
+    if a.shape != ref.shape:
+        raise InputError(f"{name} has {a.shape[0]} samples but eta has {ref.shape[0]}", name=name, shape=a.shape)
+    return a
+
+
+# --------------------------------------------------------------------------------------------
+# The formulas, written once for arrays and jets
+# --------------------------------------------------------------------------------------------
+def _terms(g: Geometry, z: Any, a: Any, b: Any) -> dict[str, Any]:
+    """Every scalar the tree needs, as functions of (z, alpha, beta)."""
+    ca, sa, cb, sb = J.cos(a), J.sin(a), J.cos(b), J.sin(b)
+    ta = J.tan(a)
+    y = z * ta
+    ya1, za1 = y + g.a1 * ca, z - g.a1 * sa
+    ya2, za2 = y - g.a2 * ca, z + g.a2 * sa
+    r1 = g.l1 * g.l1 - za1 * za1
+    r2 = g.l2 * g.l2 - za2 * za2
+    x3 = g.a3 * cb - g.b3
+    z3 = z / ca - g.a3 * sb
+    return {
+        "ca": ca, "sa": sa, "cb": cb, "sb": sb, "y": y,
+        "ya1": ya1, "za1": za1, "ya2": ya2, "za2": za2,
+        "r1": r1, "r2": r2, "x3": x3, "z3": z3,
+    }  # fmt: skip
+
+
+def _q_from_terms(t: dict[str, Any]) -> list[Any]:
+    """Actuated coordinates (eq. 8, general form: slider outboard of A_i)."""
+    q1 = t["ya1"] + J.sqrt(t["r1"])
+    q2 = -t["ya2"] + J.sqrt(t["r2"])
+    q3 = J.sqrt(t["x3"] * t["x3"] + t["z3"] * t["z3"])
+    return [q1, q2, q3]
+
+
+def _tree_from_terms(t: dict[str, Any], a: Any, b: Any) -> list[Any]:
+    """The 12 tree joint values in :data:`TREE_JOINT_NAMES` order."""
+    q1, q2, q3 = _q_from_terms(t)
+    th1 = J.arctan2(J.sqrt(t["r1"]), t["za1"])
+    th2 = J.arctan2(J.sqrt(t["r2"]), t["za2"])
+    psi3 = J.arctan2(t["x3"], t["z3"])
+    return [q1, th1, -a - th1, b, q2, th2, a - th2, -b, -a, psi3, q3, b - psi3]
+
+
+def _split(eta: Array) -> tuple[Array, Array, Array]:
+    return eta[:, 0], eta[:, 1], eta[:, 2]
+
+
+# --------------------------------------------------------------------------------------------
+# Poses
+# --------------------------------------------------------------------------------------------
+def platform_pose(eta: ArrayLike) -> tuple[Array, Array]:
+    """Platform centre p (N, 3) and orientation R (N, 3, 3), columns u, v, w (eq. 7)."""
+    e, single = as_batch(eta, "eta")
+    z, a, b = _split(e)
+    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
+    p = np.stack([np.zeros_like(z), z * np.tan(a), z], axis=-1)
+    u = np.stack([cb, -sa * sb, -ca * sb], axis=-1)
+    v = np.stack([np.zeros_like(a), ca, -sa], axis=-1)
+    w = np.stack([sb, sa * cb, ca * cb], axis=-1)
+    R = np.stack([u, v, w], axis=-1)
+    return _out(p, single), _out(R, single)
+
+
+def anchors(geometry: Geometry, eta: ArrayLike) -> Array:
+    """Platform anchors A1, A2, A3 as rows, shape (N, 3, 3), fixed frame (m)."""
+    e, single = as_batch(eta, "eta")
+    p, R = platform_pose(e)
+    u, v = R[..., 0], R[..., 1]
+    A = np.stack([p + geometry.a1 * v, p - geometry.a2 * v, p + geometry.a3 * u], axis=1)
+    return _out(A, single)
+
+
+def base_points(geometry: Geometry, q: ArrayLike) -> Array:
+    """Base-side joint centres B1 = (0, q1, 0), B2 = (0, -q2, 0), B3 = (b3, 0, 0) as rows (N, 3, 3)."""
+    qq, single = as_batch(q, "q")
+    B = np.zeros((qq.shape[0], 3, 3))
+    B[:, 0, 1] = qq[:, 0]
+    B[:, 1, 1] = -qq[:, 1]
+    B[:, 2, 0] = geometry.b3
+    return _out(B, single)
+
+
+def tool_point(geometry: Geometry, eta: ArrayLike) -> Array:
+    """Tool point o' = p + H w (N, 3)."""
+    e, single = as_batch(eta, "eta")
+    p, R = platform_pose(e)
+    return _out(p + geometry.H * R[..., 2], single)
+
+
+def tool_to_eta(geometry: Geometry, tool: ArrayLike) -> Array:
+    """Independent coordinates from the tool point (x', y', z') in closed form.
+
+    alpha = atan(y'/z'), beta = asin(x'/H), z = z' - H cos(alpha) cos(beta). The x and y
+    coordinates of o' are free only as far as eq. (7) allows: any (x', y', z') with
+    |x'| <= H and z' > 0 has exactly one pose.
+
+    Raises:
+        WorkspaceError: |x'| > H or z' <= 0.
+    """
+    o, single = as_batch(tool, "tool point")
+    x, y, z = o[:, 0], o[:, 1], o[:, 2]
+    H = geometry.H
+    bad = np.abs(x) > H
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise WorkspaceError(
+            f"tool point sample {i}: |x'| = {abs(x[i]):.6g} m exceeds H = {H:.6g} m; the platform "
+            "cannot tilt the tool that far",
+            condition="tool_x",
+            value=float(x[i]),
+            limit=H,
+            index=i,
+        )
+    if (z <= 0).any():
+        i = int(np.argmax(z <= 0))
+        raise WorkspaceError(
+            f"tool point sample {i}: z' = {z[i]:.6g} m must be above the base (> 0)",
+            condition="tool_z",
+            value=float(z[i]),
+            limit=0.0,
+            index=i,
+        )
+    a = np.arctan(y / z)
+    b = np.arcsin(x / H)
+    return _out(np.stack([z - H * np.cos(a) * np.cos(b), a, b], axis=-1), single)
+
+
+# --------------------------------------------------------------------------------------------
+# Inverse kinematics and the workspace
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Reach:
+    """Raw reachability quantities of a batch of poses (see :func:`reach`).
+
+    Attributes:
+        q: Actuated coordinates (N, 3), NaN where a square root is not real.
+        radicands: (N, 2) values of l_i^2 - z_Ai^2 for limbs 1 and 2 (must be > 0).
+        anchor_heights: (N, 3) heights of A1, A2, A3 (must be > 0).
+        limb3_height: (N,) component of A3 - B3 along the limb-3 plane normal (must be > 0).
+        tree: (N, 12) tree joint values (NaN where unreachable).
+    """
+
+    q: Array
+    radicands: Array
+    anchor_heights: Array
+    limb3_height: Array
+    tree: Array
+
+
+def reach(geometry: Geometry, eta: Array) -> Reach:
+    """Evaluate the closed-form inverse kinematics without raising (internal building block)."""
+    z, a, b = _split(eta)
+    t = _terms(geometry, z, a, b)
+    with np.errstate(invalid="ignore"):
+        tree = np.stack(_tree_from_terms(t, a, b), axis=-1)
+    q = tree[:, list(ACTUATED_INDICES)]
+    za3 = z - geometry.a3 * np.cos(a) * np.sin(b)
+    return Reach(
+        q=q,
+        radicands=np.stack([t["r1"], t["r2"]], axis=-1),
+        anchor_heights=np.stack([t["za1"], t["za2"], za3], axis=-1),
+        limb3_height=t["z3"],
+        tree=tree,
+    )
+
+
+def workspace_violations(
+    geometry: Geometry, eta: Array, limits: Limits | None
+) -> tuple[Array, list[tuple[Array, str, int | None, Array, Any, str]]]:
+    """Masks of every workspace condition for a batch (N, 3) of poses.
+
+    Returns:
+        The :class:`Reach` tree values (N, 12) and a list of
+        ``(bad_mask, condition, limb, values, limit, description)``.
+    """
+    r = reach(geometry, eta)
+    checks: list[tuple[Array, str, int | None, Array, Any, str]] = []
+    half_pi = np.pi / 2
+    checks.append((np.abs(eta[:, 1]) >= half_pi, "alpha_range", None, eta[:, 1], half_pi, "|alpha| < pi/2"))
+    checks.append((np.abs(eta[:, 2]) >= half_pi, "beta_range", None, eta[:, 2], half_pi, "|beta| < pi/2"))
+    for i, (l_i, name) in enumerate(((geometry.l1, "l1"), (geometry.l2, "l2"))):
+        checks.append(
+            (
+                ~(r.radicands[:, i] > 0.0),
+                "reach",
+                i + 1,
+                np.abs(r.anchor_heights[:, i]),
+                l_i,
+                f"link {i + 1} must reach its anchor: |z_A{i + 1}| < {name}",
+            )
+        )
+    for i in range(3):
+        checks.append(
+            (
+                ~(r.anchor_heights[:, i] > 0.0),
+                "anchor_below_base",
+                i + 1,
+                r.anchor_heights[:, i],
+                0.0,
+                f"anchor A{i + 1} must be above the base (z > 0)",
+            )
+        )
+    checks.append(
+        (~(r.limb3_height > 0.0), "limb3_direction", 3, r.limb3_height, 0.0, "limb 3 must point upward")
+    )
+    if limits is not None:
+        lo, hi = np.asarray(limits.actuator_lower), np.asarray(limits.actuator_upper)
+        for i in range(3):
+            qi = r.q[:, i]
+            bad = (qi < lo[i]) | (qi > hi[i])
+            checks.append(
+                (bad, "actuator_limit", i + 1, qi, (lo[i], hi[i]), f"q{i + 1} within its actuator limits")
+            )
+        for name, (plo, phi) in limits.passive.items():
+            k = TREE_JOINT_NAMES.index(name)
+            val = r.tree[:, k]
+            checks.append(
+                (
+                    (val < plo) | (val > phi),
+                    "passive_limit",
+                    JOINT_LIMB[k],
+                    val,
+                    (plo, phi),
+                    f"{name} within its limits",
+                )
+            )
+    return r.tree, checks
+
+
+def first_violation(geometry: Geometry, eta: Array, limits: Limits | None) -> WorkspaceError | None:
+    """The error for the first bad sample of a batch, or None when every pose is reachable."""
+    _, checks = workspace_violations(geometry, eta, limits)
+    bad_any = np.zeros(eta.shape[0], dtype=bool)
+    for mask, *_ in checks:
+        bad_any |= mask
+    if not bad_any.any():
+        return None
+    i = int(np.argmax(bad_any))
+    for mask, cond, limb, values, limit, desc in checks:
+        if mask[i]:
+            where = f"sample {i}" if eta.shape[0] > 1 else "pose"
+            limb_txt = f"limb {limb}: " if limb is not None else ""
+            return WorkspaceError(
+                f"{where} eta = {np.array2string(eta[i], precision=6)} is outside the workspace: "
+                f"{limb_txt}{desc} fails (value {values[i]:.6g}, limit {limit})",
+                limb=limb,
+                condition=cond,
+                value=float(values[i]),
+                limit=limit,
+                index=i,
+            )
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def inverse_kinematics(geometry: Geometry, eta: ArrayLike, limits: Limits | None = None) -> Array:
+    """Actuated coordinates q from eta (eq. 8, general form), shape (N, 3) or (3,) (m).
+
+    q1 = y_A1 + sqrt(l1^2 - z_A1^2), q2 = -y_A2 + sqrt(l2^2 - z_A2^2), q3 = |A3 - B3|.
+
+    Args:
+        geometry: The robot's lengths.
+        eta: (z, alpha, beta) in m and rad, shape (3,) or (N, 3).
+        limits: When given, actuator and passive-joint limits are enforced too.
+
+    Raises:
+        InputError: Bad shape or non-finite values.
+        WorkspaceError: A pose is out of reach; the error names the first bad sample, the limb
+            and the condition.
+    """
+    e, single = as_batch(eta, "eta")
+    err = first_violation(geometry, e, limits)
+    if err is not None:
+        raise err
+    return _out(reach(geometry, e).q, single)
+
+
+def joint_positions(geometry: Geometry, eta: ArrayLike, limits: Limits | None = None) -> Array:
+    """All 12 tree joint values (N, 12) in :data:`TREE_JOINT_NAMES` order (m and rad).
+
+    Raises:
+        WorkspaceError: A pose is out of reach.
+    """
+    e, single = as_batch(eta, "eta")
+    err = first_violation(geometry, e, limits)
+    if err is not None:
+        raise err
+    return _out(reach(geometry, e).tree, single)
+
+
+# --------------------------------------------------------------------------------------------
+# Rates: jets
+# --------------------------------------------------------------------------------------------
+_E = np.eye(3)
+
+
+def _seed_jacobian(e: Array) -> tuple[J.Jet, J.Jet, J.Jet]:
+    """Jets whose da parts are the unit directions e_z, e_alpha, e_beta (N, 3)."""
+    return tuple(  # type: ignore[return-value]
+        J.Jet(e[:, k : k + 1], _E[k][None, :], 0.0, 0.0) for k in range(3)
+    )
+
+
+def _seed_jacobian_dot(e: Array, ed: Array) -> tuple[J.Jet, J.Jet, J.Jet]:
+    return tuple(  # type: ignore[return-value]
+        J.Jet(e[:, k : k + 1], ed[:, k : k + 1], _E[k][None, :], 0.0) for k in range(3)
+    )
+
+
+def _stack_part(jets: list[Any], part: str, n: int, width: int) -> Array:
+    return np.stack([np.broadcast_to(getattr(j, part), (n, width)) for j in jets], axis=1)
+
+
+def _checked(geometry: Geometry, eta: ArrayLike, limits: Limits | None) -> tuple[Array, bool]:
+    e, single = as_batch(eta, "eta")
+    err = first_violation(geometry, e, limits)
+    if err is not None:
+        raise err
+    return e, single
+
+
+def actuator_jacobian(geometry: Geometry, eta: ArrayLike) -> Array:
+    """J_d = dq/deta (N, 3, 3): row i is dq_i/d(z, alpha, beta).
+
+    Raises:
+        WorkspaceError: A pose is out of reach.
+    """
+    e, single = _checked(geometry, eta, None)
+    z, a, b = _seed_jacobian(e)
+    qj = _q_from_terms(_terms(geometry, z, a, b))
+    return _out(_stack_part(qj, "da", e.shape[0], 3), single)
+
+
+def actuator_jacobian_dot(geometry: Geometry, eta: ArrayLike, eta_dot: ArrayLike) -> Array:
+    """Time derivative of J_d along eta_dot (N, 3, 3)."""
+    e, single = _checked(geometry, eta, None)
+    ed = _matching(eta_dot, e, "eta_dot")
+    z, a, b = _seed_jacobian_dot(e, ed)
+    qj = _q_from_terms(_terms(geometry, z, a, b))
+    return _out(_stack_part(qj, "dab", e.shape[0], 3), single)
+
+
+def tree_jacobian(geometry: Geometry, eta: ArrayLike) -> Array:
+    """G = d(tree q)/d(eta) (N, 12, 3): tree velocities are v = G eta_dot."""
+    e, single = _checked(geometry, eta, None)
+    z, a, b = _seed_jacobian(e)
+    tree = _tree_from_terms(_terms(geometry, z, a, b), a, b)
+    return _out(_stack_part(tree, "da", e.shape[0], 3), single)
+
+
+def tree_jacobian_dot(geometry: Geometry, eta: ArrayLike, eta_dot: ArrayLike) -> Array:
+    """Time derivative of G along eta_dot (N, 12, 3): a = G eta_ddot + G_dot eta_dot."""
+    e, single = _checked(geometry, eta, None)
+    ed = _matching(eta_dot, e, "eta_dot")
+    z, a, b = _seed_jacobian_dot(e, ed)
+    tree = _tree_from_terms(_terms(geometry, z, a, b), a, b)
+    return _out(_stack_part(tree, "dab", e.shape[0], 3), single)
+
+
+@dataclass(frozen=True)
+class JointMotion:
+    """Tree joint positions, velocities and accelerations consistent with the loop closures.
+
+    Attributes:
+        q: (N, 12) positions (m, rad), :data:`TREE_JOINT_NAMES` order.
+        v: (N, 12) velocities.
+        a: (N, 12) accelerations.
+    """
+
+    q: Array
+    v: Array
+    a: Array
+
+    def __iter__(self):
+        return iter((self.q, self.v, self.a))
+
+
+def joint_motion(
+    geometry: Geometry,
+    eta: ArrayLike,
+    eta_dot: ArrayLike,
+    eta_ddot: ArrayLike,
+    limits: Limits | None = None,
+) -> JointMotion:
+    """Exact tree motion from a platform motion: q(eta), v = G eta_dot, a = G eta_ddot + G_dot eta_dot."""
+    e, single = _checked(geometry, eta, limits)
+    ed = _matching(eta_dot, e, "eta_dot")
+    edd = _matching(eta_ddot, e, "eta_ddot")
+    z, a, b = (J.Jet(e[:, k], ed[:, k], ed[:, k], edd[:, k]) for k in range(3))
+    tree = _tree_from_terms(_terms(geometry, z, a, b), a, b)
+    n = e.shape[0]
+    qt = np.stack([np.broadcast_to(j.x, (n,)) for j in tree], axis=-1)
+    vt = np.stack([np.broadcast_to(j.da, (n,)) for j in tree], axis=-1)
+    at = np.stack([np.broadcast_to(j.dab, (n,)) for j in tree], axis=-1)
+    return JointMotion(_out(qt, single), _out(vt, single), _out(at, single))
+
+
+def actuator_motion(
+    geometry: Geometry, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike
+) -> JointMotion:
+    """Actuator positions, velocities and accelerations (N, 3) from a platform motion."""
+    m = joint_motion(geometry, eta, eta_dot, eta_ddot)
+    idx = list(ACTUATED_INDICES)
+    return JointMotion(m.q[..., idx], m.v[..., idx], m.a[..., idx])
+
+
+# --------------------------------------------------------------------------------------------
+# The platform twist (conventions, section 1; replaces the paper's eq. 11)
+# --------------------------------------------------------------------------------------------
+def twist_jacobian(eta: ArrayLike) -> Array:
+    """J_e (N, 6, 3): platform twist (omega; v_o) = J_e eta_dot, v_o the velocity of o.
+
+    omega = (-alpha_dot, beta_dot cos(alpha), -beta_dot sin(alpha)),
+    v_o = (0, z_dot tan(alpha) + z alpha_dot / cos^2(alpha), z_dot).
+    """
+    e, single = as_batch(eta, "eta")
+    z, a, _ = _split(e)
+    ca, sa, ta = np.cos(a), np.sin(a), np.tan(a)
+    Je = np.zeros((e.shape[0], 6, 3))
+    Je[:, 0, 1] = -1.0
+    Je[:, 1, 2] = ca
+    Je[:, 2, 2] = -sa
+    Je[:, 4, 0] = ta
+    Je[:, 4, 1] = z / ca**2
+    Je[:, 5, 0] = 1.0
+    return _out(Je, single)
+
+
+def twist_jacobian_dot(eta: ArrayLike, eta_dot: ArrayLike) -> Array:
+    """Time derivative of J_e along eta_dot (N, 6, 3)."""
+    e, single = as_batch(eta, "eta")
+    ed = _matching(eta_dot, e, "eta_dot")
+    z, a, _ = _split(e)
+    zd, ad = ed[:, 0], ed[:, 1]
+    ca, sa, ta = np.cos(a), np.sin(a), np.tan(a)
+    sec2 = 1.0 / ca**2
+    Jd = np.zeros((e.shape[0], 6, 3))
+    Jd[:, 1, 2] = -sa * ad
+    Jd[:, 2, 2] = -ca * ad
+    Jd[:, 4, 0] = sec2 * ad
+    Jd[:, 4, 1] = zd * sec2 + 2.0 * z * ta * sec2 * ad
+    return _out(Jd, single)
+
+
+def platform_twist(eta: ArrayLike, eta_dot: ArrayLike) -> Array:
+    """Platform twist (omega; v_o) (N, 6), v_o the velocity of the centre o (rad/s, m/s)."""
+    e, single = as_batch(eta, "eta")
+    ed = _matching(eta_dot, e, "eta_dot")
+    return _out(np.einsum("nij,nj->ni", twist_jacobian(e), ed), single)
+
+
+def platform_acceleration(eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike) -> Array:
+    """(omega_dot; a_o) (N, 6): angular acceleration and acceleration of the point o."""
+    e, single = as_batch(eta, "eta")
+    ed = _matching(eta_dot, e, "eta_dot")
+    edd = _matching(eta_ddot, e, "eta_ddot")
+    acc = np.einsum("nij,nj->ni", twist_jacobian(e), edd)
+    acc += np.einsum("nij,nj->ni", twist_jacobian_dot(e, ed), ed)
+    return _out(acc, single)
+
+
+# --------------------------------------------------------------------------------------------
+# Singularities
+# --------------------------------------------------------------------------------------------
+def wrench_matrix(geometry: Geometry, eta: ArrayLike) -> Array:
+    """Unit actuation and constraint wrenches (N, 6, 6), rows (f; m/L), L = l1.
+
+    Rows 0-2: actuation wrenches, zero-pitch forces along each limb (B1A1, B2A2, B3A3),
+    reciprocal to every passive joint of their limb (eq. 20). Rows 3-5: a basis of the
+    constraint wrenches: a force along x through the midpoint of A1 A2, a couple along
+    x cross v, and a force along v through B3. The platform gains a freedom (parallel
+    singularity) exactly when this matrix loses rank.
+    """
+    e, single = as_batch(eta, "eta")
+    A = anchors(geometry, e)
+    q = reach(geometry, e).q
+    B = base_points(geometry, q)
+    _, R = platform_pose(e)
+    v = R[..., 1]
+    L = geometry.l1
+    rows = []
+    for i in range(3):
+        d = A[:, i] - B[:, i]
+        d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+        rows.append(np.concatenate([d, np.cross(A[:, i], d) / L], axis=-1))
+    x = np.broadcast_to(np.array([1.0, 0.0, 0.0]), v.shape)
+    mid = 0.5 * (A[:, 0] + A[:, 1])
+    rows.append(np.concatenate([x, np.cross(mid, x) / L], axis=-1))
+    c = np.cross(x, v)
+    rows.append(np.concatenate([np.zeros_like(c), c], axis=-1))
+    rows.append(np.concatenate([v, np.cross(B[:, 2], v) / L], axis=-1))
+    return _out(np.stack(rows, axis=1), single)
+
+
+@dataclass(frozen=True)
+class PoseReport:
+    """What :meth:`pru_upr.Robot.check` says of one pose or a batch.
+
+    Attributes:
+        reachable: (N,) bool, every workspace condition holds.
+        reason: (N,) str, the first failed condition ("" when reachable).
+        q: (N, 3) actuated coordinates (NaN where unreachable).
+        actuator_condition: (N,) condition number of J_d (inf where unreachable).
+        parallel_condition: (N,) condition number of the 6x6 wrench matrix.
+        singular: (N,) bool, either condition number above ``limit``.
+        limit: The condition number taken as singular.
+    """
+
+    reachable: Array
+    reason: Array
+    q: Array
+    actuator_condition: Array
+    parallel_condition: Array
+    singular: Array
+    limit: float
+
+    @property
+    def ok(self) -> bool:
+        """True when every pose is reachable and regular."""
+        return bool(np.all(self.reachable) and not np.any(self.singular))
+
+
+def check(
+    geometry: Geometry, eta: ArrayLike, limits: Limits | None = None, limit: float = SINGULAR_CONDITION
+) -> PoseReport:
+    """Workspace and singularity report (never raises on an unreachable pose)."""
+    e, single = as_batch(eta, "eta")
+    n = e.shape[0]
+    _, checks = workspace_violations(geometry, e, limits)
+    reason = np.full(n, "", dtype=object)
+    bad = np.zeros(n, dtype=bool)
+    for mask, cond, limb, *_ in checks:
+        new = mask & ~bad
+        reason[new] = f"{cond}" + (f" (limb {limb})" if limb is not None else "")
+        bad |= mask
+    ok = ~bad
+    q = np.full((n, 3), np.nan)
+    cj = np.full(n, np.inf)
+    cw = np.full(n, np.inf)
+    if ok.any():
+        eo = e[ok]
+        q[ok] = reach(geometry, eo).q
+        cj[ok] = np.linalg.cond(actuator_jacobian(geometry, eo))
+        cw[ok] = np.linalg.cond(wrench_matrix(geometry, eo))
+    singular = ok & ((cj > limit) | (cw > limit))
+    rep = PoseReport(
+        reachable=ok if not single else ok[0],
+        reason=reason if not single else reason[0],
+        q=_out(q, single),
+        actuator_condition=cj if not single else cj[0],
+        parallel_condition=cw if not single else cw[0],
+        singular=singular if not single else singular[0],
+        limit=limit,
+    )
+    return rep
+
+
+def require_regular(geometry: Geometry, eta: Array, limit: float = SINGULAR_CONDITION) -> Array:
+    """Return J_d (N, 3, 3), raising SingularityError at the first sample where it is singular."""
+    Jd = actuator_jacobian(geometry, eta)
+    cond = np.linalg.cond(Jd)
+    bad = ~(cond <= limit)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise SingularityError(
+            f"sample {i} eta = {np.array2string(eta[i], precision=6)}: J_d has condition number "
+            f"{cond[i]:.3g} > {limit:.3g}; the actuators cannot hold the platform there",
+            kind="actuator",
+            condition_number=float(cond[i]),
+            limit=limit,
+            index=i,
+        )
+    return Jd
+
+
+# --------------------------------------------------------------------------------------------
+# Forward kinematics
+# --------------------------------------------------------------------------------------------
+def _initial_guess(geometry: Geometry, q: Array) -> Array:
+    """A pose near the paper's assembly mode for Newton's method (alpha and beta from q)."""
+    g = geometry
+    qm = 0.5 * (q[:, 0] + q[:, 1])
+    am = 0.5 * (g.a1 + g.a2)
+    lm = 0.5 * (g.l1 + g.l2)
+    z0 = np.sqrt(np.clip(lm**2 - (qm - am) ** 2, (0.05 * lm) ** 2, None))
+    a0 = np.arctan2(q[:, 0] - q[:, 1], 2.0 * (z0 + np.sqrt(np.clip(lm**2 - z0**2, 0.0, None))) + 1e-12)
+    return np.stack([z0, np.clip(a0, -1.0, 1.0), np.zeros_like(z0)], axis=-1)
+
+
+def forward_kinematics(
+    geometry: Geometry,
+    q: ArrayLike,
+    limits: Limits | None = None,
+    eta_guess: ArrayLike | None = None,
+    tol: float = 1e-12,
+    max_iter: int = 60,
+) -> Array:
+    """Platform coordinates eta from actuated coordinates q by damped Newton (eq. 8 inverted).
+
+    Newton's method on ``ik(eta) = q`` with the analytic J_d, with step halving whenever a
+    step would leave the workspace or not reduce the residual, so the iterates stay on the
+    paper's assembly mode. Converges to ``max |ik(eta) - q| <= tol``.
+
+    Args:
+        geometry: The robot's lengths.
+        q: (3,) or (N, 3) actuated coordinates (m).
+        limits: When given, q must lie within the actuator limits.
+        eta_guess: Optional starting pose(s); by default one is built from q.
+        tol: Residual tolerance on q (m).
+        max_iter: Newton iterations at most.
+
+    Raises:
+        WorkspaceError: q outside the actuator limits.
+        ConvergenceError: No pose reproduces q (the error gives the sample and residual).
+    """
+    qq, single = as_batch(q, "q")
+    if limits is not None:
+        lo, hi = np.asarray(limits.actuator_lower), np.asarray(limits.actuator_upper)
+        bad = (qq < lo) | (qq > hi)
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise WorkspaceError(
+                f"q{j + 1} = {qq[i, j]:.6g} m (sample {i}) is outside its actuator limits "
+                f"[{lo[j]:.6g}, {hi[j]:.6g}] m",
+                limb=int(j) + 1,
+                condition="actuator_limit",
+                value=float(qq[i, j]),
+                limit=(float(lo[j]), float(hi[j])),
+                index=int(i),
+            )
+    if eta_guess is None:
+        eta = _initial_guess(geometry, qq)
+    else:
+        eta = np.array(_matching(eta_guess, qq, "eta_guess"))
+
+    def residual(e: Array, target: Array) -> tuple[Array, Array]:
+        r = reach(geometry, e)
+        ok = (r.radicands > 0).all(axis=1) & (r.anchor_heights > 0).all(axis=1) & (r.limb3_height > 0)
+        ok &= (np.abs(e[:, 1]) < 1.5) & (np.abs(e[:, 2]) < 1.5)
+        res = np.where(ok[:, None], r.q - target, np.inf)
+        return res, np.max(np.abs(res), axis=1)
+
+    res, norm = residual(eta, qq)
+    if not np.isfinite(norm).all():
+        raise ConvergenceError(
+            f"forward kinematics: no valid starting pose for sample {int(np.argmax(~np.isfinite(norm)))}; "
+            "pass eta_guess",
+            residual=float("inf"),
+            tolerance=tol,
+        )
+    it = 0
+    for it in range(1, max_iter + 1):
+        active = norm > tol
+        if not active.any():
+            break
+        ea = eta[active]
+        Jd = actuator_jacobian(geometry, ea)
+        try:
+            step = -np.linalg.solve(Jd, res[active][..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            step = -np.linalg.lstsq(Jd[0], res[active][0], rcond=None)[0][None, :]
+        scale = np.ones(ea.shape[0])
+        best_e, best_res, best_norm = ea.copy(), res[active], norm[active]
+        pending = np.ones(ea.shape[0], dtype=bool)
+        for _ in range(30):
+            trial = ea + scale[:, None] * step
+            r_t, n_t = residual(trial, qq[active])
+            improved = pending & (n_t < best_norm)
+            best_e[improved], best_res[improved], best_norm[improved] = trial[improved], r_t[improved], n_t[improved]
+            pending &= ~improved
+            if not pending.any():
+                break
+            scale[pending] *= 0.5
+        eta[active], res[active], norm[active] = best_e, best_res, best_norm
+        if pending.all():
+            break
+    if (norm > tol).any():
+        i = int(np.argmax(norm > tol))
+        raise ConvergenceError(
+            f"forward kinematics: q = {np.array2string(qq[i], precision=6)} (sample {i}) cannot be "
+            f"reached; residual {norm[i]:.3g} m after {it} iterations (tolerance {tol:.1g} m)",
+            residual=float(norm[i]),
+            tolerance=tol,
+            iterations=it,
+        )
+    eta.setflags(write=False)
+    return _out(eta, single)

@@ -1,0 +1,455 @@
+"""Parameter sets of the 2PRU-UPR robot: geometry, body inertias, gravity and limits.
+
+Everything is in SI units (m, kg, kg m^2, N). A parameter set is a tree of frozen dataclasses;
+change one with :func:`dataclasses.replace` and the new set is validated on construction.
+
+The paper's Table 1 is printed in mm and kg mm^2; :meth:`Parameters.paper` converts it. Body
+frames are those of ``docs/conventions.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import tomllib
+
+from pru_upr.errors import ParameterError
+
+#: Names of the bodies that carry inertia, in the order the description files list them.
+BODY_NAMES: tuple[str, ...] = (
+    "slider_1",
+    "link_1",
+    "slider_2",
+    "link_2",
+    "cylinder_3",
+    "piston_3",
+    "platform",
+)
+
+#: Names of the passive joints that may carry limits (see :mod:`pru_upr.kinematics`).
+PASSIVE_JOINT_NAMES: tuple[str, ...] = (
+    "link_1_joint",
+    "u_1a_joint",
+    "u_1b_joint",
+    "link_2_joint",
+    "u_2a_joint",
+    "u_2b_joint",
+    "u_3a_joint",
+    "u_3b_joint",
+    "platform_joint",
+)
+
+
+def _finite(name: str, value: float) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{name} must be a number, got {value!r}", field=name, value=value) from exc
+    if not math.isfinite(x):
+        raise ParameterError(f"{name} must be finite, got {x}", field=name, value=x)
+    return x
+
+
+def _vector3(name: str, value: Any) -> tuple[float, float, float]:
+    try:
+        items = list(value)
+    except TypeError as exc:
+        raise ParameterError(f"{name} must be a list of 3 numbers, got {value!r}", field=name, value=value) from exc
+    if len(items) != 3:
+        raise ParameterError(f"{name} must have 3 entries, got {len(items)}", field=name, value=value)
+    return (_finite(f"{name}[0]", items[0]), _finite(f"{name}[1]", items[1]), _finite(f"{name}[2]", items[2]))
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Lengths of the mechanism (m), named as in the paper.
+
+    Attributes:
+        l1: Length of link 1, |A1 - B1|.
+        l2: Length of link 2, |A2 - B2|.
+        a1: Distance o -> A1 on the platform, along v.
+        a2: Distance o -> A2 on the platform, along -v.
+        a3: Distance o -> A3 on the platform, along u (not given by the paper).
+        b3: Distance O -> B3 on the base, along x.
+        H: Distance o -> o' (tool point) along the platform normal w.
+    """
+
+    l1: float
+    l2: float
+    a1: float
+    a2: float
+    a3: float
+    b3: float
+    H: float
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = _finite(f"geometry.{f.name}", getattr(self, f.name))
+            object.__setattr__(self, f.name, value)
+            if f.name == "H":
+                if value < 0.0:
+                    raise ParameterError(
+                        f"geometry.H must be >= 0 m, got {value}", field="geometry.H", value=value
+                    )
+            elif value <= 0.0:
+                raise ParameterError(
+                    f"geometry.{f.name} must be a positive length in m, got {value}",
+                    field=f"geometry.{f.name}",
+                    value=value,
+                )
+
+
+@dataclass(frozen=True)
+class BodyInertia:
+    """Inertia of one rigid body, in its own body frame.
+
+    Attributes:
+        mass: Mass (kg), >= 0.
+        com: Centroid in the body frame (m).
+        moments: Principal moments of inertia about the centroid, along the body axes (kg m^2).
+            They must be positive and satisfy the triangle inequality, or all be zero for a
+            massless body.
+        name: Body name used in error messages.
+    """
+
+    mass: float
+    com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    moments: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    name: str = field(default="body", compare=False)
+
+    def __post_init__(self) -> None:
+        n = self.name
+        mass = _finite(f"{n}.mass", self.mass)
+        com = _vector3(f"{n}.com", self.com)
+        moments = _vector3(f"{n}.moments", self.moments)
+        object.__setattr__(self, "mass", mass)
+        object.__setattr__(self, "com", com)
+        object.__setattr__(self, "moments", moments)
+        if mass < 0.0:
+            raise ParameterError(f"{n}.mass must be >= 0 kg, got {mass}", field=f"{n}.mass", value=mass)
+        if all(m == 0.0 for m in moments):
+            return
+        if any(m <= 0.0 for m in moments):
+            raise ParameterError(
+                f"{n}.moments must all be > 0 (inertia positive definite) or all be 0, got {moments}",
+                field=f"{n}.moments",
+                value=moments,
+            )
+        ix, iy, iz = moments
+        for a, b, c in ((ix, iy, iz), (iy, iz, ix), (iz, ix, iy)):
+            if a + b < c * (1.0 - 1e-12):
+                raise ParameterError(
+                    f"{n}.moments {moments} violate the triangle inequality ({a} + {b} < {c}); "
+                    "no rigid body has such an inertia",
+                    field=f"{n}.moments",
+                    value=moments,
+                )
+        if mass == 0.0:
+            raise ParameterError(
+                f"{n}.mass is 0 but {n}.moments are {moments}; a massless body has no rotational inertia",
+                field=f"{n}.mass",
+                value=mass,
+            )
+
+    @property
+    def is_massless(self) -> bool:
+        """True when the body has neither mass nor rotational inertia."""
+        return self.mass == 0.0 and all(m == 0.0 for m in self.moments)
+
+
+@dataclass(frozen=True)
+class Bodies:
+    """One inertia record per body of the mechanism (the U-joint crosses are massless)."""
+
+    slider_1: BodyInertia
+    link_1: BodyInertia
+    slider_2: BodyInertia
+    link_2: BodyInertia
+    cylinder_3: BodyInertia
+    piston_3: BodyInertia
+    platform: BodyInertia
+
+    def __post_init__(self) -> None:
+        for name in BODY_NAMES:
+            body = getattr(self, name)
+            if not isinstance(body, BodyInertia):
+                raise ParameterError(f"bodies.{name} must be a BodyInertia, got {body!r}", field=f"bodies.{name}")
+            if body.name != name:
+                object.__setattr__(self, name, dataclasses.replace(body, name=name))
+
+    def items(self) -> list[tuple[str, BodyInertia]]:
+        """The (name, inertia) pairs in :data:`BODY_NAMES` order."""
+        return [(name, getattr(self, name)) for name in BODY_NAMES]
+
+    @property
+    def total_mass(self) -> float:
+        """Sum of all body masses (kg)."""
+        return sum(b.mass for _, b in self.items())
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Joint limits.
+
+    Attributes:
+        actuator_lower: Lower limits of (q1, q2, q3) in m.
+        actuator_upper: Upper limits of (q1, q2, q3) in m.
+        passive: Optional limits (rad) of passive joints, by joint name (see
+            :data:`PASSIVE_JOINT_NAMES`); joints not listed are free.
+    """
+
+    actuator_lower: tuple[float, float, float] = (0.03, 0.03, 0.03)
+    actuator_upper: tuple[float, float, float] = (0.45, 0.45, 0.45)
+    passive: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        lo = _vector3("limits.actuator_lower", self.actuator_lower)
+        hi = _vector3("limits.actuator_upper", self.actuator_upper)
+        object.__setattr__(self, "actuator_lower", lo)
+        object.__setattr__(self, "actuator_upper", hi)
+        for i in range(3):
+            if not lo[i] < hi[i]:
+                raise ParameterError(
+                    f"limits.actuator_lower[{i}] = {lo[i]} must be below limits.actuator_upper[{i}] = {hi[i]}",
+                    field=f"limits.actuator_lower[{i}]",
+                    value=lo[i],
+                )
+        passive: dict[str, tuple[float, float]] = {}
+        for name, bounds in dict(self.passive).items():
+            if name not in PASSIVE_JOINT_NAMES:
+                raise ParameterError(
+                    f"limits.passive names unknown joint {name!r}; known: {', '.join(PASSIVE_JOINT_NAMES)}",
+                    field=f"limits.passive.{name}",
+                    value=name,
+                )
+            try:
+                a, b = (float(x) for x in bounds)
+            except (TypeError, ValueError) as exc:
+                raise ParameterError(
+                    f"limits.passive.{name} must be [lower, upper] in rad, got {bounds!r}",
+                    field=f"limits.passive.{name}",
+                    value=bounds,
+                ) from exc
+            if not (math.isfinite(a) and math.isfinite(b) and a < b):
+                raise ParameterError(
+                    f"limits.passive.{name} must be finite with lower < upper, got {bounds!r}",
+                    field=f"limits.passive.{name}",
+                    value=bounds,
+                )
+            passive[name] = (a, b)
+        object.__setattr__(self, "passive", passive)
+
+
+@dataclass(frozen=True)
+class Parameters:
+    """A complete parameter set.
+
+    Attributes:
+        geometry: Lengths (m).
+        bodies: Inertia of each body.
+        gravity: Gravity vector in the fixed frame (m/s^2).
+        limits: Actuator and passive-joint limits.
+        name: A label for the set (used in generated file names and plots).
+    """
+
+    geometry: Geometry
+    bodies: Bodies
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    limits: Limits = field(default_factory=Limits)
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "gravity", _vector3("gravity", self.gravity))
+        if not isinstance(self.geometry, Geometry):
+            raise ParameterError("geometry must be a Geometry", field="geometry")
+        if not isinstance(self.bodies, Bodies):
+            raise ParameterError("bodies must be a Bodies", field="bodies")
+        if not isinstance(self.limits, Limits):
+            raise ParameterError("limits must be a Limits", field="limits")
+        _check_assembly(self)
+
+    @classmethod
+    def paper(cls) -> Parameters:
+        """The parameter set of the paper's section V and Table 1 (with a3 = a1 assumed)."""
+        return load(resources.files("pru_upr") / "data" / "paper.toml")
+
+    # File I/O --------------------------------------------------------------------------------
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Parameters:
+        """Read a parameter set from a TOML file (see ``paper.toml`` for the layout)."""
+        return load(path)
+
+    def to_toml(self, path: str | Path) -> None:
+        """Write this parameter set as TOML; :meth:`from_toml` reads it back unchanged."""
+        Path(path).write_text(dumps(self), encoding="utf-8")
+
+    def to_dict(self) -> dict[str, Any]:
+        """A plain nested dict of this set, in SI units (the TOML layout)."""
+        g = self.geometry
+        return {
+            "name": self.name,
+            "gravity": list(self.gravity),
+            "geometry": {f.name: getattr(g, f.name) for f in dataclasses.fields(g)},
+            "bodies": {
+                name: {"mass": b.mass, "com": list(b.com), "moments": list(b.moments)}
+                for name, b in self.bodies.items()
+            },
+            "limits": {
+                "actuator_lower": list(self.limits.actuator_lower),
+                "actuator_upper": list(self.limits.actuator_upper),
+                "passive": {k: list(v) for k, v in self.limits.passive.items()},
+            },
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, source: str = "<dict>") -> Parameters:
+        """Build a parameter set from the nested dict layout of :meth:`to_dict`."""
+        return _from_dict(data, source)
+
+
+def _check_assembly(p: Parameters) -> None:
+    """Refuse geometry for which no pose with alpha = beta = 0 is reachable inside the limits."""
+    g = p.geometry
+    lo, hi = p.limits.actuator_lower, p.limits.actuator_upper
+    zmax = min(g.l1, g.l2)
+    n = 400
+    for k in range(1, n):
+        z = zmax * k / n
+        q1 = g.a1 + math.sqrt(g.l1**2 - z**2)
+        q2 = g.a2 + math.sqrt(g.l2**2 - z**2)
+        q3 = math.hypot(z, g.a3 - g.b3)
+        q = (q1, q2, q3)
+        if all(lo[i] <= q[i] <= hi[i] for i in range(3)):
+            return
+    raise ParameterError(
+        f"geometry {g} cannot assemble: no height z in (0, {zmax:.4g}) m with alpha = beta = 0 puts "
+        f"(q1, q2, q3) inside the actuator limits {lo} .. {hi}",
+        field="geometry",
+    )
+
+
+_GEOMETRY_KEYS = tuple(f.name for f in dataclasses.fields(Geometry))
+
+
+def _from_dict(data: Mapping[str, Any], source: str) -> Parameters:
+    if not isinstance(data, Mapping):
+        raise ParameterError(f"{source}: top level must be a table", field="")
+    known = {"name", "gravity", "geometry", "bodies", "limits"}
+    for key in data:
+        if key not in known:
+            raise ParameterError(f"{source}: unknown key {key!r}; known keys: {sorted(known)}", field=key)
+    for key in ("geometry", "bodies"):
+        if key not in data:
+            raise ParameterError(f"{source}: missing table [{key}]", field=key)
+    geo = data["geometry"]
+    if not isinstance(geo, Mapping):
+        raise ParameterError(f"{source}: [geometry] must be a table", field="geometry")
+    missing = [k for k in _GEOMETRY_KEYS if k not in geo]
+    if missing:
+        raise ParameterError(f"{source}: [geometry] is missing {missing}", field=f"geometry.{missing[0]}")
+    extra = [k for k in geo if k not in _GEOMETRY_KEYS]
+    if extra:
+        raise ParameterError(
+            f"{source}: [geometry] has unknown keys {extra}; known: {list(_GEOMETRY_KEYS)}",
+            field=f"geometry.{extra[0]}",
+        )
+    geometry = Geometry(**{k: geo[k] for k in _GEOMETRY_KEYS})
+    bodies_in = data["bodies"]
+    if not isinstance(bodies_in, Mapping):
+        raise ParameterError(f"{source}: [bodies] must be a table", field="bodies")
+    bodies: dict[str, BodyInertia] = {}
+    for name in BODY_NAMES:
+        rec = bodies_in.get(name)
+        if rec is None:
+            raise ParameterError(f"{source}: [bodies.{name}] is missing", field=f"bodies.{name}")
+        if not isinstance(rec, Mapping) or "mass" not in rec:
+            raise ParameterError(f"{source}: [bodies.{name}] needs at least 'mass'", field=f"bodies.{name}.mass")
+        bad = [k for k in rec if k not in ("mass", "com", "moments")]
+        if bad:
+            raise ParameterError(
+                f"{source}: [bodies.{name}] has unknown keys {bad}; known: mass, com, moments",
+                field=f"bodies.{name}.{bad[0]}",
+            )
+        bodies[name] = BodyInertia(
+            mass=rec["mass"],
+            com=rec.get("com", (0.0, 0.0, 0.0)),
+            moments=rec.get("moments", (0.0, 0.0, 0.0)),
+            name=name,
+        )
+    extra_bodies = [k for k in bodies_in if k not in BODY_NAMES]
+    if extra_bodies:
+        raise ParameterError(
+            f"{source}: [bodies] has unknown bodies {extra_bodies}; known: {list(BODY_NAMES)}",
+            field=f"bodies.{extra_bodies[0]}",
+        )
+    lim = data.get("limits", {})
+    if not isinstance(lim, Mapping):
+        raise ParameterError(f"{source}: [limits] must be a table", field="limits")
+    default = Limits()
+    limits = Limits(
+        actuator_lower=lim.get("actuator_lower", default.actuator_lower),
+        actuator_upper=lim.get("actuator_upper", default.actuator_upper),
+        passive=lim.get("passive", {}),
+    )
+    return Parameters(
+        geometry=geometry,
+        bodies=Bodies(**bodies),
+        gravity=data.get("gravity", (0.0, 0.0, -9.81)),
+        limits=limits,
+        name=str(data.get("name", "custom")),
+    )
+
+
+def load(path: Any) -> Parameters:
+    """Read a parameter set from a TOML file or an :mod:`importlib.resources` traversable.
+
+    Raises:
+        ParameterError: The file is missing, is not valid TOML, or holds an invalid set.
+    """
+    try:
+        text = path.read_text(encoding="utf-8") if hasattr(path, "read_text") else Path(path).read_text("utf-8")
+    except FileNotFoundError as exc:
+        raise ParameterError(f"parameter file {path} does not exist", field="") from exc
+    except OSError as exc:
+        raise ParameterError(f"cannot read parameter file {path}: {exc}", field="") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{path}: not valid TOML: {exc}", field="") from exc
+    return _from_dict(data, str(path))
+
+
+def _toml_value(x: Any) -> str:
+    if isinstance(x, str):
+        return '"' + x.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(x, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in x) + "]"
+    return repr(float(x))
+
+
+def dumps(p: Parameters) -> str:
+    """The TOML text of a parameter set (SI units)."""
+    d = p.to_dict()
+    lines = [
+        "# pru-upr parameter set. SI units: m, kg, kg m^2, m/s^2.",
+        f"name = {_toml_value(d['name'])}",
+        f"gravity = {_toml_value(d['gravity'])}",
+        "",
+        "[geometry]",
+    ]
+    lines += [f"{k} = {_toml_value(v)}" for k, v in d["geometry"].items()]
+    for name, rec in d["bodies"].items():
+        lines += ["", f"[bodies.{name}]"]
+        lines += [f"{k} = {_toml_value(v)}" for k, v in rec.items()]
+    lines += ["", "[limits]"]
+    lines.append(f"actuator_lower = {_toml_value(d['limits']['actuator_lower'])}")
+    lines.append(f"actuator_upper = {_toml_value(d['limits']['actuator_upper'])}")
+    lines += ["", "[limits.passive]"]
+    lines += [f"{k} = {_toml_value(v)}" for k, v in d["limits"]["passive"].items()]
+    return "\n".join(lines) + "\n"

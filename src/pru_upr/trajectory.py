@@ -1,0 +1,293 @@
+"""Platform trajectories in the independent coordinates eta = (z, alpha, beta).
+
+A :class:`Trajectory` holds samples of eta and its first two time derivatives. The
+constructors here give exact derivatives: the paper's helix (eq. 48) and tool-point paths are
+differentiated by forward propagation of hyper-dual numbers through their closed forms, not by
+finite differences.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from pru_upr import _jets as J
+from pru_upr.errors import TrajectoryError
+from pru_upr.parameters import Geometry
+
+Array = NDArray[np.float64]
+
+#: Column names of the CSV layout.
+CSV_COLUMNS: tuple[str, ...] = (
+    "t",
+    "z",
+    "alpha",
+    "beta",
+    "z_dot",
+    "alpha_dot",
+    "beta_dot",
+    "z_ddot",
+    "alpha_ddot",
+    "beta_ddot",
+)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Samples of a platform motion.
+
+    Attributes:
+        t: (N,) strictly increasing times (s).
+        eta: (N, 3) poses (z, alpha, beta) in m and rad.
+        eta_dot: (N, 3) rates.
+        eta_ddot: (N, 3) accelerations.
+
+    The arrays are copied and made read-only on construction.
+
+    Raises:
+        TrajectoryError: Shapes disagree, values are not finite, or t is not increasing.
+    """
+
+    t: Array
+    eta: Array
+    eta_dot: Array
+    eta_ddot: Array
+
+    def __post_init__(self) -> None:
+        t = np.array(self.t, dtype=np.float64, copy=True)
+        if t.ndim != 1 or t.size == 0:
+            raise TrajectoryError(f"t must be a non-empty 1-D array, got shape {t.shape}")
+        n = t.size
+        for name in ("eta", "eta_dot", "eta_ddot"):
+            a = np.array(getattr(self, name), dtype=np.float64, copy=True)
+            if a.shape != (n, 3):
+                raise TrajectoryError(f"{name} must have shape ({n}, 3) to match t, got {a.shape}")
+            bad = ~np.isfinite(a)
+            if bad.any():
+                i, j = np.argwhere(bad)[0]
+                raise TrajectoryError(f"{name}[{i}, {j}] is {a[i, j]}; samples must be finite", index=int(i))
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+        if not np.isfinite(t).all():
+            i = int(np.argmax(~np.isfinite(t)))
+            raise TrajectoryError(f"t[{i}] is {t[i]}; times must be finite", index=i)
+        dt = np.diff(t)
+        if (dt <= 0).any():
+            i = int(np.argmax(dt <= 0)) + 1
+            raise TrajectoryError(
+                f"t must be strictly increasing: t[{i}] = {t[i]} follows t[{i - 1}] = {t[i - 1]}", index=i
+            )
+        t.setflags(write=False)
+        object.__setattr__(self, "t", t)
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def duration(self) -> float:
+        """t[-1] - t[0] (s)."""
+        return float(self.t[-1] - self.t[0])
+
+    def slice(self, start: int, stop: int | None = None, step: int = 1) -> Trajectory:
+        """A sub-trajectory of samples start:stop:step."""
+        s = slice(start, stop, step)
+        return Trajectory(self.t[s], self.eta[s], self.eta_dot[s], self.eta_ddot[s])
+
+    # CSV ---------------------------------------------------------------------------------------
+    def to_csv(self, path: str | Path) -> None:
+        """Write the trajectory as CSV with the header :data:`CSV_COLUMNS`."""
+        data = np.column_stack([self.t, self.eta, self.eta_dot, self.eta_ddot])
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(CSV_COLUMNS)
+        for row in data:
+            w.writerow([repr(float(x)) for x in row])
+        Path(path).write_text(buf.getvalue(), encoding="utf-8")
+
+    @classmethod
+    def from_csv(cls, path: str | Path) -> Trajectory:
+        """Read a trajectory written by :meth:`to_csv`.
+
+        The header must name the columns of :data:`CSV_COLUMNS` (any order). Bad rows are
+        reported by their line number in the file.
+
+        Raises:
+            TrajectoryError: Missing file or column, a non-numeric or non-finite entry, or
+                times that do not increase.
+        """
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise TrajectoryError(f"cannot read trajectory file {p}: {exc}") from exc
+        rows = list(csv.reader(io.StringIO(text)))
+        if not rows:
+            raise TrajectoryError(f"{p}: empty file, expected a header {','.join(CSV_COLUMNS)}", line=1)
+        header = [h.strip() for h in rows[0]]
+        missing = [c for c in CSV_COLUMNS if c not in header]
+        if missing:
+            raise TrajectoryError(f"{p}: line 1: header lacks columns {missing}; expected {list(CSV_COLUMNS)}", line=1)
+        idx = [header.index(c) for c in CSV_COLUMNS]
+        values = []
+        lines = []
+        for k, row in enumerate(rows[1:], start=2):
+            if not row or all(not c.strip() for c in row):
+                continue
+            if len(row) != len(header):
+                raise TrajectoryError(f"{p}: line {k}: {len(row)} fields, header has {len(header)}", line=k)
+            try:
+                vals = [float(row[i]) for i in idx]
+            except ValueError as exc:
+                raise TrajectoryError(f"{p}: line {k}: not a number ({exc})", line=k) from exc
+            if not all(np.isfinite(vals)):
+                col = CSV_COLUMNS[int(np.argmax(~np.isfinite(vals)))]
+                raise TrajectoryError(f"{p}: line {k}: {col} is not finite", line=k)
+            values.append(vals)
+            lines.append(k)
+        if not values:
+            raise TrajectoryError(f"{p}: no data rows", line=2)
+        a = np.array(values)
+        dt = np.diff(a[:, 0])
+        if (dt <= 0).any():
+            i = int(np.argmax(dt <= 0)) + 1
+            raise TrajectoryError(f"{p}: line {lines[i]}: t = {a[i, 0]} does not increase", line=lines[i], index=i)
+        return cls(a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7:10])
+
+
+def _time_jet(t: Array) -> J.Jet:
+    one = np.ones_like(t)
+    return J.Jet(t, one, one, np.zeros_like(t))
+
+
+def _from_jets(t: Array, z: J.Jet, a: J.Jet, b: J.Jet) -> Trajectory:
+    n = t.size
+    parts = [[np.broadcast_to(getattr(c, part), (n,)) for c in (z, a, b)] for part in ("x", "da", "dab")]
+    return Trajectory(t, np.stack(parts[0], -1), np.stack(parts[1], -1), np.stack(parts[2], -1))
+
+
+def _times(t: ArrayLike | None, duration: float, samples: int) -> Array:
+    if t is None:
+        if samples < 2:
+            raise TrajectoryError(f"samples must be >= 2, got {samples}")
+        return np.linspace(0.0, duration, samples)
+    arr = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    if arr.ndim != 1:
+        raise TrajectoryError(f"t must be 1-D, got shape {arr.shape}")
+    return arr
+
+
+def paper_helix(t: ArrayLike | None = None, *, samples: int = 601, H: float = 0.049) -> Trajectory:
+    """The paper's reference trajectory (eq. 48), with exact derivatives.
+
+    alpha = atan(0.015 sin(pi t) / (0.15 + 0.03 pi t)), beta = asin(0.015 cos(pi t) / H),
+    z = 0.15 + 0.03 pi t - H cos(alpha) cos(beta). The tool point traces the helix
+    x' = 0.015 cos(pi t), y' = 0.015 sin(pi t), z' = 0.15 + 0.03 pi t.
+
+    Args:
+        t: Times (s). By default ``samples`` points over [0, 0.6] s.
+        samples: Number of samples when t is not given.
+        H: Tool offset oo' (m); eq. 48 uses 0.049.
+    """
+    tt = _times(t, 0.6, samples)
+    tj = _time_jet(tt)
+    x = 0.015 * J.cos(np.pi * tj)
+    y = 0.015 * J.sin(np.pi * tj)
+    zt = 0.15 + 0.03 * np.pi * tj
+    a = J.arctan(y / zt)
+    b = J.arcsin(x / H)
+    z = zt - H * J.cos(a) * J.cos(b)
+    return _from_jets(tt, z, a, b)
+
+
+def tool_path(
+    geometry: Geometry,
+    t: ArrayLike,
+    position: ArrayLike,
+    velocity: ArrayLike,
+    acceleration: ArrayLike,
+) -> Trajectory:
+    """A platform trajectory that moves the tool point o' along a given path.
+
+    Uses the closed form alpha = atan(y'/z'), beta = asin(x'/H), z = z' - H c(alpha) c(beta),
+    differentiated exactly along the path.
+
+    Args:
+        geometry: Lengths (only H is used).
+        t: (N,) times (s).
+        position: (N, 3) tool-point positions (m).
+        velocity: (N, 3) their time derivatives.
+        acceleration: (N, 3) their second derivatives.
+
+    Raises:
+        TrajectoryError: Shapes disagree, or the path leaves |x'| < H, z' > 0.
+    """
+    tt = _times(t, 0.0, 0)
+    n = tt.size
+    arrays = []
+    for name, arr in (("position", position), ("velocity", velocity), ("acceleration", acceleration)):
+        a = np.asarray(arr, dtype=np.float64)
+        if a.shape != (n, 3):
+            raise TrajectoryError(f"{name} must have shape ({n}, 3), got {a.shape}")
+        arrays.append(a)
+    P, V, A = arrays
+    H = geometry.H
+    bad = (np.abs(P[:, 0]) >= H) | (P[:, 2] <= 0)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise TrajectoryError(
+            f"tool path sample {i} at {P[i]} m is unreachable: need |x'| < H = {H} m and z' > 0", index=i
+        )
+    x, y, z = (J.Jet(P[:, k], V[:, k], V[:, k], A[:, k]) for k in range(3))
+    a = J.arctan(y / z)
+    b = J.arcsin(x / H)
+    zz = z - H * J.cos(a) * J.cos(b)
+    return _from_jets(tt, zz, a, b)
+
+
+def tool_path_from_function(
+    geometry: Geometry, t: ArrayLike, path: Callable[[J.Jet], tuple[J.Jet, J.Jet, J.Jet]]
+) -> Trajectory:
+    """A trajectory from a tool-point path given as a closed-form function of time.
+
+    ``path`` receives a jet of time and returns the jets of (x', y', z'); write it with the
+    functions of :mod:`pru_upr._jets` (``sin``, ``cos``, ...), which also accept arrays.
+    """
+    tt = _times(t, 0.0, 0)
+    x, y, z = path(_time_jet(tt))
+    n = tt.size
+    stack = [np.stack([np.broadcast_to(getattr(c, p), (n,)) for c in (x, y, z)], -1) for p in ("x", "da", "dab")]
+    return tool_path(geometry, tt, *stack)
+
+
+def quintic(
+    eta_start: ArrayLike,
+    eta_end: ArrayLike,
+    duration: float,
+    *,
+    samples: int = 201,
+) -> Trajectory:
+    """Point-to-point motion with zero rate and acceleration at both ends (quintic in time).
+
+    eta(t) = eta_start + (eta_end - eta_start) s(t/T), s(x) = 10 x^3 - 15 x^4 + 6 x^5.
+    """
+    e0 = np.asarray(eta_start, dtype=np.float64)
+    e1 = np.asarray(eta_end, dtype=np.float64)
+    if e0.shape != (3,) or e1.shape != (3,):
+        raise TrajectoryError(f"eta_start and eta_end must have shape (3,), got {e0.shape} and {e1.shape}")
+    if not (np.isfinite(e0).all() and np.isfinite(e1).all()):
+        raise TrajectoryError("eta_start and eta_end must be finite")
+    if not (np.isfinite(duration) and duration > 0):
+        raise TrajectoryError(f"duration must be > 0 s, got {duration}")
+    tt = _times(None, duration, samples)
+    x = tt / duration
+    s = 10 * x**3 - 15 * x**4 + 6 * x**5
+    sd = (30 * x**2 - 60 * x**3 + 30 * x**4) / duration
+    sdd = (60 * x - 180 * x**2 + 120 * x**3) / duration**2
+    d = e1 - e0
+    return Trajectory(tt, e0 + s[:, None] * d, sd[:, None] * d, sdd[:, None] * d)
