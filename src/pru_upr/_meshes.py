@@ -112,7 +112,11 @@ MESH_NAMES: tuple[str, ...] = (
 def mesh_bytes() -> dict[str, bytes]:
     """The binary STL bytes of every mesh, by name (deterministic)."""
     meshes = build_meshes()
-    return {name: meshes[name].export(file_type="stl") for name in MESH_NAMES}
+    out: dict[str, bytes] = {}
+    for name in MESH_NAMES:
+        data = meshes[name].export(file_type="stl")
+        out[name] = data if isinstance(data, bytes) else str(data).encode()
+    return out
 
 
 def write_meshes(directory: str | Path) -> list[Path]:

@@ -117,17 +117,15 @@ def _sources(
     if params is not None and urdf_path is not None:
         raise InputError("give either params or urdf_path, not both", name="urdf_path")
     base_dir: Path | None = None
-    if urdf_path is None and params is None:
-        urdf_path = description.packaged_urdf_path()
-        if sidecar_path is None:
-            sidecar_path = description.packaged_sidecar_path()
-    if urdf_path is not None:
-        urdf, urdf_source = _read(urdf_path), str(urdf_path)
-        base_dir = Path(urdf_path).parent
-    else:
-        assert params is not None  # narrowed above; not an input check
+    if params is not None:
         urdf = description.urdf_text(params)
         urdf_source = f"<URDF generated from parameter set {params.name!r}>"
+    else:
+        path = Path(urdf_path) if urdf_path is not None else description.packaged_urdf_path()
+        urdf, urdf_source, base_dir = _read(path), str(path), path.parent
+        beside = path.with_suffix(".yaml")  # Gepetto's layout: robot.urdf next to robot.yaml
+        if sidecar_path is None and beside.is_file():
+            sidecar_path = beside
     if sidecar_path is not None:
         sidecar, sidecar_source = _read(sidecar_path), str(sidecar_path)
     else:
@@ -429,6 +427,29 @@ def _constraints(model: pin.Model, sidecar: _Sidecar, source: str) -> list[pin.R
     return out
 
 
+def massless_joints(model: pin.Model) -> tuple[str, ...]:
+    """Joints whose whole subtree carries no mass and no rotational inertia.
+
+    Their rows and columns of the joint-space inertia matrix vanish (here the U joints of
+    limbs 1 and 2, whose crosses and end bodies are massless), so ``aba`` and
+    ``constraintDynamics`` meet a zero pivot and return NaN. Giving these joints a tiny
+    ``model.armature`` (say 1e-12) makes forward dynamics well defined; inverse dynamics
+    through the closure null space needs nothing.
+
+    Args:
+        model: A Pinocchio model.
+
+    Returns:
+        The joint names, in model order.
+    """
+    names = []
+    for i in range(1, model.njoints):
+        subtree = model.subtrees[i]
+        if all(model.inertias[j].mass == 0.0 and not np.any(model.inertias[j].inertia) for j in subtree):
+            names.append(model.names[i])
+    return tuple(names)
+
+
 def load_pinocchio(
     params: Parameters | None = None,
     *,
@@ -442,8 +463,8 @@ def load_pinocchio(
         params: A parameter set; its URDF is generated in memory. ``None`` (and no
             ``urdf_path``) loads the packaged paper-set files.
         urdf_path: A URDF file to load instead (then ``params`` must be ``None``).
-        sidecar_path: The loop-closure sidecar; default: the packaged one, or the one
-            generated for ``params``.
+        sidecar_path: The loop-closure sidecar; default: the ``.yaml`` file beside the URDF
+            when there is one (the packaged one for the packaged URDF), else the generated one.
         package_dirs: Folders for ``package://`` mesh URIs; default :func:`description.package_dirs`
             plus the URDF's folder.
 
@@ -508,14 +529,12 @@ def load_yourdfpy(
 
     if params is not None and urdf_path is not None:
         raise InputError("give either params or urdf_path, not both", name="urdf_path")
-    if urdf_path is None and params is None:
-        urdf_path = description.packaged_urdf_path()
-    if urdf_path is not None:
-        text, source, base_dir = _read(urdf_path), str(urdf_path), Path(urdf_path).parent
-    else:
-        assert params is not None  # narrowed above; not an input check
+    if params is not None:
         text = description.urdf_text(params)
         source, base_dir = f"<URDF generated from parameter set {params.name!r}>", Path(".")
+    else:
+        path = Path(urdf_path) if urdf_path is not None else description.packaged_urdf_path()
+        text, source, base_dir = _read(path), str(path), path.parent
     root = validate_urdf(text, source)
     dirs = list(description.package_dirs() if package_dirs is None else package_dirs)
     if load_meshes:
