@@ -1,0 +1,451 @@
+"""Viewer: scene numbers checked against the closed-form kinematics, the loopback server, and its lifecycle.
+
+The browser itself is exercised in test_browser.py.
+"""
+
+from __future__ import annotations
+
+import base64
+import contextlib
+import errno
+import html
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import meshcat.transformations as mtf
+import numpy as np
+import pinocchio as pin
+import psutil
+import pytest
+import umsgpack
+
+from pru_upr import kinematics, viewer
+from pru_upr._meshcat_server import HOST, MeshcatServer
+from pru_upr.errors import DescriptionError, InputError, ViewerError, WorkspaceError
+from pru_upr.trajectory import Trajectory, paper_helix
+
+#: Poses from Pinocchio's forward kinematics against the closed form (m, and rotation entries).
+POSE_MATCH = 1e-12
+#: Quaternions against meshcat's own conversion, and rotations rebuilt from them.
+QUAT_MATCH = 1e-12
+#: Seconds a process gets to exit after a signal, and the server after its parent.
+EXIT_TIMEOUT = 15.0
+#: Seconds the viewer subprocess gets to print its URL (imports Pinocchio, starts a server).
+READY_TIMEOUT = 60.0
+
+
+@pytest.fixture(scope="module")
+def helix() -> Trajectory:
+    return paper_helix()
+
+
+@pytest.fixture(scope="module")
+def tau(helix) -> dict[str, np.ndarray]:
+    # Made-up forces with both signs, so the arrow directions are checked both ways.
+    s = np.sin(2 * np.pi * helix.t / helix.duration)
+    base = np.column_stack([-200 + 250 * s, -180 - 30 * s, 65 + 10 * s])
+    return {"screw": base, "pinocchio": 1.1 * base}
+
+
+@pytest.fixture(scope="module")
+def scene(helix, tau, params):
+    axes = np.tile(np.diag([0.05, 0.03, 0.0]), (len(helix), 1, 1))
+    return viewer._build_scene(
+        helix, params, tau, axes, speed=0.5, fps=30.0, force_scale=None, ellipsoid_scale=1.0
+    )
+
+
+def _track(scene, path: str):
+    matches = [tr for tr in scene.tracks if tr.path == f"{viewer.ROOT}/{path}"]
+    assert len(matches) == 1, [tr.path for tr in scene.tracks]
+    return matches[0]
+
+
+def _random_rotations(rng, n: int) -> np.ndarray:
+    q = rng.normal(size=(n, 4))
+    return np.stack([mtf.quaternion_matrix(x / np.linalg.norm(x))[:3, :3] for x in q])
+
+
+# --------------------------------------------------------------------------------------------
+# Pure helpers
+# --------------------------------------------------------------------------------------------
+def test_quaternions_match_meshcat_including_half_turns(rng):
+    half_turns = np.stack([mtf.rotation_matrix(np.pi, axis)[:3, :3] for axis in rng.normal(size=(20, 3))])
+    near = np.stack([mtf.rotation_matrix(np.pi - 1e-9, axis)[:3, :3] for axis in rng.normal(size=(20, 3))])
+    R = np.concatenate([_random_rotations(rng, 200), half_turns, near, np.eye(3)[None]])
+    ours = viewer._quaternions(R)  # x, y, z, w
+    theirs = np.stack([mtf.quaternion_from_matrix(np.pad(r, (0, 1)) + np.diag([0, 0, 0, 1.0])) for r in R])
+    theirs = theirs[:, [1, 2, 3, 0]]
+    sign = np.sign(np.sum(ours * theirs, axis=1, keepdims=True))
+    np.testing.assert_allclose(ours, sign * theirs, atol=QUAT_MATCH * 10)
+    rebuilt = np.stack([mtf.quaternion_matrix(q[[3, 0, 1, 2]])[:3, :3] for q in ours])
+    np.testing.assert_allclose(rebuilt, R, atol=QUAT_MATCH * 10)
+
+
+def test_schedule_picks_the_nearest_sample_and_ends_on_the_last():
+    t = np.cumsum(np.r_[0.0, np.random.default_rng(1).uniform(0.001, 0.02, 300)])
+    for speed, fps in [(1.0, 30.0), (0.25, 60.0), (3.0, 24.0)]:
+        times, samples = viewer._schedule(t, speed, fps)
+        np.testing.assert_allclose(np.diff(times)[:-1], 1 / fps, rtol=1e-9)
+        assert times[-1] == pytest.approx((t[-1] - t[0]) / speed)
+        assert samples[-1] == t.size - 1
+        target = t[0] + speed * times[:-1]
+        brute = np.argmin(np.abs(t[None, :] - target[:, None]), axis=1)
+        np.testing.assert_array_equal(samples[:-1], brute)
+    times, samples = viewer._schedule(np.array([2.0]), 1.0, 30.0)
+    assert times.tolist() == [0.0] and samples.tolist() == [0]
+
+
+def test_ellipsoid_frames_reproduce_the_ellipsoid(rng):
+    A = rng.normal(size=(50, 3, 3))
+    A[:5, :, 2] = 0.0  # rank 2, as a dynamic manipulability ellipsoid is
+    U, s = viewer._ellipsoid_frames(A)
+    np.testing.assert_allclose(np.linalg.det(U), 1.0, atol=1e-12)
+    # The ellipsoid {A x : |x| <= 1} has shape matrix A A^T = U S^2 U^T.
+    rebuilt = U @ (s[:, :, None] ** 2 * np.swapaxes(U, 1, 2))
+    np.testing.assert_allclose(rebuilt[5:], (A @ np.swapaxes(A, 1, 2))[5:], atol=1e-12)
+    np.testing.assert_allclose(rebuilt[:5], (A @ np.swapaxes(A, 1, 2))[:5], atol=1e-11)
+    assert (s[:5, 2] == viewer.MIN_SEMI_AXIS).all()
+
+
+# --------------------------------------------------------------------------------------------
+# The scene against the closed-form kinematics
+# --------------------------------------------------------------------------------------------
+def test_platform_and_tool_follow_the_closed_form(scene, helix, params):
+    eta = helix.eta[scene.samples]
+    p, R = kinematics.platform_pose(eta)
+    frame = _track(scene, "platform_frame")
+    np.testing.assert_allclose(frame.position, p, atol=POSE_MATCH)
+    np.testing.assert_allclose(frame.rotation, R, atol=POSE_MATCH)
+    marker = _track(scene, "tool_marker")
+    np.testing.assert_allclose(marker.position, kinematics.tool_point(params.geometry, eta), atol=POSE_MATCH)
+    # The drawn path is the closed-form tool path of every sample.
+    (path_obj,) = [o for name, o in scene.objects if name.endswith("tool_path")]
+    drawn = np.asarray(path_obj.geometry.position).T
+    np.testing.assert_allclose(drawn, kinematics.tool_point(params.geometry, helix.eta), atol=1e-7)  # float32
+
+
+def test_tree_configuration_closes_both_loops(scene, helix, params):
+    """Joint values matched by name put end_i on platform_ai: the mapping to idx_q is right."""
+    eta = helix.eta[scene.samples]
+    q = viewer._tree_configurations(scene.model, kinematics.joint_positions(params.geometry, eta))
+    data = scene.model.createData()
+    for qi in q:
+        pin.framesForwardKinematics(scene.model, data, qi)
+        for end, plat in (("end_1", "platform_a1"), ("end_2", "platform_a2")):
+            a = data.oMf[scene.model.getFrameId(end)]
+            b = data.oMf[scene.model.getFrameId(plat)]
+            np.testing.assert_allclose(a.translation, b.translation, atol=POSE_MATCH)
+            np.testing.assert_allclose(a.rotation, b.rotation, atol=POSE_MATCH)
+
+
+def test_every_visual_is_posed_with_its_mesh_scale(scene):
+    names = [g.name for g in scene.visual_model.geometryObjects]
+    assert len(names) >= 10
+    for g in scene.visual_model.geometryObjects:
+        tr = _track(scene, f"visuals/{g.name}")
+        np.testing.assert_array_equal(tr.scale, np.tile(g.meshScale, (scene.samples.size, 1)))
+        gram = tr.rotation @ np.swapaxes(tr.rotation, 1, 2)
+        np.testing.assert_allclose(gram, np.broadcast_to(np.eye(3), gram.shape), atol=1e-12)
+    slider = _track(scene, "visuals/slider_1_0")
+    # The live transform carries the scale; three.js splits it back into scale and rotation.
+    M = slider.matrices
+    np.testing.assert_allclose(np.linalg.norm(M[:, :3, :3], axis=1), slider.scale, atol=1e-12)
+
+
+def test_force_arrows_sit_on_the_actuators_and_scale_with_force(scene, helix, tau, params):
+    g = params.geometry
+    eta = helix.eta[scene.samples]
+    q = kinematics.inverse_kinematics(g, eta)
+    B = kinematics.base_points(g, q)
+    A = kinematics.anchors(g, eta)
+    axes = (
+        np.tile([0.0, 1.0, 0.0], (len(q), 1)),  # actuator 1: +y
+        np.tile([0.0, -1.0, 0.0], (len(q), 1)),  # actuator 2: -y
+        (A[:, 2] - B[:, 2]) / q[:, 2:3],  # actuator 3: B3 -> A3
+    )
+    anchors = (B[:, 0], B[:, 1], A[:, 2])
+    peak = max(np.abs(f).max() for f in tau.values())
+    assert scene.force_scale == pytest.approx(viewer.LONGEST_ARROW / peak)
+    for s, (name, f) in enumerate(tau.items()):
+        fk = f[scene.samples]
+        for i in range(3):
+            shaft = _track(scene, f"forces/{name}/actuator_{i + 1}/shaft")
+            head = _track(scene, f"forces/{name}/actuator_{i + 1}/head")
+            length = shaft.scale[:, 1]
+            expected = np.maximum(np.abs(fk[:, i]) * scene.force_scale, viewer.MIN_ARROW_LENGTH)
+            np.testing.assert_allclose(length, expected)
+            direction = shaft.rotation[:, :, 1]  # the arrow's y axis
+            np.testing.assert_allclose(direction, np.sign(fk[:, i])[:, None] * axes[i], atol=1e-12)
+            start = shaft.position - 0.5 * length[:, None] * direction
+            # Side by side: the start is off the anchor by +-ARROW_SPACING/2, across the axis.
+            offset = start - anchors[i]
+            np.testing.assert_allclose(np.linalg.norm(offset, axis=1), viewer.ARROW_SPACING / 2, atol=1e-12)
+            np.testing.assert_allclose(np.sum(offset * axes[i], axis=1), 0.0, atol=1e-12)
+            tip = head.position - 0.5 * viewer.ARROW_HEAD_LENGTH * direction
+            np.testing.assert_allclose(tip, start + length[:, None] * direction, atol=1e-12)
+    screw = _track(scene, "forces/screw/actuator_1/shaft").position
+    pino = _track(scene, "forces/pinocchio/actuator_1/shaft").position
+    assert np.abs(screw[:, 0] - pino[:, 0]).min() > 0.9 * viewer.ARROW_SPACING  # not on top of each other
+
+
+def test_ellipsoid_sits_at_the_platform_centre(scene, helix):
+    ell = _track(scene, "ellipsoid")
+    p, _ = kinematics.platform_pose(helix.eta[scene.samples])
+    np.testing.assert_allclose(ell.position, p, atol=POSE_MATCH)
+    np.testing.assert_allclose(np.sort(ell.scale, axis=1), np.tile([viewer.MIN_SEMI_AXIS, 0.03, 0.05], (len(p), 1)))
+
+
+# --------------------------------------------------------------------------------------------
+# Bad input is refused before any server starts
+# --------------------------------------------------------------------------------------------
+@pytest.fixture
+def no_server(monkeypatch):
+    started = []
+
+    class Refuse(MeshcatServer):
+        def start(self):
+            started.append(self)
+            raise AssertionError("a server was started")
+
+    monkeypatch.setattr(viewer, "MeshcatServer", Refuse)
+    return started
+
+
+def test_trajectory_leaving_the_workspace_is_refused_naming_the_sample(helix, tmp_path, no_server):
+    eta = helix.eta.copy()
+    eta[137, 0] = 0.5  # far above the reach of limbs 1 and 2 (l = 0.259 m)
+    bad = Trajectory(helix.t, eta, helix.eta_dot, helix.eta_ddot)
+    for call in (
+        lambda: viewer.export_html(bad, tmp_path / "x.html"),
+        lambda: viewer.serve(bad, wait_for_browser=False),
+        lambda: viewer.show_inline(bad),
+    ):
+        with pytest.raises(WorkspaceError, match=r"sample 137 \(t = 0\.137 s\)") as info:
+            call()
+        assert info.value.index == 137
+    assert no_server == []
+    assert not (tmp_path / "x.html").exists()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"forces": {"screw": np.zeros((5, 3))}}, r"forces\['screw'\] must have shape \(601, 3\)"),
+        ({"forces": np.zeros((601, 3))}, "forces must map a solver name"),
+        ({"forces": {"screw": np.full((601, 3), np.nan)}}, "not finite at sample 0"),
+        ({"ellipsoids": np.zeros((601, 3))}, r"ellipsoids must have shape \(601, 3, 3\)"),
+        ({"speed": 0.0}, "speed must be a positive"),
+        ({"fps": -1}, "fps must be a positive"),
+        ({"force_scale": -1.0}, "force_scale must be"),
+    ],
+)
+def test_bad_inputs_are_refused(helix, no_server, kwargs, match):
+    with pytest.raises(InputError, match=match):
+        viewer.scene_html(helix, **kwargs)
+    assert no_server == []
+
+
+def test_trajectory_type_is_checked(no_server):
+    with pytest.raises(InputError, match="trajectory must be"):
+        viewer.scene_html(np.zeros((3, 3)))
+
+
+def test_a_model_without_the_tree_joints_is_refused():
+    with pytest.raises(DescriptionError, match="no joint 'slider_1_joint'") as info:
+        viewer._tree_configurations(pin.Model(), np.zeros((1, 12)))
+    assert info.value.element == "slider_1_joint"
+
+
+# --------------------------------------------------------------------------------------------
+# The static page
+# --------------------------------------------------------------------------------------------
+def _commands(page: str) -> list[dict]:
+    blobs = re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", page)
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+def test_static_page_holds_robot_overlays_and_animation(helix, tau, params):
+    page = viewer.scene_html(helix, params, tau, loop=False)
+    cmds = _commands(page)
+    objects = {c["path"] for c in cmds if c["type"] == "set_object"}
+    visual_names = [g.name for g in viewer._robot_models(params)[1].geometryObjects]
+    for name in visual_names:
+        assert f"/meshcat/{viewer.ROOT}/visuals/{name}/<object>" in objects or any(
+            p.startswith(f"/meshcat/{viewer.ROOT}/visuals/{name}") for p in objects
+        ), name
+    assert f"/meshcat/{viewer.ROOT}/forces/pinocchio/actuator_3/head" in objects
+    assert f"/meshcat/{viewer.ROOT}/tool_path" in objects
+    (anim,) = [c for c in cmds if c["type"] == "set_animation"]
+    assert anim["options"] == {"play": True, "repetitions": 1}
+    clips = {a["path"]: a["clip"] for a in anim["animations"]}
+    times, _ = viewer._schedule(helix.t, 1.0, viewer.DEFAULT_FPS)
+    clip = clips[f"/meshcat/{viewer.ROOT}/platform_frame"]
+    (position,) = [tr for tr in clip["tracks"] if tr["name"] == ".position"]
+    assert len(position["keys"]) == times.size
+    # The last key is the last sample's platform centre.
+    p_last, _ = kinematics.platform_pose(helix.eta[-1])
+    np.testing.assert_allclose(position["keys"][-1]["value"], p_last, atol=1e-12)
+    assert position["keys"][-1]["time"] / clip["fps"] == pytest.approx(helix.duration)
+    # The arrows change length: their shafts carry a scale track, the constant-scale meshes do not.
+    shaft = clips[f"/meshcat/{viewer.ROOT}/forces/screw/actuator_1/shaft"]
+    assert {tr["name"] for tr in shaft["tracks"]} == {".position", ".quaternion", ".scale"}
+    base = clips[f"/meshcat/{viewer.ROOT}/visuals/{visual_names[0]}"]
+    assert {tr["name"] for tr in base["tracks"]} == {".position", ".quaternion"}
+    assert "<script" in page and "MeshCat.Viewer" in page and "http://" not in page.split("<script>")[0]
+
+
+def test_export_html_writes_a_looping_page(helix, tmp_path):
+    out = viewer.export_html(helix, tmp_path / "helix.html", speed=2.0)
+    page = out.read_text(encoding="utf-8")
+    (anim,) = [c for c in _commands(page) if c["type"] == "set_animation"]
+    assert anim["options"]["repetitions"] == float("inf")
+    assert "<title>pru-upr: 601 samples over 0.6 s</title>" in page
+
+
+def test_show_inline_embeds_the_scene(helix):
+    shown = viewer.show_inline(helix.slice(0, None, 50), height=300)
+    markup = shown._repr_html_()
+    assert 'height: 300px' in markup
+    srcdoc = re.search(r'srcdoc="([^"]*)"', markup).group(1)
+    page = html.unescape(srcdoc)
+    paths = {c["path"] for c in _commands(page) if c["type"] == "set_object"}
+    assert any(p.startswith(f"/meshcat/{viewer.ROOT}/visuals/platform") for p in paths)
+    assert "MeshCat.Viewer" in page
+
+
+# --------------------------------------------------------------------------------------------
+# The loopback server
+# --------------------------------------------------------------------------------------------
+def _listening(pid: int) -> list[tuple[str, int]]:
+    return [c.laddr for c in psutil.Process(pid).net_connections(kind="inet") if c.status == psutil.CONN_LISTEN]
+
+
+def _port_open(port: int) -> bool:
+    with socket.socket() as s:
+        s.settimeout(1.0)
+        return s.connect_ex((HOST, port)) == 0
+
+
+def _gone(pid: int) -> bool:
+    try:
+        return psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return True
+
+
+def test_server_listens_on_loopback_only():
+    with MeshcatServer() as server:
+        addrs = _listening(server.pid)
+        ports = {a.port for a in addrs}
+        zmq_port = int(server.zmq_url.rsplit(":", 1)[1])
+        assert {server.web_port, zmq_port} <= ports
+        assert {a.ip for a in addrs} == {HOST}, addrs
+        assert server.web_url == f"http://{HOST}:{server.web_port}/static/"
+        pid = server.pid
+    assert _gone(pid)
+    assert not _port_open(server.web_port)
+
+
+@contextlib.contextmanager
+def _occupy(port: int):
+    """Hold a port on 127.0.0.1 (if someone else holds it already, that is as good)."""
+    s = socket.socket()
+    try:
+        s.bind((HOST, port))
+        s.listen()
+    except OSError as exc:
+        if exc.errno != errno.EADDRINUSE:
+            raise
+    try:
+        yield
+    finally:
+        s.close()
+
+
+def test_port_in_use_gives_next_port_or_a_clear_error():
+    with socket.socket() as s:
+        s.bind((HOST, 0))
+        s.listen()
+        taken = s.getsockname()[1]
+        with pytest.raises(ViewerError, match=f"web port {taken} on 127.0.0.1 is in use"):
+            MeshcatServer(port=taken).start()
+    with _occupy(7000), MeshcatServer() as server:
+        assert server.web_port > 7000
+    with pytest.raises(ViewerError, match="port must be an integer"):
+        MeshcatServer(port=70000)
+
+
+# --------------------------------------------------------------------------------------------
+# Lifecycle: the server never outlives the viewer process
+# --------------------------------------------------------------------------------------------
+_VIEWER_SCRIPT = """
+import signal
+signal.signal(signal.SIGINT, signal.default_int_handler)  # even if started with SIGINT ignored
+from pru_upr import viewer
+from pru_upr.trajectory import paper_helix
+viewer.serve(paper_helix(), loop=True, wait_for_browser=False,
+             on_ready=lambda url: print("URL", url, flush=True))
+print("RETURNED", flush=True)
+"""
+
+
+@contextlib.contextmanager
+def _viewer_process():
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _VIEWER_SCRIPT], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    server_pids: list[int] = []
+    try:
+        deadline = time.monotonic() + READY_TIMEOUT
+        line = ""
+        while not line.startswith("URL") and time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if not line and proc.poll() is not None:
+                pytest.fail(f"viewer exited early: {proc.stderr.read()}")
+        port = int(re.search(r":(\d+)/static/", line).group(1))
+        children = psutil.Process(proc.pid).children(recursive=True)
+        servers = [c for c in children if "pru_upr._meshcat_server" in " ".join(c.cmdline())]
+        assert len(servers) == 1, children
+        server_pids.append(servers[0].pid)
+        assert port in {a.port for a in _listening(servers[0].pid)}
+        assert os.getpgid(servers[0].pid) != os.getpgid(proc.pid)  # own process group
+        yield proc, servers[0].pid, port
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+        for pid in server_pids:  # never leave a server behind, even when the test fails
+            with contextlib.suppress(psutil.NoSuchProcess):
+                psutil.Process(pid).kill()
+
+
+def _wait_gone(pid: int, port: int) -> None:
+    deadline = time.monotonic() + EXIT_TIMEOUT
+    while time.monotonic() < deadline and not _gone(pid):
+        time.sleep(0.05)
+    assert _gone(pid), f"server {pid} outlived its parent"
+    assert not _port_open(port), f"something still listens on {port}"
+
+
+@pytest.mark.parametrize(("sig", "status"), [(signal.SIGTERM, 128 + signal.SIGTERM), (signal.SIGINT, 0)])
+def test_signal_stops_viewer_and_server(sig, status):
+    with _viewer_process() as (proc, server_pid, port):
+        time.sleep(0.5)  # let it play a few frames
+        proc.send_signal(sig)
+        assert proc.wait(EXIT_TIMEOUT) == status, proc.stderr.read()
+        _wait_gone(server_pid, port)
+        out = proc.stdout.read()
+        assert ("RETURNED" in out) == (sig == signal.SIGINT)
+
+
+def test_server_dies_with_a_killed_parent():
+    with _viewer_process() as (proc, server_pid, port):
+        proc.kill()  # SIGKILL: no cleanup code runs in the parent
+        proc.wait(EXIT_TIMEOUT)
+        _wait_gone(server_pid, port)
