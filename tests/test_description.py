@@ -13,14 +13,9 @@ import pru_upr
 from pru_upr import _meshes, description, kinematics
 from pru_upr.errors import DescriptionError, InputError, ParameterError
 from pru_upr.loader import load_pinocchio, load_yourdfpy, parse_sidecar, validate_urdf
-from tolerances import IK_REFERENCE, REF_ETA, REF_Q
+from tolerances import CLOSURE, FK_AGREEMENT, IK_REFERENCE, INERTIA_MATCH, REF_ETA, REF_Q
 
-#: Pinocchio and yourdfpy forward kinematics of the same link, and loop-closure residuals
-#: (both are exact compositions of rotations: round-off only).
-FK_AGREEMENT = 1e-12
-CLOSURE = 1e-12
-#: Inertia read back from Pinocchio against the parameter set (round-off only).
-INERTIA_MATCH = 1e-12
+#: Random configurations compared between the two parsers.
 N_RANDOM = 25
 
 

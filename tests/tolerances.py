@@ -17,3 +17,9 @@ FD_MATCH = 1e-7
 FK_ROUND_TRIP = 1e-10
 #: Agreement of the two dynamics solvers, N.
 SOLVER_AGREEMENT = 1e-9
+#: Pinocchio and yourdfpy forward kinematics of every link (m and rotation entries).
+FK_AGREEMENT = 1e-12
+#: Loop-closure residual (6D, log of the relative placement).
+CLOSURE = 1e-12
+#: Inertias of the Pinocchio model against the parameter set.
+INERTIA_MATCH = 1e-12
