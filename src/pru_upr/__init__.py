@@ -5,6 +5,7 @@ for the paper's), :class:`Robot` (everything computed for one parameter set) and
 :func:`paper_helix` (the paper's reference trajectory, eq. 48).
 """
 
+from pru_upr.description import package_dirs, packaged_sidecar_path, packaged_urdf_path, write_description
 from pru_upr.errors import (
     ConvergenceError,
     DescriptionError,
@@ -23,8 +24,28 @@ from pru_upr.trajectory import Trajectory, paper_helix, quintic, tool_path
 
 __version__ = "0.1.0"
 
+# Names whose modules import Pinocchio: loaded on first use, so that ``import pru_upr`` (and the
+# screw-theory solver) never imports it.
+_LAZY = {
+    "Actuation": "pru_upr.loader",
+    "PinocchioDescription": "pru_upr.loader",
+    "load_pinocchio": "pru_upr.loader",
+    "load_yourdfpy": "pru_upr.loader",
+}
+
+
+def __getattr__(name: str):
+    """Import the Pinocchio-backed names lazily (PEP 562)."""
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'pru_upr' has no attribute {name!r}")
+
+
 __all__ = [
     "TREE_JOINT_NAMES",
+    "Actuation",
     "Bodies",
     "BodyInertia",
     "ConvergenceError",
@@ -34,6 +55,7 @@ __all__ = [
     "Limits",
     "ParameterError",
     "Parameters",
+    "PinocchioDescription",
     "PoseReport",
     "PruUprError",
     "Robot",
@@ -43,7 +65,13 @@ __all__ = [
     "ViewerError",
     "WorkspaceError",
     "__version__",
+    "load_pinocchio",
+    "load_yourdfpy",
+    "package_dirs",
+    "packaged_sidecar_path",
+    "packaged_urdf_path",
     "paper_helix",
     "quintic",
     "tool_path",
+    "write_description",
 ]

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as kin
-from pru_upr.parameters import Parameters
+from pru_upr.parameters import Geometry, Parameters
 
 if TYPE_CHECKING:
     from pru_upr.trajectory import Trajectory
@@ -43,7 +43,7 @@ class Robot:
         return f"Robot(params=<{self.params.name}>)"
 
     @property
-    def geometry(self):
+    def geometry(self) -> Geometry:
         """The robot's :class:`~pru_upr.parameters.Geometry`."""
         return self.params.geometry
 
