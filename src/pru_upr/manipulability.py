@@ -1,0 +1,923 @@
+"""Dynamic manipulability of the 2PRU-UPR robot (paper section VI, eqs. 49-55).
+
+With velocity and gravity terms dropped, actuator forces F and platform accelerations a are
+related through the actuator-space inertia and the actuator-to-twist Jacobian (eqs. 51-53):
+
+- ``M~ = J_d^-T M_eta J_d^-1`` (3x3, kg): the reduced inertia seen by the actuators;
+- ``J~ = J_e J_d^-1`` (6x3): platform twist ``(omega; v_o)`` per unit actuator rate, split into
+  ``J~_R`` (rows 0-2, rotation) and ``J~_T`` (rows 3-5, translation of the centre o).
+
+The platform can only rotate about axes in the plane spanned by x and v and its centre o only
+moves in the y-z plane, so ``J~_R`` and ``J~_T`` have rank 2 and so have ``M~ J~_R^+`` and
+``M~ J~_T^+``. The indices are the ratios of their two nonzero singular values (eqs. 54-55):
+``omega_R = sigma_R,min / sigma_R,max`` and ``omega_T = sigma_T,min / sigma_T,max``, in (0, 1],
+1 for an isotropic ellipsoid.
+
+The ellipsoids of eq. (53), ``a^T J~^+T M~^T M~ J~^+ a <= 1``, are flat: within the plane of
+feasible accelerations they are ellipses with semi-axes ``v_i / sigma_i`` (``v_i`` the right
+singular vectors of ``M~ J~^+``). :class:`Manipulability` gives them as 3x3 matrices whose
+columns are the semi-axes (longest first, the third column zero), in rad/s^2 (rotation) or m/s^2
+(translation) per newton of actuator force, ready to draw at the platform.
+
+Eq. (53) takes the minimum-norm actuator acceleration ``J~^+ a`` for a platform acceleration a,
+as the paper does; that is the paper's definition, not the exact image of the unit force ball
+(which would use ``(J~ M~^-1)^+``). This module follows the paper.
+
+The reduced inertia ``M_eta`` comes from the screw-theory solver
+(:func:`pru_upr.screw.reduced_inertia`) or from the Pinocchio closed-loop model
+(``ClosedLoopModel(params).reduced_inertia``, ``G^T M_tree G``); both are the generalized force
+of unit accelerations at zero rates without gravity.
+
+Maps (:func:`dme_map`, :func:`dme_maps`) cover alpha x beta at fixed heights z like the paper's
+Figs. 3 and 4. Poses that are out of reach, outside the actuator limits or singular (as
+:func:`pru_upr.kinematics.check` says) are masked with a reason and never raise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import logging
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from pru_upr import kinematics as kin
+from pru_upr.errors import InputError, PruUprError, SingularityError, WorkspaceError
+from pru_upr.parameters import Parameters
+
+logger = logging.getLogger(__name__)
+
+Array = NDArray[np.float64]
+
+#: Solvers that can supply the reduced inertia M_eta.
+SOLVERS: tuple[str, ...] = ("screw", "pinocchio")
+#: Heights z (m) of the paper's Figs. 3 and 4.
+PAPER_HEIGHTS: tuple[float, ...] = (0.10, 0.14, 0.18, 0.22)
+#: Half range (deg) of the alpha and beta axes of the paper's maps.
+PAPER_RANGE_DEG: float = 40.0
+#: Samples per axis of the paper-style maps (0.5 deg steps over +-40 deg).
+PAPER_SAMPLES: int = 161
+#: sigma_3 / sigma_1 of J~_R or J~_T above this: the matrix is not rank 2 as eq. (54) assumes.
+RANK_TOLERANCE: float = 1e-8
+#: sigma_2 / sigma_1 of J~_R or J~_T below this: rank 1, the DME degenerates (a singularity).
+DEGENERATE_RATIO: float = 1.0 / kin.SINGULAR_CONDITION
+#: Index value below which :func:`dme_statistics` says the index has collapsed.
+COLLAPSE_THRESHOLD: float = 0.1
+
+#: Poses per chunk when the screw solver is run in worker threads (numpy releases the GIL).
+_CHUNK = 2048
+_WORKERS = max(1, min(2, os.cpu_count() or 1))
+
+
+def default_angles(samples: int = PAPER_SAMPLES, half_range_deg: float = PAPER_RANGE_DEG) -> Array:
+    """Evenly spaced angles over [-half_range_deg, half_range_deg], in rad, shape (samples,).
+
+    Raises:
+        InputError: Fewer than 2 samples, or a range that is not in (0, 90) deg.
+    """
+    if int(samples) != samples or samples < 2:
+        raise InputError(f"samples must be an integer >= 2, got {samples!r}", name="samples")
+    if not 0.0 < half_range_deg < 90.0:
+        raise InputError(f"the half range must lie in (0, 90) deg, got {half_range_deg!r}", name="half_range_deg")
+    return np.radians(np.linspace(-half_range_deg, half_range_deg, int(samples)))
+
+
+# --------------------------------------------------------------------------------------------
+# Results
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Manipulability:
+    """Dynamic manipulability of one pose or a batch (eqs. 52-55).
+
+    Shapes are given for a batch of N poses; a single pose (3,) gives scalars and (3, 3) or (3,)
+    arrays. Every array is read-only.
+
+    Attributes:
+        omega_r: (N,) rotational index omega_R (eq. 54), in (0, 1].
+        omega_t: (N,) translational index omega_T (eq. 55), in (0, 1].
+        axes_r: (N, 3, 3) semi-axes of the rotational DME (eq. 53) as columns, longest first,
+            the third column zero (the ellipsoid is flat), rad/s^2 per N of actuator force.
+        axes_t: (N, 3, 3) semi-axes of the translational DME (acceleration of the platform
+            centre o), m/s^2 per N.
+        sigma_r: (N, 3) singular values of ``M~ J~_R^+``, descending (N s^2 / rad); the third
+            is zero to rounding.
+        sigma_t: (N, 3) singular values of ``M~ J~_T^+``, descending (N s^2 / m = kg).
+        actuator_inertia: (N, 3, 3) ``M~ = J_d^-T M_eta J_d^-1`` (kg).
+        reduced_inertia: (N, 3, 3) ``M_eta`` (kg, kg m, kg m^2 by block).
+        eta: (N, 3) the poses (m, rad).
+        solver: Which solver supplied M_eta ("screw", "pinocchio" or "given").
+    """
+
+    omega_r: Any
+    omega_t: Any
+    axes_r: Array
+    axes_t: Array
+    sigma_r: Array
+    sigma_t: Array
+    actuator_inertia: Array
+    reduced_inertia: Array
+    eta: Array
+    solver: str
+
+
+@dataclass(frozen=True)
+class DmeMap:
+    """The two indices over an alpha x beta grid at one height z (the paper's Figs. 3 and 4).
+
+    Grid arrays have shape (K, L) = (len(alpha), len(beta)), indexed ``[i_alpha, i_beta]``.
+
+    Attributes:
+        z: Height of the platform centre (m).
+        alpha: (K,) alpha values (rad).
+        beta: (L,) beta values (rad).
+        omega_t: (K, L) masked array of omega_T; masked (and NaN underneath) where ``mask``.
+        omega_r: (K, L) masked array of omega_R, same mask.
+        mask: (K, L) True where the pose has no index (see ``reason``).
+        reachable: (K, L) True where the pose is inside the workspace and the actuator limits.
+        reason: (K, L) str: "" where the index exists, else why not: a workspace condition of
+            :func:`pru_upr.kinematics.check` (e.g. "reach (limb 1)", "actuator_limit (limb 2)"),
+            "singular", "degenerate" (a Jacobian of rank 1) or "rank" (rank above 2).
+        solver: Which solver supplied M_eta.
+        params_name: Name of the parameter set.
+    """
+
+    z: float
+    alpha: Array
+    beta: Array
+    omega_t: np.ma.MaskedArray
+    omega_r: np.ma.MaskedArray
+    mask: NDArray[np.bool_]
+    reachable: NDArray[np.bool_]
+    reason: NDArray[np.str_]
+    solver: str
+    params_name: str
+
+    @property
+    def alpha_deg(self) -> Array:
+        """(K,) alpha in degrees."""
+        return np.degrees(self.alpha)
+
+    @property
+    def beta_deg(self) -> Array:
+        """(L,) beta in degrees."""
+        return np.degrees(self.beta)
+
+    @property
+    def valid_fraction(self) -> float:
+        """Fraction of grid poses that have an index."""
+        return float(np.mean(~self.mask))
+
+
+# --------------------------------------------------------------------------------------------
+# The reduced inertia
+# --------------------------------------------------------------------------------------------
+_PIN_CACHE: list[tuple[Parameters, Any]] = []
+
+
+def _pinocchio_model(params: Parameters) -> Any:
+    """The ClosedLoopModel of ``params``, built once per parameter set (a few kept)."""
+    for p, model in _PIN_CACHE:
+        if p is params or p == params:
+            return model
+    from pru_upr.model import ClosedLoopModel
+
+    model = ClosedLoopModel(params)
+    _PIN_CACHE.append((params, model))
+    del _PIN_CACHE[:-4]
+    return model
+
+
+def _check_solver(solver: str) -> None:
+    if solver not in SOLVERS:
+        raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}", name="solver")
+
+
+def _raw_reduced_inertia(params: Parameters, eta: Array, solver: str) -> Array:
+    """M_eta (N, 3, 3) of reachable, regular poses; may raise Workspace/SingularityError."""
+    if solver == "screw":
+        from pru_upr import screw
+
+        return screw.reduced_inertia(params, eta, enforce_limits=False)
+    return np.asarray(_pinocchio_model(params).reduced_inertia(eta), dtype=np.float64).reshape(-1, 3, 3)
+
+
+def _guarded_reduced_inertia(params: Parameters, eta: Array, solver: str) -> tuple[Array, NDArray[np.bool_]]:
+    """M_eta (N, 3, 3) with NaN where the solver refuses a pose, and the (N,) refused mask.
+
+    The solvers raise at the first bad sample of a batch (with its index); such samples are
+    set aside and the rest solved again, so a map never fails because of one pose.
+    """
+    n = eta.shape[0]
+    M = np.full((n, 3, 3), np.nan)
+    ok = np.ones(n, dtype=bool)
+    for _ in range(n + 1):
+        idx = np.flatnonzero(ok)
+        if idx.size == 0:
+            break
+        try:
+            M[idx] = _raw_reduced_inertia(params, eta[idx], solver)
+            break
+        except (SingularityError, WorkspaceError) as err:
+            bad = err.index if err.index is not None else 0
+            logger.debug("%s solver refused eta = %s: %s", solver, eta[idx[bad]], err)
+            ok[idx[bad]] = False
+    return M, ~ok
+
+
+def reduced_inertia(params: Parameters, eta: ArrayLike, solver: str = "screw") -> Array:
+    """Reduced inertia M_eta (N, 3, 3) or (3, 3): ``tau_eta = M_eta eta_ddot + ...`` (eq. 49).
+
+    Args:
+        params: The parameter set.
+        eta: (3,) or (N, 3) poses (z, alpha, beta) in m, rad.
+        solver: "screw" (:func:`pru_upr.screw.reduced_inertia`) or "pinocchio"
+            (``pru_upr.model.ClosedLoopModel(params).reduced_inertia``).
+
+    Raises:
+        InputError: Bad shape, non-finite values or an unknown solver.
+        WorkspaceError: A pose is out of reach (the actuator limits are not enforced here).
+        SingularityError: The solver cannot resolve a pose.
+    """
+    _check_solver(solver)
+    e, single = kin.as_batch(eta, "eta")
+    err = kin.first_violation(params.geometry, e, None)
+    if err is not None:
+        raise err
+    M = _raw_reduced_inertia(params, e, solver)
+    return M[0] if single else M
+
+
+# --------------------------------------------------------------------------------------------
+# The indices
+# --------------------------------------------------------------------------------------------
+def _rank2_pinv(J: Array) -> tuple[Array, Array]:
+    """Rank-2 pseudo-inverses (N, 3, 3) of (N, 3, 3) matrices and their singular values (N, 3).
+
+    The third singular value of J~_R and J~_T is zero by the mobility of the mechanism; it is
+    truncated explicitly instead of trusting a relative cut-off.
+    """
+    U, s, Vt = np.linalg.svd(J)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = np.where(s[:, :2] > 0.0, 1.0 / s[:, :2], np.inf)
+    P = np.einsum("nki,nk,njk->nij", Vt[:, :2], inv, U[:, :, :2])
+    return P, s
+
+
+def _ellipse(A: Array) -> tuple[Array, Array, Array]:
+    """Index, semi-axes (columns, longest first) and singular values of ``A = M~ J~^+``."""
+    _, s, Vt = np.linalg.svd(A)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        omega = s[:, 1] / s[:, 0]
+        axes = np.zeros_like(A)
+        axes[:, :, 0] = Vt[:, 1, :] / s[:, 1, None]
+        axes[:, :, 1] = Vt[:, 0, :] / s[:, 0, None]
+    return omega, axes, s
+
+
+def _indices(Jd: Array, Je: Array, M_eta: Array) -> dict[str, Array]:
+    """Every DME quantity for (N,) poses from J_d (N,3,3), J_e (N,6,3), M_eta (N,3,3); never raises.
+
+    Returns arrays with NaN where J_d cannot be inverted, plus the status arrays
+    ``rank_defect`` (N,) = max over R, T of sigma_3 / sigma_1 of J~ and ``degeneracy`` (N,) =
+    min over R, T of sigma_2 / sigma_1 of J~.
+    """
+    n = Jd.shape[0]
+    Jd_inv = np.full_like(Jd, np.nan)
+    good = np.isfinite(Jd).all(axis=(1, 2)) & (np.abs(np.linalg.det(np.where(np.isfinite(Jd), Jd, 0.0))) > 0)
+    if good.any():
+        Jd_inv[good] = np.linalg.inv(Jd[good])
+    fin = good & np.isfinite(M_eta).all(axis=(1, 2))
+    Jd_inv[~fin] = 0.0
+    Mt = np.einsum("nji,njk,nkl->nil", Jd_inv, np.where(fin[:, None, None], M_eta, 0.0), Jd_inv)  # eq. 52
+    Jt = np.einsum("nij,njk->nik", Je, Jd_inv)
+    out: dict[str, Array] = {"actuator_inertia": Mt}
+    rank_defect = np.zeros(n)
+    degeneracy = np.ones(n)
+    for key, rows in (("r", slice(0, 3)), ("t", slice(3, 6))):
+        P, sj = _rank2_pinv(Jt[:, rows])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rank_defect = np.fmax(rank_defect, sj[:, 2] / sj[:, 0])
+            degeneracy = np.fmin(degeneracy, sj[:, 1] / sj[:, 0])
+        A = np.einsum("nij,njk->nik", Mt, np.where(np.isfinite(P), P, 0.0))  # M~ J~^+ (eq. 53)
+        omega, axes, s = _ellipse(A)
+        out[f"omega_{key}"], out[f"axes_{key}"], out[f"sigma_{key}"] = omega, axes, s
+    for name in list(out):
+        out[name][~fin] = np.nan
+    rank_defect[~fin] = np.nan
+    degeneracy[~fin] = np.nan
+    out["rank_defect"] = rank_defect
+    out["degeneracy"] = degeneracy
+    return out
+
+
+def _status(ind: dict[str, Array]) -> NDArray[np.str_]:
+    """Per-pose reason the indices are not usable ("" when they are)."""
+    n = ind["omega_r"].shape[0]
+    reason = np.full(n, "", dtype=object)
+    finite = np.isfinite(ind["omega_r"]) & np.isfinite(ind["omega_t"])
+    reason[~finite] = "numerical"
+    reason[finite & ~(ind["degeneracy"] >= DEGENERATE_RATIO)] = "degenerate"
+    reason[finite & (ind["rank_defect"] > RANK_TOLERANCE)] = "rank"
+    return reason.astype(str)
+
+
+def _evaluate(params: Parameters, eta: Array, solver: str) -> dict[str, Array]:
+    """Masks and indices of a batch (N, 3) of poses; never raises on a bad pose.
+
+    Returns a dict of (N, ...) arrays: every :func:`_indices` field (NaN where masked),
+    ``reachable``, ``mask`` and ``reason``.
+    """
+    n = eta.shape[0]
+    rep = kin.check(params.geometry, eta, params.limits)
+    reachable = np.asarray(rep.reachable, dtype=bool).reshape(n)
+    singular = np.asarray(rep.singular, dtype=bool).reshape(n)
+    reason = np.asarray(rep.reason, dtype=object).reshape(n).copy()
+    reason[singular] = "singular"
+    ok = reachable & ~singular
+    nan = {
+        "omega_r": np.full(n, np.nan), "omega_t": np.full(n, np.nan),
+        "axes_r": np.full((n, 3, 3), np.nan), "axes_t": np.full((n, 3, 3), np.nan),
+        "sigma_r": np.full((n, 3), np.nan), "sigma_t": np.full((n, 3), np.nan),
+        "actuator_inertia": np.full((n, 3, 3), np.nan), "reduced_inertia": np.full((n, 3, 3), np.nan),
+        "rank_defect": np.full(n, np.nan), "degeneracy": np.full(n, np.nan),
+    }  # fmt: skip
+    idx = np.flatnonzero(ok)
+    if idx.size:
+        e = eta[idx]
+        M, refused = _guarded_reduced_inertia(params, e, solver)
+        ind = _indices(kin.actuator_jacobian(params.geometry, e), kin.twist_jacobian(e), M)
+        ind["reduced_inertia"] = M
+        status = _status(ind)
+        status[refused] = "singular"
+        for key, val in ind.items():
+            nan[key][idx] = val
+        reason[idx] = status
+    mask = reason != ""
+    for key in ("omega_r", "omega_t", "axes_r", "axes_t", "sigma_r", "sigma_t"):
+        nan[key][mask] = np.nan
+    nan.update(reachable=reachable, mask=mask, reason=reason.astype(str))
+    return nan
+
+
+def _evaluate_chunked(params: Parameters, eta: Array, solver: str) -> dict[str, Array]:
+    """:func:`_evaluate` in chunks; the screw solver's chunks run in worker threads.
+
+    Everything below is numpy on whole arrays, which releases the GIL, so two threads on two
+    cores roughly halve the time of a 161 x 161 map; chunks of a few thousand poses also keep
+    the solver's (N, 3, 4, 3, 6) temporaries in cache.
+    """
+    n = eta.shape[0]
+    if n <= _CHUNK:
+        return _evaluate(params, eta, solver)
+    starts = range(0, n, _CHUNK)
+
+    def run(i: int) -> dict[str, Array]:
+        return _evaluate(params, eta[i : i + _CHUNK], solver)
+
+    if solver == "screw" and _WORKERS > 1:
+        with ThreadPoolExecutor(max_workers=_WORKERS) as pool:
+            parts = list(pool.map(run, starts))
+    else:
+        parts = [run(i) for i in starts]
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def _readonly(*arrays: Any) -> None:
+    for a in arrays:
+        if isinstance(a, np.ma.MaskedArray):
+            a.data.setflags(write=False)
+            np.ma.getmaskarray(a).setflags(write=False)
+        elif isinstance(a, np.ndarray):
+            a.setflags(write=False)
+
+
+def manipulability(
+    params: Parameters,
+    eta: ArrayLike,
+    solver: str = "screw",
+    *,
+    m_eta: ArrayLike | None = None,
+) -> Manipulability:
+    """Dynamic manipulability indices and ellipsoids of one pose or a batch (eqs. 52-55).
+
+    Args:
+        params: The parameter set (its actuator limits are enforced).
+        eta: (3,) or (N, 3) poses (z, alpha, beta) in m, rad.
+        solver: "screw" or "pinocchio": which model supplies M_eta.
+        m_eta: Optional reduced inertia (3, 3) or (N, 3, 3) to use instead of a solver's
+            (then ``solver`` is reported as "given").
+
+    Returns:
+        A :class:`Manipulability`: scalars and (3, 3) arrays for a single pose.
+
+    Raises:
+        InputError: Bad shapes, non-finite values or an unknown solver.
+        WorkspaceError: A pose is out of reach or outside the actuator limits.
+        SingularityError: A pose is singular (J_d or the wrench matrix; ``kind`` says which),
+            or its DME degenerates (``kind="dme"``: J~_R or J~_T of rank 1, or of rank 3,
+            which the mechanism's mobility rules out).
+    """
+    _check_solver(solver)
+    e, single = kin.as_batch(eta, "eta")
+    g = params.geometry
+    err = kin.first_violation(g, e, params.limits)
+    if err is not None:
+        raise err
+    rep = kin.check(g, e, params.limits)
+    sing = np.atleast_1d(rep.singular)
+    if sing.any():
+        i = int(np.argmax(sing))
+        cj, cw = np.atleast_1d(rep.actuator_condition)[i], np.atleast_1d(rep.parallel_condition)[i]
+        kind, cond = ("actuator", cj) if cj > rep.limit else ("parallel", cw)
+        raise SingularityError(
+            f"sample {i} eta = {np.array2string(e[i], precision=6)} is singular ({kind}: condition number "
+            f"{cond:.3g} > {rep.limit:.3g}); the dynamic manipulability is not defined there",
+            kind=kind,
+            condition_number=float(cond),
+            limit=rep.limit,
+            index=i if not single else None,
+        )
+    if m_eta is None:
+        M = _raw_reduced_inertia(params, e, solver)
+        used = solver
+    else:
+        M = np.array(m_eta, dtype=np.float64)
+        M = np.broadcast_to(M, (e.shape[0], 3, 3)).copy() if M.shape == (3, 3) else M
+        if M.shape != (e.shape[0], 3, 3) or not np.isfinite(M).all():
+            raise InputError(
+                f"m_eta must be finite with shape (3, 3) or ({e.shape[0]}, 3, 3), got {np.shape(m_eta)}",
+                name="m_eta",
+                shape=tuple(np.shape(m_eta)),
+            )
+        used = "given"
+    ind = _indices(kin.actuator_jacobian(g, e), kin.twist_jacobian(e), M)
+    status = _status(ind)
+    if (status != "").any():
+        i = int(np.argmax(status != ""))
+        raise SingularityError(
+            f"sample {i} eta = {np.array2string(e[i], precision=6)}: the DME is not defined ({status[i]}: "
+            f"sigma_2/sigma_1 of J~ = {ind['degeneracy'][i]:.3g}, sigma_3/sigma_1 = {ind['rank_defect'][i]:.3g})",
+            kind="dme",
+            condition_number=float(1.0 / ind["degeneracy"][i]) if ind["degeneracy"][i] > 0 else float("inf"),
+            limit=1.0 / DEGENERATE_RATIO,
+            index=i if not single else None,
+        )
+
+    def out(a: Array) -> Any:
+        return (float(a[0]) if a.ndim == 1 else a[0]) if single else a
+
+    fields = {k: out(ind[k]) for k in ("omega_r", "omega_t", "axes_r", "axes_t", "sigma_r", "sigma_t")}
+    res = Manipulability(
+        **fields,
+        actuator_inertia=out(ind["actuator_inertia"]),
+        reduced_inertia=out(M),
+        eta=out(e.copy()),
+        solver=used,
+    )
+    _readonly(res.axes_r, res.axes_t, res.sigma_r, res.sigma_t, res.actuator_inertia, res.reduced_inertia, res.eta)
+    return res
+
+
+# --------------------------------------------------------------------------------------------
+# Maps
+# --------------------------------------------------------------------------------------------
+def _angles(x: ArrayLike, name: str) -> Array:
+    try:
+        a = np.array(x, dtype=np.float64).reshape(-1) if np.ndim(x) <= 1 else None
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a 1-D array of angles in rad, got {x!r}", name=name) from exc
+    if a is None or a.size == 0 or not np.isfinite(a).all():
+        raise InputError(f"{name} must be a non-empty 1-D array of finite angles in rad", name=name,
+                         shape=tuple(np.shape(x)))  # fmt: skip
+    return a
+
+
+def _height(z: Any) -> float:
+    try:
+        zf = float(z)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"z must be a height in m, got {z!r}", name="z") from exc
+    if not np.isfinite(zf) or zf <= 0.0:
+        raise InputError(f"z must be a finite height above the base (> 0 m), got {z!r}", name="z")
+    return zf
+
+
+def _grid(z: float, alpha: Array, beta: Array) -> Array:
+    A, B = np.meshgrid(alpha, beta, indexing="ij")
+    return np.stack([np.full(A.size, z), A.ravel(), B.ravel()], axis=-1)
+
+
+def dme_map(
+    params: Parameters,
+    z: float,
+    alpha: ArrayLike | None = None,
+    beta: ArrayLike | None = None,
+    solver: str = "screw",
+) -> DmeMap:
+    """omega_T and omega_R over alpha x beta at height z (the paper's Figs. 3 and 4).
+
+    Args:
+        params: The parameter set (its actuator limits bound the workspace).
+        z: Height of the platform centre (m).
+        alpha: (K,) angles (rad); default 161 values over +-40 deg.
+        beta: (L,) angles (rad); default as alpha.
+        solver: "screw" or "pinocchio".
+
+    Returns:
+        A :class:`DmeMap`; unreachable, out-of-limit and singular poses are masked with a reason.
+
+    Raises:
+        InputError: Bad z, angles or solver (never for a pose out of reach).
+    """
+    _check_solver(solver)
+    zf = _height(z)
+    a = _angles(default_angles() if alpha is None else alpha, "alpha")
+    b = _angles(default_angles() if beta is None else beta, "beta")
+    res = _evaluate_chunked(params, _grid(zf, a, b), solver)
+    shape = (a.size, b.size)
+    mask = res["mask"].reshape(shape)
+    om_t = np.ma.masked_array(res["omega_t"].reshape(shape), mask=mask.copy())
+    om_r = np.ma.masked_array(res["omega_r"].reshape(shape), mask=mask.copy())
+    m = DmeMap(
+        z=zf,
+        alpha=a,
+        beta=b,
+        omega_t=om_t,
+        omega_r=om_r,
+        mask=mask,
+        reachable=res["reachable"].reshape(shape),
+        reason=res["reason"].reshape(shape),
+        solver=solver,
+        params_name=params.name,
+    )
+    _readonly(m.alpha, m.beta, m.omega_t, m.omega_r, m.mask, m.reachable, m.reason)
+    logger.info("DME map z = %.3f m: %d x %d poses, %.1f %% with an index", zf, a.size, b.size,
+                100.0 * m.valid_fraction)  # fmt: skip
+    return m
+
+
+def dme_maps(
+    params: Parameters,
+    zs: Sequence[float] = PAPER_HEIGHTS,
+    alpha: ArrayLike | None = None,
+    beta: ArrayLike | None = None,
+    solver: str = "screw",
+    progress: bool | None = None,
+) -> tuple[DmeMap, ...]:
+    """One :func:`dme_map` per height, with a progress bar.
+
+    Args:
+        params: The parameter set.
+        zs: Heights (m); the paper's four by default.
+        alpha: (K,) angles (rad), default 161 values over +-40 deg.
+        beta: (L,) angles (rad), default as alpha.
+        solver: "screw" or "pinocchio".
+        progress: Show a tqdm bar on stderr; ``None`` shows it only when stderr is a terminal.
+
+    Raises:
+        InputError: Bad heights, angles or solver.
+    """
+    from tqdm.auto import tqdm
+
+    heights = [_height(z) for z in np.atleast_1d(np.asarray(zs, dtype=object))]
+    if not heights:
+        raise InputError("zs must list at least one height", name="zs")
+    show = sys.stderr.isatty() if progress is None else bool(progress)
+    bar = tqdm(heights, desc="DME maps", unit="map", disable=not show, file=sys.stderr)
+    return tuple(dme_map(params, z, alpha, beta, solver) for z in bar)
+
+
+# --------------------------------------------------------------------------------------------
+# Statistics against the paper
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class IndexStatistics:
+    """Summary of one index over one map.
+
+    Attributes:
+        maximum: Largest value over the valid poses (None when none is valid).
+        argmax_alpha_deg: alpha (deg) of the maximum.
+        argmax_beta_deg: beta (deg) of the maximum.
+        alpha_asymmetry: max |omega(alpha, beta) - omega(-alpha, beta)| over pairs where both
+            are valid (0 for a map symmetric in alpha); None if the alpha grid is not symmetric.
+        beta_asymmetry: The same with beta -> -beta.
+        collapsed_fraction: Fraction of the valid poses with omega < ``threshold``.
+        collapse_alpha_deg: Smallest |alpha| (deg) with omega < threshold on the line beta = 0
+            (the grid line nearest to it); None if the index stays above along that line.
+        collapse_beta_deg: (largest negative, smallest positive) beta (deg) with omega <
+            threshold on the line alpha = 0; None entries where it stays above.
+        threshold: The collapse threshold.
+    """
+
+    maximum: float | None
+    argmax_alpha_deg: float | None
+    argmax_beta_deg: float | None
+    alpha_asymmetry: float | None
+    beta_asymmetry: float | None
+    collapsed_fraction: float | None
+    collapse_alpha_deg: float | None
+    collapse_beta_deg: tuple[float | None, float | None]
+    threshold: float
+
+
+@dataclass(frozen=True)
+class DmeStatistics:
+    """What the README table reports for one height.
+
+    Attributes:
+        z: Height (m).
+        valid_fraction: Fraction of the grid with an index.
+        omega_t: Statistics of omega_T.
+        omega_r: Statistics of omega_R.
+    """
+
+    z: float
+    valid_fraction: float
+    omega_t: IndexStatistics
+    omega_r: IndexStatistics
+
+
+def _mirror_gap(w: np.ma.MaskedArray, axis_values: Array, axis: int) -> float | None:
+    if not np.allclose(axis_values, -axis_values[::-1], rtol=0.0, atol=1e-12):
+        return None
+    d = np.abs(w - np.flip(w, axis=axis))
+    return None if d.count() == 0 else float(d.max())
+
+
+def _index_statistics(w: np.ma.MaskedArray, m: DmeMap, threshold: float) -> IndexStatistics:
+    if w.count() == 0:
+        return IndexStatistics(None, None, None, None, None, None, None, (None, None), threshold)
+    i, j = np.unravel_index(int(np.ma.argmax(w)), w.shape)
+    ad, bd = m.alpha_deg, m.beta_deg
+    low = (w < threshold).filled(False)
+    j0 = int(np.argmin(np.abs(m.beta)))
+    i0 = int(np.argmin(np.abs(m.alpha)))
+    row = low[:, j0]
+    col = low[i0, :]
+    ca = float(np.min(np.abs(ad[row]))) if row.any() else None
+    neg = col & (bd < 0)
+    pos = col & (bd > 0)
+    cb = (float(np.max(bd[neg])) if neg.any() else None, float(np.min(bd[pos])) if pos.any() else None)
+    return IndexStatistics(
+        maximum=float(w[i, j]),
+        argmax_alpha_deg=float(ad[i]),
+        argmax_beta_deg=float(bd[j]),
+        alpha_asymmetry=_mirror_gap(w, m.alpha, 0),
+        beta_asymmetry=_mirror_gap(w, m.beta, 1),
+        collapsed_fraction=float(low.sum() / w.count()),
+        collapse_alpha_deg=ca,
+        collapse_beta_deg=cb,
+        threshold=threshold,
+    )
+
+
+def dme_statistics(m: DmeMap, threshold: float = COLLAPSE_THRESHOLD) -> DmeStatistics:
+    """Maximum and where, symmetry in alpha and beta, and where the indices collapse, for one map."""
+    return DmeStatistics(
+        z=m.z,
+        valid_fraction=m.valid_fraction,
+        omega_t=_index_statistics(m.omega_t, m, threshold),
+        omega_r=_index_statistics(m.omega_r, m, threshold),
+    )
+
+
+def _fmt(x: float | None, spec: str) -> str:
+    return "-" if x is None else format(x, spec)
+
+
+def statistics_table(stats: Sequence[DmeStatistics]) -> str:
+    """A Markdown table of :func:`dme_statistics` results, one row per height and index."""
+    head = (
+        "| z [m] | index | max | at (alpha, beta) [deg] | max asym. alpha | max asym. beta "
+        "| share < {thr} | collapse |alpha| at beta=0 [deg] | collapse beta at alpha=0 [deg] | valid |"
+    )
+    thr = stats[0].omega_t.threshold if stats else COLLAPSE_THRESHOLD
+    lines = [head.format(thr=thr), "|" + "---|" * 10]
+    for s in stats:
+        for name, st in (("omega_T", s.omega_t), ("omega_R", s.omega_r)):
+            lo, hi = st.collapse_beta_deg
+            lines.append(
+                f"| {s.z:.2f} | {name} | {_fmt(st.maximum, '.3f')} "
+                f"| ({_fmt(st.argmax_alpha_deg, '.1f')}, {_fmt(st.argmax_beta_deg, '.1f')}) "
+                f"| {_fmt(st.alpha_asymmetry, '.1e')} | {_fmt(st.beta_asymmetry, '.3f')} "
+                f"| {_fmt(None if st.collapsed_fraction is None else 100 * st.collapsed_fraction, '.1f')} % "
+                f"| {_fmt(st.collapse_alpha_deg, '.1f')} | {_fmt(lo, '.1f')} / {_fmt(hi, '.1f')} "
+                f"| {100 * s.valid_fraction:.1f} % |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------------------------
+# Figure and CSV
+# --------------------------------------------------------------------------------------------
+def _row_scale(maps: Sequence[DmeMap], key: str) -> float:
+    top = max((float(getattr(m, key).max()) for m in maps if getattr(m, key).count()), default=1.0)
+    return float(min(1.0, max(0.1, np.ceil(top * 10.0 - 1e-9) / 10.0)))
+
+
+def plot_dme_maps(maps: Sequence[DmeMap], title: str | None = None) -> Any:
+    """The paper's Figs. 3 and 4 in one figure: rows omega_T and omega_R, one column per height.
+
+    Filled contours with labelled contour lines, alpha on the horizontal axis and beta on the
+    vertical one (deg), one colour scale per row from 0 to the row's maximum rounded up to 0.1;
+    masked poses are grey and hatched. The figure is a bare :class:`matplotlib.figure.Figure`
+    (Agg canvas, no pyplot state).
+
+    Raises:
+        InputError: No maps.
+    """
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch, Rectangle
+
+    if not maps:
+        raise InputError("plot_dme_maps needs at least one map", name="maps")
+    ncol = len(maps)
+    fig = Figure(figsize=(3.6 * ncol + 1.4, 7.4), layout="constrained")
+    axes = fig.subplots(2, ncol, sharex=True, sharey=True, squeeze=False)
+    letters = "abcdefghijklmnopqrstuvwxyz"
+    rows = (("omega_t", r"$\omega_T$", "translation (eq. 55)"), ("omega_r", r"$\omega_R$", "rotation (eq. 54)"))
+    hatch = {"facecolor": "0.82", "edgecolor": "0.55", "hatch": "////", "linewidth": 0.0}
+    for r, (key, sym, what) in enumerate(rows):
+        vmax = _row_scale(maps, key)
+        levels = np.linspace(0.0, vmax, 21)
+        lines = np.round(np.arange(0.1, vmax + 1e-9, 0.1), 10)
+        cs = None
+        for c, m in enumerate(maps):
+            ax = axes[r, c]
+            a, b = m.alpha_deg, m.beta_deg
+            ax.add_patch(Rectangle((a[0], b[0]), a[-1] - a[0], b[-1] - b[0], zorder=0, **hatch))
+            w = getattr(m, key)
+            if w.count():
+                # rows of the map are alpha: transpose so that alpha runs along x
+                cs = ax.contourf(a, b, w.T, levels=levels, cmap="viridis", extend="neither", zorder=1)
+                if w.count() > 3:
+                    cl = ax.contour(a, b, w.T, levels=lines, colors="k", linewidths=0.6, zorder=2)
+                    ax.clabel(cl, fmt="%.1f", fontsize=7, inline=True)
+                i, j = np.unravel_index(int(np.ma.argmax(w)), w.shape)
+                ax.plot(a[i], b[j], marker="+", color="w", markersize=9, mew=1.6, zorder=3)
+                ax.annotate(f"max {float(w[i, j]):.2f}", (a[i], b[j]), xytext=(4, 4), textcoords="offset points",
+                            color="w", fontsize=7, zorder=3)  # fmt: skip
+            ax.set_xlim(a[0], a[-1])
+            ax.set_ylim(b[0], b[-1])
+            ax.set_title(f"({letters[r * ncol + c]}) {sym}, z = {m.z:.2f} m", fontsize=10)
+            if r == 1:
+                ax.set_xlabel(r"$\alpha$ [deg]")
+            if c == 0:
+                ax.set_ylabel(r"$\beta$ [deg]")
+        if cs is not None:
+            cb = fig.colorbar(cs, ax=list(axes[r, :]), shrink=0.92, pad=0.01)
+            cb.set_label(f"{sym}: {what}")
+            cb.set_ticks(np.round(np.arange(0.0, vmax + 1e-9, 0.1), 10))
+    first = maps[0]
+    fig.suptitle(
+        title
+        or f"Dynamic manipulability indices, parameter set '{first.params_name}', M_eta from the {first.solver} solver",
+        fontsize=11,
+    )
+    fig.legend(
+        handles=[Patch(label="masked: out of reach, outside the actuator limits, or singular", **hatch)],
+        loc="outside lower center",
+        frameon=False,
+        fontsize=9,
+    )
+    return fig
+
+
+CSV_COLUMNS: tuple[str, ...] = ("z", "alpha_deg", "beta_deg", "omega_t", "omega_r", "reachable", "reason")
+
+
+def write_csv(maps: Sequence[DmeMap], path: str | Path) -> Path:
+    """Write every map as rows ``z, alpha_deg, beta_deg, omega_t, omega_r, reachable, reason``.
+
+    Masked poses have empty ``omega_t`` and ``omega_r`` and a non-empty ``reason``.
+    """
+    path = Path(path)
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(CSV_COLUMNS)
+        for m in maps:
+            ot, orr = m.omega_t.filled(np.nan), m.omega_r.filled(np.nan)
+            for i, a in enumerate(m.alpha_deg):
+                for j, b in enumerate(m.beta_deg):
+                    valid = not m.mask[i, j]
+                    w.writerow((
+                        f"{m.z:.6g}", f"{a:.6g}", f"{b:.6g}",
+                        f"{ot[i, j]:.12g}" if valid else "", f"{orr[i, j]:.12g}" if valid else "",
+                        int(m.reachable[i, j]), m.reason[i, j],
+                    ))  # fmt: skip
+    return path
+
+
+class DmeOutputs(NamedTuple):
+    """Files written by :func:`write_dme_outputs`."""
+
+    figure: Path
+    csv: Path
+    statistics: Path
+
+
+def write_dme_outputs(maps: Sequence[DmeMap], out_dir: str | Path, stem: str = "dme") -> DmeOutputs:
+    """Write the figure (PNG), the data (CSV) and the statistics table (Markdown) of some maps.
+
+    Args:
+        maps: The maps, one per height (the figure has one column per map).
+        out_dir: Output folder (created if needed).
+        stem: File name stem: ``<stem>_maps.png``, ``<stem>_maps.csv``, ``<stem>_statistics.md``.
+
+    Returns:
+        The three paths.
+
+    Raises:
+        InputError: No maps.
+        PruUprError: The folder cannot be written (``OSError`` is wrapped).
+    """
+    if not maps:
+        raise InputError("write_dme_outputs needs at least one map", name="maps")
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fig = plot_dme_maps(maps)
+        png = out / f"{stem}_maps.png"
+        fig.savefig(png, dpi=150)
+        csv_path = write_csv(maps, out / f"{stem}_maps.csv")
+        md = out / f"{stem}_statistics.md"
+        md.write_text(statistics_table([dme_statistics(m) for m in maps]), encoding="utf-8")
+    except OSError as exc:
+        raise PruUprError(f"cannot write the DME outputs to {out}: {exc}") from exc
+    logger.info("wrote %s, %s, %s", png, csv_path, md)
+    return DmeOutputs(png, csv_path, md)
+
+
+# --------------------------------------------------------------------------------------------
+# Benchmark and command line
+# --------------------------------------------------------------------------------------------
+def time_map(
+    params: Parameters | None = None,
+    *,
+    z: float = 0.14,
+    samples: int = PAPER_SAMPLES,
+    solver: str = "screw",
+    repeat: int = 3,
+) -> float:
+    """Best wall-clock time (s) of one ``samples x samples`` :func:`dme_map` over ``repeat`` runs."""
+    p = params if params is not None else Parameters.paper()
+    ang = default_angles(samples)
+    dme_map(p, z, ang[:3], ang[:3], solver)  # warm-up: imports, model build
+    best = float("inf")
+    for _ in range(max(1, int(repeat))):
+        t0 = time.perf_counter()
+        dme_map(p, z, ang, ang, solver)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def run_dme(args: argparse.Namespace) -> int:
+    """The ``pru-upr dme`` command: maps at the requested heights, written to ``--out``."""
+    params_file = getattr(args, "params", None)
+    params = Parameters.from_toml(params_file) if params_file else Parameters.paper()
+    ang = default_angles(args.samples, args.range)
+    maps = dme_maps(params, args.z, ang, ang, args.solver, progress=False if args.no_progress else None)
+    paths = write_dme_outputs(maps, args.out)
+    sys.stdout.write(statistics_table([dme_statistics(m) for m in maps]))
+    for p in paths:
+        sys.stdout.write(f"wrote {p}\n")
+    return 0
+
+
+def add_dme_subcommand(
+    subparsers: Any,
+    parents: Sequence[argparse.ArgumentParser] = (),
+    func: Callable[[argparse.Namespace], int] = run_dme,
+) -> argparse.ArgumentParser:
+    """Add ``dme`` to an argparse sub-parser set (``pru-upr dme --z ... --out DIR``).
+
+    Args:
+        subparsers: The object returned by ``ArgumentParser.add_subparsers``.
+        parents: Parent parsers (e.g. the one adding ``--params``).
+        func: The function stored as ``args.func``.
+
+    Returns:
+        The new sub-parser.
+    """
+    s = subparsers.add_parser(
+        "dme", parents=list(parents), help="dynamic manipulability maps (the paper's Figs. 3 and 4)"
+    )
+    s.add_argument("--z", type=float, nargs="+", default=list(PAPER_HEIGHTS), metavar="Z",
+                   help="heights of the platform centre in m (default: %(default)s)")  # fmt: skip
+    s.add_argument("--out", default="out/dme", help="output folder (default: %(default)s)")
+    s.add_argument("--samples", type=int, default=PAPER_SAMPLES, help="samples per angle axis (default: %(default)s)")
+    s.add_argument("--range", type=float, default=PAPER_RANGE_DEG, metavar="DEG",
+                   help="alpha and beta span +-DEG (default: %(default)s)")  # fmt: skip
+    s.add_argument("--solver", choices=SOLVERS, default="screw", help="where M_eta comes from (default: %(default)s)")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=func)
+    return s
