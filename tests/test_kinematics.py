@@ -166,9 +166,26 @@ def test_fk_inverts_ik(robot, z, alpha, beta):
     eta = np.array([z, alpha, beta])
     rep = robot.check(eta)
     assume(rep.reachable and not rep.singular and rep.actuator_condition < 1e4)
+    assume(rep.assembly_mode == rep.paper_mode)
     q = robot.inverse_kinematics(eta)
     back = robot.forward_kinematics(q)
-    assert np.abs(back - eta).max() < FK_ROUND_TRIP, f"eta={eta}, fk={back}"
+    # FK converges to 1e-12 m in q; near a singularity that is worth ||J_d^-1|| times more in eta
+    tol = max(FK_ROUND_TRIP, 2e-12 * np.linalg.norm(np.linalg.inv(robot.actuator_jacobian(eta)), 2))
+    assert np.abs(back - eta).max() < tol, f"eta={eta}, fk={back}"
+
+
+def test_fk_stays_on_the_paper_assembly_mode(robot, params):
+    """Beyond the limb-3 singularity (tan(beta) ~ z / b3) a second pose has the same q: FK returns the paper's."""
+    other = np.array([0.080078125, 0.0, 0.5])
+    rep = robot.check(other)
+    assert rep.reachable and rep.assembly_mode == -rep.paper_mode
+    q = robot.inverse_kinematics(other)
+    back = robot.forward_kinematics(q)
+    assert np.abs(robot.inverse_kinematics(back) - q).max() < 1e-12
+    assert kin.assembly_mode(params.geometry, back) == rep.paper_mode
+    assert abs(back[2] - other[2]) > 1e-3
+    with pytest.raises(pru_upr.ConvergenceError, match="assembly mode"):
+        robot.forward_kinematics(q, eta_guess=other)
 
 
 def test_fk_batch(robot):

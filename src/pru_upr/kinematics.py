@@ -317,14 +317,47 @@ def workspace_violations(
     return r.tree, checks
 
 
-def first_violation(geometry: Geometry, eta: Array, limits: Limits | None) -> WorkspaceError | None:
-    """The error for the first bad sample of a batch, or None when every pose is reachable."""
+def _all_inside(geometry: Geometry, eta: Array, limits: Limits | None, r: Reach) -> bool:
+    """Fast path: True when every sample meets every condition (a few array operations)."""
+    margins = np.concatenate(
+        [
+            np.pi / 2 - np.abs(eta[:, 1:3]),
+            r.radicands,
+            r.anchor_heights,
+            r.limb3_height[:, None],
+        ],
+        axis=1,
+    )
+    if not bool(np.all(margins > 0.0)):
+        return False
+    if limits is None:
+        return True
+    if not bool(np.all((r.q >= limits.actuator_lower) & (r.q <= limits.actuator_upper))):
+        return False
+    for name, (plo, phi) in limits.passive.items():
+        val = r.tree[:, TREE_JOINT_NAMES.index(name)]
+        if not bool(np.all((val >= plo) & (val <= phi))):
+            return False
+    return True
+
+
+def first_violation(
+    geometry: Geometry, eta: Array, limits: Limits | None, r: Reach | None = None
+) -> WorkspaceError | None:
+    """The error for the first bad sample of a batch, or None when every pose is reachable.
+
+    Args:
+        geometry: The robot's lengths.
+        eta: (N, 3) poses.
+        limits: Limits to enforce, or None for reachability alone.
+        r: The :func:`reach` of eta, when the caller has it already.
+    """
+    if _all_inside(geometry, eta, limits, r if r is not None else reach(geometry, eta)):
+        return None
     _, checks = workspace_violations(geometry, eta, limits)
     bad_any = np.zeros(eta.shape[0], dtype=bool)
     for mask, *_ in checks:
         bad_any |= mask
-    if not bad_any.any():
-        return None
     i = int(np.argmax(bad_any))
     for mask, cond, limb, values, limit, desc in checks:
         if mask[i]:
@@ -358,10 +391,11 @@ def inverse_kinematics(geometry: Geometry, eta: ArrayLike, limits: Limits | None
             and the condition.
     """
     e, single = as_batch(eta, "eta")
-    err = first_violation(geometry, e, limits)
+    r = reach(geometry, e)
+    err = first_violation(geometry, e, limits, r)
     if err is not None:
         raise err
-    return _out(reach(geometry, e).q, single)
+    return _out(r.q, single)
 
 
 def joint_positions(geometry: Geometry, eta: ArrayLike, limits: Limits | None = None) -> Array:
@@ -371,10 +405,11 @@ def joint_positions(geometry: Geometry, eta: ArrayLike, limits: Limits | None = 
         WorkspaceError: A pose is out of reach.
     """
     e, single = as_batch(eta, "eta")
-    err = first_violation(geometry, e, limits)
+    r = reach(geometry, e)
+    err = first_violation(geometry, e, limits, r)
     if err is not None:
         raise err
-    return _out(reach(geometry, e).tree, single)
+    return _out(r.tree, single)
 
 
 # --------------------------------------------------------------------------------------------
@@ -593,6 +628,9 @@ class PoseReport:
         parallel_condition: (N,) condition number of the 6x6 wrench matrix.
         singular: (N,) bool, either condition number above ``limit``.
         limit: The condition number taken as singular.
+        assembly_mode: (N,) sign of det J_d; ``paper_mode`` is the paper's (see
+            :func:`assembly_mode`); NaN where unreachable.
+        paper_mode: The sign of the paper's assembly mode for this geometry.
     """
 
     reachable: Array
@@ -602,6 +640,8 @@ class PoseReport:
     parallel_condition: Array
     singular: Array
     limit: float
+    assembly_mode: Array
+    paper_mode: float
 
     @property
     def ok(self) -> bool:
@@ -626,10 +666,13 @@ def check(
     q = np.full((n, 3), np.nan)
     cj = np.full(n, np.inf)
     cw = np.full(n, np.inf)
+    mode = np.full(n, np.nan)
     if ok.any():
         eo = e[ok]
         q[ok] = reach(geometry, eo).q
-        cj[ok] = np.linalg.cond(actuator_jacobian(geometry, eo))
+        Jd = actuator_jacobian(geometry, eo)
+        cj[ok] = np.linalg.cond(Jd)
+        mode[ok] = np.sign(np.linalg.det(Jd))
         cw[ok] = np.linalg.cond(wrench_matrix(geometry, eo))
     singular = ok & ((cj > limit) | (cw > limit))
     rep = PoseReport(
@@ -640,6 +683,8 @@ def check(
         parallel_condition=cw if not single else cw[0],
         singular=singular if not single else singular[0],
         limit=limit,
+        assembly_mode=mode if not single else mode[0],
+        paper_mode=paper_assembly_mode(geometry),
     )
     return rep
 
@@ -665,15 +710,43 @@ def require_regular(geometry: Geometry, eta: Array, limit: float = SINGULAR_COND
 # --------------------------------------------------------------------------------------------
 # Forward kinematics
 # --------------------------------------------------------------------------------------------
+def assembly_mode(geometry: Geometry, eta: ArrayLike) -> Array:
+    """Sign of det J_d (N,): +1 or -1 on either side of the actuator singularity, 0 on it.
+
+    Poses with the same q but opposite signs are different assembly modes of the forward
+    kinematics; the surface det J_d = 0 (for example limb 3 unable to resist a beta rotation,
+    near tan(beta) = z / b3 at alpha = 0) separates them.
+    """
+    e, single = as_batch(eta, "eta")
+    return _out(np.sign(np.linalg.det(actuator_jacobian(geometry, e))), single)
+
+
+def paper_assembly_mode(geometry: Geometry) -> float:
+    """The sign of det J_d of the paper's assembly mode: that of the level pose at half height."""
+    h = 0.5 * min(geometry.l1, geometry.l2)
+    return float(assembly_mode(geometry, np.array([h, 0.0, 0.0])))
+
+
 def _initial_guess(geometry: Geometry, q: Array) -> Array:
-    """A pose near the paper's assembly mode for Newton's method (alpha and beta from q)."""
+    """Starting poses on the paper's assembly mode for Newton's method.
+
+    Level and tilted poses on a coarse grid (z from 20 % to 95 % of the link length, alpha
+    from -0.6 to 0.6 rad, beta = 0, all on the paper's side of the actuator singularity) are
+    tried for every sample at once, and the one whose q is nearest is kept.
+    """
     g = geometry
-    qm = 0.5 * (q[:, 0] + q[:, 1])
-    am = 0.5 * (g.a1 + g.a2)
-    lm = 0.5 * (g.l1 + g.l2)
-    z0 = np.sqrt(np.clip(lm**2 - (qm - am) ** 2, (0.05 * lm) ** 2, None))
-    a0 = np.arctan2(q[:, 0] - q[:, 1], 2.0 * (z0 + np.sqrt(np.clip(lm**2 - z0**2, 0.0, None))) + 1e-12)
-    return np.stack([z0, np.clip(a0, -1.0, 1.0), np.zeros_like(z0)], axis=-1)
+    lm = min(g.l1, g.l2)
+    zs = lm * np.linspace(0.2, 0.95, 8)
+    alphas = np.linspace(-0.6, 0.6, 7)
+    grid = np.stack(np.meshgrid(zs, alphas, [0.0], indexing="ij"), axis=-1).reshape(-1, 3)
+    r = reach(g, grid)
+    valid = (r.radicands > 0).all(axis=1) & (r.anchor_heights > 0).all(axis=1) & (r.limb3_height > 0)
+    valid[valid] &= assembly_mode(g, grid[valid]) == paper_assembly_mode(g)
+    grid, gq = grid[valid], r.q[valid]
+    if grid.shape[0] == 0:
+        return np.tile(np.array([0.5 * lm, 0.0, 0.0]), (q.shape[0], 1))
+    dist = np.abs(q[:, None, :] - gq[None, :, :]).max(axis=-1)
+    return grid[np.argmin(dist, axis=1)]
 
 
 def forward_kinematics(
@@ -687,8 +760,10 @@ def forward_kinematics(
     """Platform coordinates eta from actuated coordinates q by damped Newton (eq. 8 inverted).
 
     Newton's method on ``ik(eta) = q`` with the analytic J_d, with step halving whenever a
-    step would leave the workspace or not reduce the residual, so the iterates stay on the
-    paper's assembly mode. Converges to ``max |ik(eta) - q| <= tol``.
+    step would leave the workspace, cross the actuator singularity det J_d = 0, or not reduce
+    the residual. The iterates stay on the paper's assembly mode (see :func:`assembly_mode`):
+    the same q can also be reached by a pose beyond that singularity, which this function
+    never returns. Converges to ``max |ik(eta) - q| <= tol``.
 
     Args:
         geometry: The robot's lengths.
@@ -722,10 +797,14 @@ def forward_kinematics(
     else:
         eta = np.array(_matching(eta_guess, qq, "eta_guess"))
 
+    mode = paper_assembly_mode(geometry)
+
     def residual(e: Array, target: Array) -> tuple[Array, Array]:
         r = reach(geometry, e)
         ok = (r.radicands > 0).all(axis=1) & (r.anchor_heights > 0).all(axis=1) & (r.limb3_height > 0)
         ok &= (np.abs(e[:, 1]) < 1.5) & (np.abs(e[:, 2]) < 1.5)
+        if ok.any():  # never cross the actuator singularity into another assembly mode
+            ok[ok] &= assembly_mode(geometry, e[ok]) == mode
         res = np.where(ok[:, None], r.q - target, np.inf)
         return res, np.max(np.abs(res), axis=1)
 
@@ -733,7 +812,7 @@ def forward_kinematics(
     if not np.isfinite(norm).all():
         raise ConvergenceError(
             f"forward kinematics: no valid starting pose for sample {int(np.argmax(~np.isfinite(norm)))}; "
-            "pass eta_guess",
+            "pass an eta_guess that is reachable and on the paper's assembly mode",
             residual=float("inf"),
             tolerance=tol,
         )
