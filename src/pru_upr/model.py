@@ -502,9 +502,13 @@ class ClosedLoopModel:
         cost = float(r @ r)
         lam = 1e-6
         it = 0
+        polish = 2  # Gauss-Newton steps taken after reaching tol, while they still lower |r|
         for it in range(1, max_iter + 1):
             if np.max(np.abs(r)) <= tol:
-                return q
+                if polish == 0:
+                    return q
+                polish -= 1
+                lam = 0.0
             Jp = jac[:, free]
             A = Jp.T @ Jp
             step = -np.linalg.solve(A + lam * (np.trace(A) / A.shape[0] + 1e-30) * np.eye(A.shape[0]), Jp.T @ r)
@@ -514,7 +518,9 @@ class ClosedLoopModel:
             cost_t = float(r_t @ r_t)
             if np.isfinite(cost_t) and cost_t < cost:
                 q, r, jac, cost = trial, r_t, jac_t, cost_t
-                lam = max(lam * 0.1, 1e-15)
+                lam = lam * 0.1 if lam > 1e-15 else 0.0
+            elif np.max(np.abs(r)) <= tol:
+                return q
             else:
                 lam *= 10.0
                 if lam > 1e10:
