@@ -5,12 +5,12 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 import pytest
-from tolerances import CLOSURE, REF_ETA, REF_T, REF_TAU, TAU_REFERENCE
 
 from pru_upr import kinematics as kin
 from pru_upr.errors import ConvergenceError, InputError, SingularityError, WorkspaceError
 from pru_upr.model import MOTION_TOLERANCE, ClosedLoopModel
 from pru_upr.trajectory import paper_helix
+from tolerances import CLOSURE, REF_ETA, REF_T, REF_TAU, TAU_REFERENCE
 
 # Tolerances of this file (kept together; candidates for tests/tolerances.py).
 #: Central finite differences of closure residuals and constraint velocities, relative to scale.
