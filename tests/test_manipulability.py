@@ -170,6 +170,7 @@ def test_indices_in_unit_interval_and_cross_checked(params, rng):
         assert np.abs(np.sqrt(lam[:, 1] / lam[:, 2]) - omega).max() < INDEX_CROSS_CHECK
         assert np.abs(np.sqrt(lam[:, 2]) - sigma[:, 0]).max() < INDEX_CROSS_CHECK * sigma[:, 0].max()
         assert (sigma[:, 2] < 1e-12 * sigma[:, 0]).all()
+    assert (r.rank_defect < 1e-13).all()
 
 
 def test_ellipsoid_axes(params, rng):

@@ -13,6 +13,13 @@ moves in the y-z plane, so ``J~_R`` and ``J~_T`` have rank 2 and so have ``M~ J~
 ``omega_R = sigma_R,min / sigma_R,max`` and ``omega_T = sigma_T,min / sigma_T,max``, in (0, 1],
 1 for an isotropic ellipsoid.
 
+Rank 2 is checked, not assumed: each pose's ``J~`` is split into its component in the plane
+its columns span and the component normal to it; the pseudo-inverse is taken in the plane (the
+rank-2 truncation), and a pose whose normal component exceeds :data:`RANK_TOLERANCE` of
+``|J~|`` is refused (maps mask it with reason "rank", :func:`manipulability` raises). The
+mobility of the mechanism makes that component zero; it measures about 1e-16. Within the
+plane everything is 2x2 and in closed form, so no SVD is needed per pose.
+
 The ellipsoids of eq. (53), ``a^T J~^+T M~^T M~ J~^+ a <= 1``, are flat: within the plane of
 feasible accelerations they are ellipses with semi-axes ``v_i / sigma_i`` (``v_i`` the right
 singular vectors of ``M~ J~^+``). :class:`Manipulability` gives them as 3x3 matrices whose
@@ -109,8 +116,11 @@ class Manipulability:
         axes_t: (N, 3, 3) semi-axes of the translational DME (acceleration of the platform
             centre o), m/s^2 per N.
         sigma_r: (N, 3) singular values of ``M~ J~_R^+``, descending (N s^2 / rad); the third
-            is zero to rounding.
+            is zero (the pseudo-inverse is taken at rank 2).
         sigma_t: (N, 3) singular values of ``M~ J~_T^+``, descending (N s^2 / m = kg).
+        rank_defect: (N,) the rank check: the larger over R and T of ``|n^T J~| / |J~|``, n the
+            normal of the plane J~'s columns span (the analogue of sigma_3 / sigma_1 of J~; about
+            1e-16 here, at most :data:`RANK_TOLERANCE` or the pose is refused).
         actuator_inertia: (N, 3, 3) ``M~ = J_d^-T M_eta J_d^-1`` (kg).
         reduced_inertia: (N, 3, 3) ``M_eta`` (kg, kg m, kg m^2 by block).
         eta: (N, 3) the poses (m, rad).
@@ -123,6 +133,7 @@ class Manipulability:
     axes_t: Array
     sigma_r: Array
     sigma_t: Array
+    rank_defect: Any
     actuator_inertia: Array
     reduced_inertia: Array
     eta: Array
@@ -259,63 +270,130 @@ def reduced_inertia(params: Parameters, eta: ArrayLike, solver: str = "screw") -
 # --------------------------------------------------------------------------------------------
 # The indices
 # --------------------------------------------------------------------------------------------
-def _rank2_pinv(J: Array) -> tuple[Array, Array]:
-    """Rank-2 pseudo-inverses (N, 3, 3) of (N, 3, 3) matrices and their singular values (N, 3).
+def _cross(a: Array, b: Array) -> Array:
+    """Cross products of (..., 3) arrays (faster than np.cross for large batches)."""
+    return np.stack(
+        [
+            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
+        ],
+        axis=-1,
+    )
 
-    The third singular value of J~_R and J~_T is zero by the mobility of the mechanism; it is
-    truncated explicitly instead of trusting a relative cut-off.
+
+def _plane(J: Array) -> tuple[Array, Array, Array]:
+    """The plane spanned by the columns of rank-2 matrices J (N, 3, 3).
+
+    Returns:
+        ``(B, rank_defect, degeneracy)``: an orthonormal basis (N, 3, 2) of the plane; the
+        out-of-plane part ``|n^T J| / |J|`` (N,) (zero for rank 2, the analogue of
+        sigma_3 / sigma_1); and sigma_2 / sigma_1 of J (N,) (zero for rank 1).
     """
-    U, s, Vt = np.linalg.svd(J)
+    cols = np.swapaxes(J, 1, 2)  # (N, 3 columns, 3)
+    c = _cross(cols[:, [0, 1, 2]], cols[:, [1, 2, 0]])  # the three column-pair normals
+    k = np.argmax(np.einsum("nki,nki->nk", c, c), axis=1)
+    n = c[np.arange(J.shape[0]), k]
+    nn = np.linalg.norm(n, axis=-1, keepdims=True)
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv = np.where(s[:, :2] > 0.0, 1.0 / s[:, :2], np.inf)
-    P = np.einsum("nki,nk,njk->nij", Vt[:, :2], inv, U[:, :, :2])
-    return P, s
+        n = n / nn
+        # a unit vector normal to n: n x e_j with e_j the axis least aligned with n
+        e = np.eye(3)[np.argmin(np.abs(n), axis=-1)]
+        b1 = _cross(n, e)
+        b1 = b1 / np.linalg.norm(b1, axis=-1, keepdims=True)
+        b2 = _cross(n, b1)
+        B = np.stack([b1, b2], axis=-1)
+        norm = np.sqrt(np.einsum("nij,nij->n", J, J))
+        rank_defect = np.linalg.norm(np.einsum("ni,nij->nj", n, J), axis=-1) / norm
+        K = np.einsum("nia,nij->naj", B, J)  # J = B K (2 x 3), K of full row rank
+        s1, s2 = _singular_values_2(K[:, 0], K[:, 1])
+        degeneracy = s2 / s1
+    return B, rank_defect, degeneracy
 
 
-def _ellipse(A: Array) -> tuple[Array, Array, Array]:
-    """Index, semi-axes (columns, longest first) and singular values of ``A = M~ J~^+``."""
-    _, s, Vt = np.linalg.svd(A)
+def _singular_values_2(g1: Array, g2: Array) -> tuple[Array, Array]:
+    """Singular values (larger, smaller) of the (N, 3, 2) matrices with columns g1, g2 (N, 3).
+
+    From the 2x2 Gram matrix: ``s1^2`` is its larger eigenvalue and ``s1 s2 = |g1 x g2|``
+    (Lagrange's identity), which keeps the small one accurate.
+    """
+    a = np.einsum("ni,ni->n", g1, g1)
+    d = np.einsum("ni,ni->n", g2, g2)
+    b = np.einsum("ni,ni->n", g1, g2)
+    lam1 = 0.5 * (a + d) + np.hypot(0.5 * (a - d), b)
+    s1 = np.sqrt(lam1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        omega = s[:, 1] / s[:, 0]
-        axes = np.zeros_like(A)
-        axes[:, :, 0] = Vt[:, 1, :] / s[:, 1, None]
-        axes[:, :, 1] = Vt[:, 0, :] / s[:, 0, None]
-    return omega, axes, s
+        s2 = np.linalg.norm(_cross(g1, g2), axis=-1) / s1
+    return s1, s2
+
+
+def _ellipse(Mt: Array, J: Array) -> dict[str, Array]:
+    """Index, semi-axes and singular values of ``A = M~ J~^+`` for rank-2 J (eqs. 53-55).
+
+    With the columns of J spanning a plane with orthonormal basis B, ``J = B K`` and
+    ``J^+ = K^+ B^T`` (K is 2x3 of full row rank), so ``A = G B^T`` with ``G = M~ K^+`` (3x2):
+    the nonzero singular values of A are those of G and its right singular vectors are
+    ``B v``, v the eigenvectors of the 2x2 ``G^T G``, all in closed form. The third singular
+    value of A is zero by construction (this is the rank-2 truncation of the pseudo-inverse).
+
+    Returns:
+        ``omega`` (N,), ``axes`` (N, 3, 3), ``sigma`` (N, 3), ``rank_defect`` (N,),
+        ``degeneracy`` (N,).
+    """
+    B, rank_defect, degeneracy = _plane(J)
+    K = np.einsum("nia,nij->naj", B, J)  # (N, 2, 3)
+    KKt = np.einsum("naj,nbj->nab", K, K)
+    det = KKt[:, 0, 0] * KKt[:, 1, 1] - KKt[:, 0, 1] ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = (
+            np.stack([np.stack([KKt[:, 1, 1], -KKt[:, 0, 1]], -1), np.stack([-KKt[:, 1, 0], KKt[:, 0, 0]], -1)], -2)
+            / det[:, None, None]
+        )
+        G = Mt @ (np.swapaxes(K, 1, 2) @ inv)  # M~ K^+, K^+ = K^T (K K^T)^-1
+        g1, g2 = G[..., 0], G[..., 1]
+        s1, s2 = _singular_values_2(g1, g2)
+        # eigenvectors of [[a, b], [b, d]] = G^T G: angle of the larger one
+        a = np.einsum("ni,ni->n", g1, g1)
+        d = np.einsum("ni,ni->n", g2, g2)
+        b = np.einsum("ni,ni->n", g1, g2)
+        th = 0.5 * np.arctan2(2.0 * b, a - d)
+        c, s = np.cos(th), np.sin(th)
+        v1 = B[..., 0] * c[:, None] + B[..., 1] * s[:, None]  # right singular vector of s1
+        v2 = B[..., 1] * c[:, None] - B[..., 0] * s[:, None]  # ... of s2
+        axes = np.zeros_like(J)
+        axes[:, :, 0] = v2 / s2[:, None]  # the longest semi-axis: the smallest singular value
+        axes[:, :, 1] = v1 / s1[:, None]
+        omega = s2 / s1
+    sigma = np.stack([s1, s2, np.zeros_like(s1)], axis=-1)
+    return {"omega": omega, "axes": axes, "sigma": sigma, "rank_defect": rank_defect, "degeneracy": degeneracy}
 
 
 def _indices(Jd: Array, Je: Array, M_eta: Array) -> dict[str, Array]:
     """Every DME quantity for (N,) poses from J_d (N,3,3), J_e (N,6,3), M_eta (N,3,3); never raises.
 
     Returns arrays with NaN where J_d cannot be inverted, plus the status arrays
-    ``rank_defect`` (N,) = max over R, T of sigma_3 / sigma_1 of J~ and ``degeneracy`` (N,) =
-    min over R, T of sigma_2 / sigma_1 of J~.
+    ``rank_defect`` (N,): the larger over R, T of the out-of-plane part of J~ (the analogue of
+    sigma_3 / sigma_1) and ``degeneracy`` (N,): the smaller over R, T of sigma_2 / sigma_1 of J~.
     """
     n = Jd.shape[0]
-    Jd_inv = np.full_like(Jd, np.nan)
-    good = np.isfinite(Jd).all(axis=(1, 2)) & (np.abs(np.linalg.det(np.where(np.isfinite(Jd), Jd, 0.0))) > 0)
-    if good.any():
-        Jd_inv[good] = np.linalg.inv(Jd[good])
-    fin = good & np.isfinite(M_eta).all(axis=(1, 2))
-    Jd_inv[~fin] = 0.0
-    Mt = np.einsum("nji,njk,nkl->nil", Jd_inv, np.where(fin[:, None, None], M_eta, 0.0), Jd_inv)  # eq. 52
-    Jt = np.einsum("nij,njk->nik", Je, Jd_inv)
+    fin = np.isfinite(Jd).all(axis=(1, 2)) & np.isfinite(M_eta).all(axis=(1, 2))
+    Jd0 = np.where(fin[:, None, None], Jd, np.eye(3))
+    fin &= np.abs(np.linalg.det(Jd0)) > 0
+    Jd_inv = np.linalg.inv(np.where(fin[:, None, None], Jd0, np.eye(3)))
+    Mt = np.swapaxes(Jd_inv, 1, 2) @ np.where(fin[:, None, None], M_eta, 0.0) @ Jd_inv  # eq. 52
+    Jt = Je @ Jd_inv
     out: dict[str, Array] = {"actuator_inertia": Mt}
     rank_defect = np.zeros(n)
     degeneracy = np.ones(n)
     for key, rows in (("r", slice(0, 3)), ("t", slice(3, 6))):
-        P, sj = _rank2_pinv(Jt[:, rows])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            rank_defect = np.fmax(rank_defect, sj[:, 2] / sj[:, 0])
-            degeneracy = np.fmin(degeneracy, sj[:, 1] / sj[:, 0])
-        A = np.einsum("nij,njk->nik", Mt, np.where(np.isfinite(P), P, 0.0))  # M~ J~^+ (eq. 53)
-        omega, axes, s = _ellipse(A)
-        out[f"omega_{key}"], out[f"axes_{key}"], out[f"sigma_{key}"] = omega, axes, s
-    for name in list(out):
-        out[name][~fin] = np.nan
-    rank_defect[~fin] = np.nan
-    degeneracy[~fin] = np.nan
+        e = _ellipse(Mt, Jt[:, rows])
+        rank_defect = np.fmax(rank_defect, e["rank_defect"])
+        degeneracy = np.fmin(degeneracy, e["degeneracy"])
+        out[f"omega_{key}"], out[f"axes_{key}"], out[f"sigma_{key}"] = e["omega"], e["axes"], e["sigma"]
     out["rank_defect"] = rank_defect
     out["degeneracy"] = degeneracy
+    for name in out:
+        out[name][~fin] = np.nan
     return out
 
 
@@ -475,7 +553,8 @@ def manipulability(
     def out(a: Array) -> Any:
         return (float(a[0]) if a.ndim == 1 else a[0]) if single else a
 
-    fields = {k: out(ind[k]) for k in ("omega_r", "omega_t", "axes_r", "axes_t", "sigma_r", "sigma_t")}
+    names = ("omega_r", "omega_t", "axes_r", "axes_t", "sigma_r", "sigma_t", "rank_defect")
+    fields = {k: out(ind[k]) for k in names}
     res = Manipulability(
         **fields,
         actuator_inertia=out(ind["actuator_inertia"]),
@@ -764,8 +843,10 @@ def plot_dme_maps(maps: Sequence[DmeMap], title: str | None = None) -> Any:
                     ax.clabel(cl, fmt="%.1f", fontsize=7, inline=True)
                 i, j = np.unravel_index(int(np.ma.argmax(w)), w.shape)
                 ax.plot(a[i], b[j], marker="+", color="w", markersize=9, mew=1.6, zorder=3)
-                ax.annotate(f"max {float(w[i, j]):.2f}", (a[i], b[j]), xytext=(4, 4), textcoords="offset points",
-                            color="w", fontsize=7, zorder=3)  # fmt: skip
+                below = b[j] > 0.5 * (b[0] + b[-1])
+                box = {"boxstyle": "round,pad=0.2", "facecolor": "k", "alpha": 0.5, "linewidth": 0}
+                ax.annotate(f"max {float(w[i, j]):.2f}", (a[i], b[j]), xytext=(6, -13 if below else 5),
+                            textcoords="offset points", color="w", fontsize=7, zorder=4, bbox=box)  # fmt: skip
             ax.set_xlim(a[0], a[-1])
             ax.set_ylim(b[0], b[-1])
             ax.set_title(f"({letters[r * ncol + c]}) {sym}, z = {m.z:.2f} m", fontsize=10)
