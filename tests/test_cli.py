@@ -1,7 +1,7 @@
 import numpy as np
-from tolerances import REF_ETA, REF_Q
 
 from pru_upr.cli import main
+from tolerances import REF_ETA, REF_Q
 
 
 def test_ik_and_fk(capsys):
@@ -34,3 +34,49 @@ def test_params_file(tmp_path, params, capsys):
     (tmp_path / "bad.toml").write_text("nonsense = [")
     assert main(["ik", "--params", str(tmp_path / "bad.toml"), "0.13 0 0"]) == 2
     assert "not valid TOML" in capsys.readouterr().err
+
+
+def test_compare_writes_the_three_files(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    assert main(["compare", "--samples", "61", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "max |delta|" in text and "tau3" in text
+    data = np.loadtxt(out / "compare.csv", delimiter=",", skiprows=1)
+    assert data.shape == (61, 16)
+    assert np.abs(data[:, 7:10] - data[:, 10:13]).max() < 1e-9
+    assert np.abs(data[:, 13:16]).max() < 1e-9
+    png = (out / "forces.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+    html = (out / "compare.html").read_text()
+    assert "<html" in html.lower() and len(html) > 100_000
+
+
+def test_inverse_dynamics_command(tmp_path, capsys):
+    import pru_upr
+
+    traj = pru_upr.paper_helix(samples=31)
+    path = tmp_path / "traj.csv"
+    traj.to_csv(path)
+    results = {}
+    for solver in ("screw", "pinocchio"):
+        out = tmp_path / f"tau_{solver}.csv"
+        assert main(["inverse-dynamics", "--input", str(path), "--solver", solver, "--output", str(out)]) == 0
+        results[solver] = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert results["screw"].shape == (31, 4)
+    assert np.abs(results["screw"] - results["pinocchio"]).max() < 1e-9
+    # a sample out of the workspace is reported by its line in the file
+    lines = path.read_text().splitlines()
+    fields = lines[5].split(",")
+    fields[1] = "0.5"  # z = 0.5 m: the links cannot reach
+    lines[5] = ",".join(fields)
+    path.write_text("\n".join(lines) + "\n")
+    capsys.readouterr()
+    assert main(["inverse-dynamics", "--input", str(path), "--output", str(tmp_path / "x.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "line 6" in err and "limb 1" in err
+
+
+def test_mobility_command(capsys):
+    assert main(["mobility"]) == 0
+    out = capsys.readouterr().out
+    assert "rank of J_c              9" in out and "redundant constraints    3" in out

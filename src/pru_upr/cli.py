@@ -46,7 +46,8 @@ def _floats(text: str, n: int, name: str) -> np.ndarray:
 def _print_kinematics(robot: Robot, traj: Trajectory, every: int) -> None:
     q = robot.inverse_kinematics(traj.eta)
     rep = robot.check(traj.eta)
-    print(f"{'t [s]':>7} {'z [m]':>10} {'alpha':>10} {'beta':>10} {'q1 [m]':>10} {'q2 [m]':>10} {'q3 [m]':>10} {'cond J_d':>9}")
+    head = ("t [s]", "z [m]", "alpha", "beta", "q1 [m]", "q2 [m]", "q3 [m]")
+    print(f"{head[0]:>7} " + " ".join(f"{h:>10}" for h in head[1:]) + f" {'cond J_d':>9}")
     for i in range(0, len(traj), every):
         z, a, b = traj.eta[i]
         print(
@@ -65,22 +66,70 @@ def cmd_kinematics(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    """The main job: the paper helix (eq. 48) through the kinematics, written to --out."""
+    """The main job: eq. (48) through both solvers; a table, compare.csv, forces.png, compare.html."""
+    from pru_upr import compare as cmp
+
     robot = Robot(_params(args))
     traj = paper_helix(samples=args.samples)
-    robot.check_trajectory(traj)
-    _print_kinematics(robot, traj, max(1, len(traj) // 12))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    q = robot.inverse_kinematics(traj.eta)
+    log.info("solving %d samples with both solvers", len(traj))
+    c = cmp.compare(robot, traj)
+    print(c.table())
+    written = [cmp.write_csv(c, out / "compare.csv"), cmp.plot_forces(c, out / "forces.png")]
+    if not args.no_html:
+        from pru_upr import viewer
+
+        log.info("writing the animation")
+        html = viewer.export_html(
+            traj, out / "compare.html", robot.params, forces={"screw": c.tau_screw, "pinocchio": c.tau_pinocchio}
+        )
+        written.append(html)
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
+def cmd_inverse_dynamics(args: argparse.Namespace) -> int:
+    """Actuator forces of a user's trajectory (CSV), with either solver."""
+    from pru_upr.errors import WorkspaceError
+    from pru_upr.trajectory import read_csv
+
+    robot = Robot(_params(args))
+    traj, lines = read_csv(args.input)
+    wrench = _floats(args.wrench, 6, "wrench") if args.wrench else None
+    try:
+        robot.check_trajectory(traj)
+        tau = robot.inverse_dynamics(traj.eta, traj.eta_dot, traj.eta_ddot, solver=args.solver, wrench=wrench)
+    except WorkspaceError as exc:
+        if exc.index is not None:
+            raise WorkspaceError(
+                f"{args.input}: line {lines[exc.index]}: {exc}",
+                limb=exc.limb,
+                condition=exc.condition,
+                value=exc.value,
+                limit=exc.limit,
+                index=exc.index,
+            ) from exc
+        raise
     np.savetxt(
-        out / "kinematics.csv",
-        np.column_stack([traj.t, traj.eta, q]),
+        args.output,
+        np.column_stack([traj.t, tau]),
         delimiter=",",
-        header="t,z,alpha,beta,q1,q2,q3",
+        header="t,tau1,tau2,tau3",
         comments="",
+        fmt="%.17g",
     )
-    print(f"wrote {out / 'kinematics.csv'}")
+    print(f"{len(traj)} samples, solver {args.solver}: max |tau| = {np.abs(tau).max(axis=0)} N")
+    print(f"wrote {args.output}")
+    return 0
+
+
+def cmd_mobility(args: argparse.Namespace) -> int:
+    """The mobility report of the closed-loop model."""
+    robot = Robot(_params(args))
+    eta = _floats(args.eta, 3, "eta") if args.eta else None
+    print(robot.mobility(eta))
     return 0
 
 
@@ -129,10 +178,22 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--rows", type=int, default=13, help="rows to print")
     s.set_defaults(func=cmd_kinematics)
 
-    s = sub.add_parser("compare", parents=[common], help="the paper helix through the model (the main job)")
-    s.add_argument("--samples", type=int, default=601)
-    s.add_argument("--out", default="out/compare", help="output folder")
+    s = sub.add_parser("compare", parents=[common], help="eq. 48 through both solvers (the main job)")
+    s.add_argument("--samples", type=int, default=601, help="samples over 0.6 s (default 601)")
+    s.add_argument("--out", default="out/compare", help="output folder (default out/compare)")
+    s.add_argument("--no-html", action="store_true", help="skip the animation (compare.html)")
     s.set_defaults(func=cmd_compare)
+
+    s = sub.add_parser("inverse-dynamics", parents=[common], help="actuator forces of a trajectory CSV")
+    s.add_argument("--input", required=True, help="trajectory CSV (columns t, z, alpha, beta and rates)")
+    s.add_argument("--solver", choices=("screw", "pinocchio"), default="pinocchio")
+    s.add_argument("--output", required=True, help="CSV to write: t, tau1, tau2, tau3")
+    s.add_argument("--wrench", help="'fx fy fz mx my mz': load on the platform at the tool point (N, N m)")
+    s.set_defaults(func=cmd_inverse_dynamics)
+
+    s = sub.add_parser("mobility", parents=[common], help="mobility report of the loop closures")
+    s.add_argument("--eta", help="'z alpha beta' (default: a level pose at mid height)")
+    s.set_defaults(func=cmd_mobility)
 
     s = sub.add_parser("ik", parents=[common], help="inverse kinematics of one pose")
     s.add_argument("eta", help="'z alpha beta' in m and rad")

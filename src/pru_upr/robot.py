@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as kin
+from pru_upr.errors import InputError
 from pru_upr.parameters import Geometry, Parameters
 
 if TYPE_CHECKING:
@@ -102,7 +103,81 @@ class Robot:
     # Description and models -------------------------------------------------------------------
     @cached_property
     def pinocchio(self) -> Any:
-        """The closed-loop Pinocchio model of this parameter set (built on first use)."""
+        """The closed-loop Pinocchio model (:class:`pru_upr.model.ClosedLoopModel`), built on first use."""
         from pru_upr.model import ClosedLoopModel
 
         return ClosedLoopModel(self.params)
+
+    # Dynamics ---------------------------------------------------------------------------------
+    def inverse_dynamics(
+        self,
+        eta: ArrayLike,
+        eta_dot: ArrayLike,
+        eta_ddot: ArrayLike,
+        solver: str = "pinocchio",
+        wrench: ArrayLike | None = None,
+    ) -> Array:
+        """Actuator forces tau (N) of a platform motion, shape (3,) or (N, 3) like eta.
+
+        Args:
+            eta: Poses (z, alpha, beta) in m and rad, (3,) or (N, 3).
+            eta_dot: Their rates, same shape.
+            eta_ddot: Their accelerations, same shape.
+            solver: ``"pinocchio"`` (RNEA on the URDF tree, projected through the closures) or
+                ``"screw"`` (the paper's screw theory and virtual work, no Pinocchio).
+            wrench: Optional load (fx, fy, fz, mx, my, mz) that the environment applies to the
+                platform at the tool point o', in the fixed frame (N, N m); (6,) or (N, 6).
+
+        Returns:
+            tau, conjugate to q: ``tau . q_dot`` is the power the actuators deliver.
+
+        Raises:
+            InputError: Bad shapes, non-finite values or an unknown solver.
+            WorkspaceError: A pose is out of reach or outside the limits.
+            SingularityError: J_d is singular at a pose.
+        """
+        _check_solver(solver)
+        if solver == "screw":
+            from pru_upr.screw import inverse_dynamics
+
+            return inverse_dynamics(self.params, eta, eta_dot, eta_ddot, wrench)
+        return self.pinocchio.inverse_dynamics(eta, eta_dot, eta_ddot, wrench).tau
+
+    def reactions(
+        self, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike, wrench: ArrayLike | None = None
+    ) -> Any:
+        """Actuator forces and the minimum-norm loop-closure reactions (Pinocchio).
+
+        The virtual-work method eliminates the constraint forces, so only the Pinocchio model
+        yields them; see :meth:`pru_upr.model.ClosedLoopModel.reactions`.
+        """
+        return self.pinocchio.reactions(eta, eta_dot, eta_ddot, wrench)
+
+    def reduced_inertia(self, eta: ArrayLike, solver: str = "screw") -> Array:
+        """M_eta (N, 3, 3): the inertia matrix in eta, from either solver."""
+        _check_solver(solver)
+        if solver == "screw":
+            from pru_upr.screw import reduced_inertia
+
+            return reduced_inertia(self.params, eta)
+        return self.pinocchio.reduced_inertia(eta)
+
+    def mobility(self, eta: ArrayLike | None = None) -> Any:
+        """Tree dof, constraint rows, rank, mobility and redundant directions of the closures."""
+        return self.pinocchio.mobility(eta)
+
+    def simulate(self, eta0: ArrayLike, eta_dot0: ArrayLike | None = None, **kwargs: Any) -> Any:
+        """Forward dynamics with constrained dynamics; see :meth:`pru_upr.model.ClosedLoopModel.simulate`."""
+        return self.pinocchio.simulate(eta0, eta_dot0, **kwargs)
+
+    def manipulability(self, eta: ArrayLike, solver: str = "screw") -> Any:
+        """Dynamic manipulability indices omega_R, omega_T and the ellipsoid axes (section VI)."""
+        _check_solver(solver)
+        from pru_upr.manipulability import manipulability
+
+        return manipulability(self.params, eta, solver=solver)
+
+
+def _check_solver(solver: str) -> None:
+    if solver not in ("screw", "pinocchio"):
+        raise InputError(f"solver must be 'screw' or 'pinocchio', got {solver!r}", name="solver")

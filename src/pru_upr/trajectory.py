@@ -121,43 +121,52 @@ class Trajectory:
             TrajectoryError: Missing file or column, a non-numeric or non-finite entry, or
                 times that do not increase.
         """
-        p = Path(path)
+        return read_csv(path)[0]
+
+
+def read_csv(path: str | Path) -> tuple[Trajectory, list[int]]:
+    """Read a trajectory CSV; also return the file line number of every sample.
+
+    Raises:
+        TrajectoryError: As :meth:`Trajectory.from_csv`.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise TrajectoryError(f"cannot read trajectory file {p}: {exc}") from exc
+    rows = list(csv.reader(io.StringIO(text)))
+    if not rows:
+        raise TrajectoryError(f"{p}: empty file, expected a header {','.join(CSV_COLUMNS)}", line=1)
+    header = [h.strip() for h in rows[0]]
+    missing = [c for c in CSV_COLUMNS if c not in header]
+    if missing:
+        raise TrajectoryError(f"{p}: line 1: header lacks columns {missing}; expected {list(CSV_COLUMNS)}", line=1)
+    idx = [header.index(c) for c in CSV_COLUMNS]
+    values = []
+    lines = []
+    for k, row in enumerate(rows[1:], start=2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        if len(row) != len(header):
+            raise TrajectoryError(f"{p}: line {k}: {len(row)} fields, header has {len(header)}", line=k)
         try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise TrajectoryError(f"cannot read trajectory file {p}: {exc}") from exc
-        rows = list(csv.reader(io.StringIO(text)))
-        if not rows:
-            raise TrajectoryError(f"{p}: empty file, expected a header {','.join(CSV_COLUMNS)}", line=1)
-        header = [h.strip() for h in rows[0]]
-        missing = [c for c in CSV_COLUMNS if c not in header]
-        if missing:
-            raise TrajectoryError(f"{p}: line 1: header lacks columns {missing}; expected {list(CSV_COLUMNS)}", line=1)
-        idx = [header.index(c) for c in CSV_COLUMNS]
-        values = []
-        lines = []
-        for k, row in enumerate(rows[1:], start=2):
-            if not row or all(not c.strip() for c in row):
-                continue
-            if len(row) != len(header):
-                raise TrajectoryError(f"{p}: line {k}: {len(row)} fields, header has {len(header)}", line=k)
-            try:
-                vals = [float(row[i]) for i in idx]
-            except ValueError as exc:
-                raise TrajectoryError(f"{p}: line {k}: not a number ({exc})", line=k) from exc
-            if not all(np.isfinite(vals)):
-                col = CSV_COLUMNS[int(np.argmax(~np.isfinite(vals)))]
-                raise TrajectoryError(f"{p}: line {k}: {col} is not finite", line=k)
-            values.append(vals)
-            lines.append(k)
-        if not values:
-            raise TrajectoryError(f"{p}: no data rows", line=2)
-        a = np.array(values)
-        dt = np.diff(a[:, 0])
-        if (dt <= 0).any():
-            i = int(np.argmax(dt <= 0)) + 1
-            raise TrajectoryError(f"{p}: line {lines[i]}: t = {a[i, 0]} does not increase", line=lines[i], index=i)
-        return cls(a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7:10])
+            vals = [float(row[i]) for i in idx]
+        except ValueError as exc:
+            raise TrajectoryError(f"{p}: line {k}: not a number ({exc})", line=k) from exc
+        if not all(np.isfinite(vals)):
+            col = CSV_COLUMNS[int(np.argmax(~np.isfinite(vals)))]
+            raise TrajectoryError(f"{p}: line {k}: {col} is not finite", line=k)
+        values.append(vals)
+        lines.append(k)
+    if not values:
+        raise TrajectoryError(f"{p}: no data rows", line=2)
+    a = np.array(values)
+    dt = np.diff(a[:, 0])
+    if (dt <= 0).any():
+        i = int(np.argmax(dt <= 0)) + 1
+        raise TrajectoryError(f"{p}: line {lines[i]}: t = {a[i, 0]} does not increase", line=lines[i], index=i)
+    return Trajectory(a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7:10]), lines
 
 
 def _time_jet(t: Array) -> J.Jet:
