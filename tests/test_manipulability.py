@@ -271,7 +271,7 @@ def test_map_masks_instead_of_raising(params):
     m = mm.dme_map(params, z, SMALL, beta)
     assert m.omega_t.shape == (21, 22) and m.reason.shape == (21, 22)
     j = int(np.argmin(np.abs(beta - beta_s)))
-    assert m.mask[10, j] and m.reason[10, j] == "singular" and m.reachable[10, j]
+    assert m.mask[10, j] and m.reason[10, j].startswith("singular (") and m.reachable[10, j]
     assert m.omega_t.mask[10, j] and m.omega_r.mask[10, j]
     others = np.ones_like(m.mask)
     others[10, j] = False
@@ -313,7 +313,7 @@ def test_map_survives_a_solver_that_refuses_poses(params, monkeypatch):
     monkeypatch.setattr(mm, "_raw_reduced_inertia", picky)
     m = mm.dme_map(params, 0.14, SMALL, SMALL[:7])
     refused = SMALL > 0.5
-    assert (m.reason[refused] == "singular").all() and m.mask[refused].all()
+    assert (m.reason[refused] == "singular (solver)").all() and m.mask[refused].all()
     assert not m.mask[~refused].any()
 
 

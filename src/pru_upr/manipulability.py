@@ -156,7 +156,9 @@ class DmeMap:
         reachable: (K, L) True where the pose is inside the workspace and the actuator limits.
         reason: (K, L) str: "" where the index exists, else why not: a workspace condition of
             :func:`pru_upr.kinematics.check` (e.g. "reach (limb 1)", "actuator_limit (limb 2)"),
-            "singular", "degenerate" (a Jacobian of rank 1) or "rank" (rank above 2).
+            "singular (actuator)" (J_d), "singular (parallel)" (the wrench matrix), "singular
+            (solver)" (the inertia solver refused the pose), "degenerate" (J~_R or J~_T of
+            rank 1) or "rank" (rank above 2).
         solver: Which solver supplied M_eta.
         params_name: Name of the parameter set.
     """
@@ -397,15 +399,15 @@ def _indices(Jd: Array, Je: Array, M_eta: Array) -> dict[str, Array]:
     return out
 
 
-def _status(ind: dict[str, Array]) -> NDArray[np.str_]:
-    """Per-pose reason the indices are not usable ("" when they are)."""
+def _status(ind: dict[str, Array]) -> NDArray[np.object_]:
+    """Per-pose reason the indices are not usable ("" when they are), an object array of str."""
     n = ind["omega_r"].shape[0]
     reason = np.full(n, "", dtype=object)
     finite = np.isfinite(ind["omega_r"]) & np.isfinite(ind["omega_t"])
     reason[~finite] = "numerical"
     reason[finite & ~(ind["degeneracy"] >= DEGENERATE_RATIO)] = "degenerate"
     reason[finite & (ind["rank_defect"] > RANK_TOLERANCE)] = "rank"
-    return reason.astype(str)
+    return reason
 
 
 def _evaluate(params: Parameters, eta: Array, solver: str) -> dict[str, Array]:
@@ -419,7 +421,9 @@ def _evaluate(params: Parameters, eta: Array, solver: str) -> dict[str, Array]:
     reachable = np.asarray(rep.reachable, dtype=bool).reshape(n)
     singular = np.asarray(rep.singular, dtype=bool).reshape(n)
     reason = np.asarray(rep.reason, dtype=object).reshape(n).copy()
-    reason[singular] = "singular"
+    actuator = np.asarray(rep.actuator_condition, dtype=float).reshape(n) > rep.limit
+    reason[singular & actuator] = "singular (actuator)"
+    reason[singular & ~actuator] = "singular (parallel)"
     ok = reachable & ~singular
     nan = {
         "omega_r": np.full(n, np.nan), "omega_t": np.full(n, np.nan),
@@ -435,7 +439,7 @@ def _evaluate(params: Parameters, eta: Array, solver: str) -> dict[str, Array]:
         ind = _indices(kin.actuator_jacobian(params.geometry, e), kin.twist_jacobian(e), M)
         ind["reduced_inertia"] = M
         status = _status(ind)
-        status[refused] = "singular"
+        status[refused] = "singular (solver)"
         for key, val in ind.items():
             nan[key][idx] = val
         reason[idx] = status
@@ -450,8 +454,8 @@ def _evaluate_chunked(params: Parameters, eta: Array, solver: str) -> dict[str, 
     """:func:`_evaluate` in chunks; the screw solver's chunks run in worker threads.
 
     Everything below is numpy on whole arrays, which releases the GIL, so two threads on two
-    cores roughly halve the time of a 161 x 161 map; chunks of a few thousand poses also keep
-    the solver's (N, 3, 4, 3, 6) temporaries in cache.
+    cores nearly halve the time of a 161 x 161 map; chunks of a few thousand poses also keep
+    the solvers' per-pose temporaries in cache. Each chunk is still one batched call.
     """
     n = eta.shape[0]
     if n <= _CHUNK:
