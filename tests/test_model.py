@@ -1,6 +1,7 @@
 """The closed-loop Pinocchio model: closures, constrained kinematics, mobility, inverse dynamics."""
 
 import dataclasses
+import time
 
 import numpy as np
 import pinocchio as pin
@@ -112,7 +113,7 @@ def test_configuration_from_actuators_default_guess(cl, rng):
     assert np.array_equal(out[:, list(cl.actuation.idx_q)], q_act)  # actuated joints held
 
 
-@pytest.mark.parametrize("scale", [0.02, 0.1, 0.3])
+@pytest.mark.parametrize("scale", [0.02, 0.1])
 def test_configuration_from_perturbed_guesses(cl, rng, scale):
     eta = random_poses(rng, 8)
     q_tree = cl.tree_configuration(eta)
@@ -123,6 +124,16 @@ def test_configuration_from_perturbed_guesses(cl, rng, scale):
     assert np.abs(out - q_tree).max() <= CONFIGURATION_MATCH, np.abs(out - q_tree).max(axis=1)
     single = cl.configuration_from_actuators(q_act[0], guess=guess[0])
     assert single.shape == (12,) and np.allclose(single, out[0], atol=CONFIGURATION_MATCH)
+
+
+def test_configuration_from_far_guesses_still_closes(cl, rng):
+    """From guesses 0.3 rad off, LM still closes both welds, possibly on another assembly mode."""
+    eta = random_poses(rng, 30)
+    q_act = kin.inverse_kinematics(cl.geometry, eta)
+    guess = cl.tree_configuration(eta) + rng.normal(scale=0.3, size=(30, 12))
+    out = cl.configuration_from_actuators(q_act, guess=guess)
+    assert np.abs(cl.closure_residual(out)).max() <= CLOSURE
+    assert np.array_equal(out[:, list(cl.actuation.idx_q)], q_act)
 
 
 def test_configuration_that_cannot_close(cl):
@@ -335,6 +346,23 @@ def test_singular_pose_raises(cl):
     with pytest.raises(SingularityError) as info:
         cl.inverse_dynamics([0.12, 0.0, 0.5 * (lo + hi)], np.zeros(3), np.zeros(3))
     assert info.value.kind == "actuator" and info.value.condition_number > 1e8
+
+
+def test_speed_against_one_rnea(cl, helix):
+    """Inverse dynamics of 601 samples costs at most 15 RNEA calls per sample (best of 3)."""
+    args = (helix.eta, helix.eta_dot, helix.eta_ddot)
+    m = cl.motion(*(a[300] for a in args))
+    d = cl.model.createData()
+    per_sample, per_rnea = np.inf, np.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        cl.inverse_dynamics(*args)
+        t1 = time.perf_counter()
+        for _ in range(1000):
+            pin.rnea(cl.model, d, m.q, m.v, m.a)
+        t2 = time.perf_counter()
+        per_sample, per_rnea = min(per_sample, (t1 - t0) / 601), min(per_rnea, (t2 - t1) / 1000)
+    assert per_sample <= 15 * per_rnea, (per_sample, per_rnea)
 
 
 def test_results_are_read_only(cl):

@@ -913,7 +913,12 @@ class ClosedLoopModel:
         e0, single = kin.as_batch(eta0, "eta0")
         if not single:
             raise InputError("simulate takes one initial pose of shape (3,)", name="eta0", shape=e0.shape)
-        ed0 = np.zeros(3) if eta_dot0 is None else kin.as_batch(eta_dot0, "eta_dot0")[0][0]
+        ed0 = np.zeros(3)
+        if eta_dot0 is not None:
+            ed, one = kin.as_batch(eta_dot0, "eta_dot0")
+            if not one:
+                raise InputError("eta_dot0 must have shape (3,)", name="eta_dot0", shape=ed.shape)
+            ed0 = ed[0]
         self._check_settings(duration, dt, mu, iterations, baumgarte)
         if tau is not None and controller is not None:
             raise InputError("give either tau or controller, not both", name="controller")
