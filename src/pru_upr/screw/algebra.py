@@ -30,8 +30,6 @@ Array = NDArray[np.float64]
 DELTA: Array = np.block([[np.zeros((3, 3)), np.eye(3)], [np.eye(3), np.zeros((3, 3))]])
 DELTA.setflags(write=False)
 
-_I1 = np.array([1, 2, 0])
-_I2 = np.array([2, 0, 1])
 # skew(a)[i, j] = _SKEW_SIGN[i, j] * a[_SKEW_INDEX[i, j]]
 _SKEW_INDEX = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])
 _SKEW_SIGN = np.array([[0.0, -1.0, 1.0], [1.0, 0.0, -1.0], [-1.0, 1.0, 0.0]])
@@ -39,15 +37,36 @@ _SKEW_SIGN = np.array([[0.0, -1.0, 1.0], [1.0, 0.0, -1.0], [-1.0, 1.0, 0.0]])
 _SMALL_ANGLE = 1e-4
 
 
-def cross(a: ArrayLike, b: ArrayLike) -> Array:
-    """Cross product over the last axis, broadcasting (..., 3) x (..., 3) -> (..., 3).
+def _halves(x: Array, axis: int) -> tuple[Array, Array]:
+    """Primary and dual parts (views) of 6-vectors laid along ``axis``."""
+    if axis == 0:
+        return x[:3], x[3:]
+    if axis == -1 or axis == x.ndim - 1:
+        return x[..., :3], x[..., 3:]
+    y = np.moveaxis(x, axis, 0)
+    return np.moveaxis(y[:3], 0, axis), np.moveaxis(y[3:], 0, axis)
 
-    Written with index permutations rather than :func:`numpy.cross`, which costs several
-    times more per call on small arrays.
+
+def cross(a: ArrayLike, b: ArrayLike, axis: int = -1) -> Array:
+    """Cross product of 3-vectors laid along ``axis``, broadcasting the other axes.
+
+    ``axis=0`` suits the samples-last layout the solvers use internally ((3, ..., N) arrays,
+    long contiguous rows); the default suits batch-first (..., 3) arrays. Written out by
+    components, which costs less per call than :func:`numpy.cross`.
     """
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
-    return a[..., _I1] * b[..., _I2] - a[..., _I2] * b[..., _I1]
+    if axis != 0:
+        a = np.moveaxis(a, axis, 0)
+        b = np.moveaxis(b, axis, 0)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    np.multiply(a[1], b[2], out=out[0])
+    out[0] -= a[2] * b[1]
+    np.multiply(a[2], b[0], out=out[1])
+    out[1] -= a[0] * b[2]
+    np.multiply(a[0], b[1], out=out[2])
+    out[2] -= a[1] * b[0]
+    return out if axis == 0 else np.moveaxis(out, 0, axis)
 
 
 def skew(a: ArrayLike) -> Array:
@@ -75,43 +94,49 @@ def pitch(screw: ArrayLike) -> Array:
     return np.where(ss > 0.0, np.einsum("...i,...i->...", s[..., :3], s[..., 3:]) / safe, np.inf)
 
 
-def reciprocal_product(a: ArrayLike, b: ArrayLike) -> Array:
-    """Klein form (reciprocal product) of two screws, ``a^T Delta b`` (eq. 21), shape (...,).
+def reciprocal_product(a: ArrayLike, b: ArrayLike, axis: int = -1) -> Array:
+    """Klein form (reciprocal product) of two screws, ``a^T Delta b`` (eq. 21).
 
     For a wrench ``F = (f; m)`` and a twist ``V = (omega; v)`` referred to the same point this
-    is the power ``f . v + m . omega``. It is symmetric in its arguments.
+    is the power ``f . v + m . omega``. It is symmetric in its arguments. The 6-vectors lie
+    along ``axis``; that axis is summed away.
     """
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
-    return np.einsum("...i,...i->...", a[..., :3], b[..., 3:]) + np.einsum(
-        "...i,...i->...", a[..., 3:], b[..., :3]
-    )
+    a1, a2 = _halves(a, axis)
+    b1, b2 = _halves(b, axis)
+    ax = axis if axis >= 0 else max(a.ndim, b.ndim) + axis
+    return np.sum(a1 * b2 + a2 * b1, axis=ax)
 
 
-def twist_bracket(a: ArrayLike, b: ArrayLike) -> Array:
+def twist_bracket(a: ArrayLike, b: ArrayLike, axis: int = -1) -> Array:
     """Lie bracket of two twists (eq. 6): ``[a, b] = (w_a x w_b; w_a x v_b - w_b x v_a)``.
 
     ``[V, S]`` is the rate of change of a screw ``S`` carried by a body of twist ``V``, both in
     the fixed frame (eqs. 29-31). The bracket is antisymmetric and satisfies the Jacobi identity.
-    Shapes (..., 6) x (..., 6) -> (..., 6), broadcasting.
+    6-vectors along ``axis`` (last by default), other axes broadcast.
     """
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
-    wa, va, wb, vb = a[..., :3], a[..., 3:], b[..., :3], b[..., 3:]
-    return np.concatenate([cross(wa, wb), cross(wa, vb) - cross(wb, va)], axis=-1)
+    wa, va = _halves(a, axis)
+    wb, vb = _halves(b, axis)
+    return np.concatenate([cross(wa, wb, axis), cross(wa, vb, axis) - cross(wb, va, axis)], axis=axis)
 
 
-def wrench_bracket(twist: ArrayLike, wrench: ArrayLike) -> Array:
+def wrench_bracket(twist: ArrayLike, wrench: ArrayLike, axis: int = -1) -> Array:
     """Rate of change of a wrench ``(f; m)`` carried by a body of twist ``(omega; v)``.
 
-    ``d/dt (f; m) = (omega x f; omega x m + v x f)``: the same formula as :func:`twist_bracket`,
-    because both are line vectors in (direction; moment) form. It is the co-adjoint action with
-    the sign that keeps the power invariant: ``F . [V, S] + [V, F]_w . S = 0``.
+    ``d/dt (f; m) = (omega x f; omega x m + v x f)``. In these Pluecker coordinates this is the
+    same formula as ``twist_bracket(V, F)``: the Klein form is invariant under the bracket, so the
+    co-adjoint action on wrenches coincides with the adjoint action on twists, and
+    ``F . [V, S] + wrench_bracket(V, F) . S = 0`` (power is frame-invariant). Kept as its own
+    function so that code says which of the two it means.
     """
     t = np.asarray(twist, dtype=np.float64)
     f = np.asarray(wrench, dtype=np.float64)
-    w, v, ff, mm = t[..., :3], t[..., 3:], f[..., :3], f[..., 3:]
-    return np.concatenate([cross(w, ff), cross(w, mm) + cross(v, ff)], axis=-1)
+    w, v = _halves(t, axis)
+    ff, mm = _halves(f, axis)
+    return np.concatenate([cross(w, ff, axis), cross(w, mm, axis) + cross(v, ff, axis)], axis=axis)
 
 
 def ad(twist: ArrayLike) -> Array:
@@ -125,26 +150,31 @@ def ad(twist: ArrayLike) -> Array:
     return out
 
 
-def transport_twist(twist: ArrayLike, r: ArrayLike) -> Array:
+def transport_twist(twist: ArrayLike, r: ArrayLike, axis: int = -1) -> Array:
     """Refer a twist to another point (eq. 5, corrected).
 
     ``v_P = v_O + omega x r_{P/O}`` with ``r_{P/O} = P - O``. The paper's eq. (5) prints
     ``D(V_O) x r_{P/O}`` (the linear part crossed with r), a misprint: the primary (angular)
-    part must be crossed. Shapes (..., 6) and (..., 3) -> (..., 6).
+    part must be crossed, as the paper itself does in eqs. (16), (28) and (30).
+    Shapes (..., 6) and (..., 3) -> (..., 6) (components along ``axis``).
     """
     t = np.asarray(twist, dtype=np.float64)
-    return np.concatenate([t[..., :3], t[..., 3:] + cross(t[..., :3], r)], axis=-1)
+    w, v = _halves(t, axis)
+    v = v + cross(w, r, axis)
+    return np.concatenate([np.broadcast_to(w, v.shape), v], axis=axis)
 
 
-def transport_wrench(wrench: ArrayLike, r: ArrayLike) -> Array:
+def transport_wrench(wrench: ArrayLike, r: ArrayLike, axis: int = -1) -> Array:
     """Refer a wrench ``(f; m_O)`` to the point ``P = O + r``: ``m_P = m_O - r x f``."""
-    w = np.asarray(wrench, dtype=np.float64)
-    return np.concatenate([w[..., :3], w[..., 3:] - cross(r, w[..., :3])], axis=-1)
+    x = np.asarray(wrench, dtype=np.float64)
+    f, m = _halves(x, axis)
+    m = m - cross(r, f, axis)
+    return np.concatenate([np.broadcast_to(f, m.shape), m], axis=axis)
 
 
-def line_screw(axis: ArrayLike, point: ArrayLike) -> Array:
-    """Zero-pitch screw ``(s; r x s)`` of a line along ``axis`` through ``point`` (eqs. 1-2)."""
-    s = np.asarray(axis, dtype=np.float64)
+def line_screw(axis_direction: ArrayLike, point: ArrayLike) -> Array:
+    """Zero-pitch screw ``(s; r x s)`` of a line along ``axis_direction`` through ``point`` (eqs. 1-2)."""
+    s = np.asarray(axis_direction, dtype=np.float64)
     r = np.asarray(point, dtype=np.float64)
     s, r = np.broadcast_arrays(s, r)
     return np.concatenate([s, cross(r, s)], axis=-1)

@@ -1,7 +1,7 @@
 """Inverse dynamics of the 2PRU-UPR robot by screw theory and virtual work (paper sections IV-V).
 
-The data flow is parameters -> :mod:`pru_upr.kinematics` (platform pose, q, platform twist and
-acceleration) -> this module. Nothing here imports Pinocchio.
+The data flow is parameters -> :mod:`pru_upr.kinematics` (q, platform pose, platform twist
+Jacobian and its rate) -> this module. Nothing here imports Pinocchio.
 
 Steps (equation numbers are the paper's):
 
@@ -17,35 +17,52 @@ Steps (equation numbers are the paper's):
 
    Each gives a 6x4 limb Jacobian ``J_i`` (eqs. 17-18) with ``J_i theta_dot_i = V_p``, the
    platform twist referred to O.
-2. Passive and active joint rates (eq. 19). ``J_i`` is 6x4 and the system is consistent, so it
-   is solved exactly through the 4x4 normal equations (the paper writes an inverse of a 6x4
-   matrix). The same pseudo-inverse gives the joint rates per unit ``eta_dot``,
-   ``H_i = J_i^+ J_e``.
-3. Actuation by reciprocal screws (eqs. 20-22): the unit force along limb i through A_i is
-   reciprocal to every non-actuated joint screw of that limb, so
-   ``q_dot_i = $_i Delta V_p / ($_i Delta S_i^q)`` and ``J_d = diag(1/($_i Delta S_i^q)) J_s^T Delta J_e``
-   (the paper's eq. 22 writes ``J_s^T Delta J_i J_w^i``, which is the same product once
-   ``J_i J_w^i = V_p``). The paper's eq. (23), ``J_w^i = (J_s^T Delta J_i)^-1 q_dot``, inverts a
-   3x4 matrix; what is meant, and what is computed, is ``theta_dot_i = J_i^+ J_e J_d^-1 q_dot``,
-   whose matrix is the influence coefficients G of eqs. (24)-(25).
-4. Centroid partial screws (eqs. 26-28): the twist of each body per unit actuator rate. The
-   transport in eq. (28), ``D(S) + theta(S) x r``, is the correct one (unlike eq. 5).
+2. Joint rates (eq. 19). ``J_i`` is 6x4 and the system is consistent (V_p lies in each limb's
+   twist space), so the paper's "inverse" must be a left inverse. It is built in closed form by
+   reciprocal screws, the paper's own device of eqs. (20)-(21) applied to every joint: for each
+   joint k a wrench ``Y_k`` reciprocal to the limb's other joints gives
+   ``theta_dot_k = Y_k Delta V_p / (Y_k Delta S_k)``. For limb 1 (limb 2 alike):
+
+   - the slider: the force along the link through A1 (the actuation wrench, eq. 20);
+   - the R joint at B1: a vertical force through A1 (reciprocal to the U joint at A1 and, being
+     perpendicular to y, to the slider);
+   - the U joint's second axis v: the couple along v (reciprocal to every x axis and to P);
+   - the U joint's first axis: the couple along x measures the sum of the two x rates, from
+     which the R rate is subtracted.
+
+   For limb 3: the couple along x (first U axis); a force through A3 along d3 x v (second U
+   axis, reciprocal to the x axis at B3, to P and to the R joint at A3); the force along the
+   limb (P, eq. 20); the couple along v gives the sum of the two v rates. No matrix is
+   inverted; ``Y^T Delta J_i = I_4`` holds to rounding (a test checks it).
+3. Actuation (eqs. 20-22): ``q_dot_i = $_i Delta V_p / ($_i Delta S_i^q)`` with ``$_i`` the unit
+   force along limb i, so ``J_d = diag(1/($_i Delta S_i^q)) J_s^T Delta J_e`` (the paper's eq.
+   22 writes ``J_s^T Delta J_i J_w^i``, the same product once ``J_i J_w^i = V_p``). The paper's
+   eq. (23), ``J_w^i = (J_s^T Delta J_i)^-1 q_dot``, inverts a 3x4 matrix; what is meant, and what
+   is computed, is ``theta_dot_i = J_i^+ J_e J_d^-1 q_dot``, whose matrix is the influence
+   coefficients G of eqs. (24)-(25).
+4. Centroid partial screws (eqs. 26-28): the twist of each body per unit rate. The transport in
+   eq. (28), ``D(S) + theta(S) x r``, is the correct one (unlike eq. 5).
 5. Accelerations (eqs. 29-36): body accelerations are time derivatives of twists referred to O,
    ``(omega_dot; a_O - omega x v_O)``; a joint screw's derivative is ``[V_{k-1}, S_k]`` (eq. 6),
-   the sum of those terms along a limb is ``S_L`` (eq. 31), and the passive joint accelerations
-   follow from ``J_i theta_ddot_i = A_p - S_L^i`` (eq. 32), again solved exactly.
+   the sum of those terms along a limb is ``S_L`` (eq. 31), and the joint accelerations follow
+   from ``J_i theta_ddot_i = A_p - S_L^i`` (eq. 32) with the same left inverse.
 6. Wrenches (eqs. 38-41) on slider_1, link_1, slider_2, link_2, cylinder_3, piston_3 and the
-   platform, and the actuator forces by virtual work (eqs. 45-47):
-   ``tau_j = -sum_b F_b . S_b^j``. The crosses of the U joints are massless and omitted.
+   platform, and generalized forces by virtual work (eqs. 45-47), ``tau_j = -sum_b F_b . S_b^j``.
+   The sums are formed per unit eta_dot (``tau_eta``) and mapped by ``tau = J_d^-T tau_eta``,
+   which is eq. (47) with the partial screws per unit q_dot (``S_b^eta J_d^-1``). The crosses of
+   the U joints are massless and left out.
 
-Where the paper is ambiguous, :doc:`the conventions <conventions>` decide: the platform twist of
-eq. (11) is replaced by that of :func:`pru_upr.kinematics.twist_jacobian`; the paper's "link 3"
-is ``cylinder_3`` (frame at B3, z along B3 -> A3, y along v) and the sliding block at A3 is
+Where the paper is ambiguous, the package conventions decide: the platform twist of eq. (11) is
+replaced by that of :func:`pru_upr.kinematics.twist_jacobian`; the paper's "link 3" is
+``cylinder_3`` (frame at B3, z along B3 -> A3, y along v) and the sliding block at A3 is
 ``piston_3`` (massless in the paper set, but supported).
 
-Conventions of the results: ``tau`` is conjugate to ``q`` (``tau . q_dot`` is the actuator
-power); ``tau1 > 0`` pushes slider 1 toward +y, ``tau2 > 0`` pushes slider 2 toward -y, ``tau3 > 0``
-extends limb 3.
+Results: ``tau`` is conjugate to ``q`` (``tau . q_dot`` is the actuator power); ``tau1 > 0`` pushes
+slider 1 toward +y, ``tau2 > 0`` pushes slider 2 toward -y, ``tau3 > 0`` extends limb 3.
+
+Implementation note: internally every array has the samples on its last axis ((6, 12, N) joint
+screws, (3, 7, N) centroids ...), so that each numpy call runs over long contiguous rows; the
+public functions take and return batch-first arrays.
 """
 
 from __future__ import annotations
@@ -60,40 +77,39 @@ from pru_upr import kinematics as K
 from pru_upr.errors import InputError, SingularityError
 from pru_upr.parameters import BODY_NAMES, Parameters
 from pru_upr.screw.algebra import cross, twist_bracket
-from pru_upr.screw.dynamics import body_wrenches, generalized_forces
 
 Array = NDArray[np.float64]
 
 #: Bodies that carry inertia, in the order of every (N, 7, ...) body array of this module.
 BODIES: tuple[str, ...] = BODY_NAMES
 
-#: Condition number (Frobenius estimate) of J_d beyond which a pose is called singular.
+#: Frobenius condition number of J_d beyond which a pose is called singular.
 ACTUATOR_CONDITION_LIMIT: float = K.SINGULAR_CONDITION
-#: Condition number (Frobenius estimate) of a limb's normal matrix J_i^T W J_i beyond which
-#: its joint rates are not determined to working precision (about cond(J_i)^2).
-LIMB_CONDITION_LIMIT: float = 1e12
 
-# --- the joint layout, TREE_JOINT_NAMES order -------------------------------------------------
-_EX, _EY = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
-# axis_k = _AXIS_CONST[k] + _AXIS_V[k] v + _AXIS_D3[k] d3
-_AXIS_CONST = np.array([_EY, _EX, _EX, 0 * _EX, -_EY, -_EX, -_EX, 0 * _EX, _EX, 0 * _EX, 0 * _EX, 0 * _EX])
-_AXIS_V = np.array([0, 0, 0, 1, 0, 0, 0, -1, 0, 1, 0, 1], dtype=float)[:, None]
-_AXIS_D3 = np.array([0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0], dtype=float)[:, None]
-# point of joint k: row of the (N, 6, 3) array [B1, B2, B3, A1, A2, A3]
-_POINT = np.array([0, 0, 3, 3, 1, 1, 4, 4, 2, 2, 5, 5])
-_PRISMATIC = np.array([1, 0, 0, 0, 1, 0, 0, 0, 0, 0, 1, 0], dtype=float)[:, None]
-_REVOLUTE = 1.0 - _PRISMATIC
-#: Index of the actuated joint in each limb's 4 joints (q1, q2, q3).
-_ACTUATED_IN_LIMB = np.array([0, 0, 2])
-#: Tree joint whose child is each body (slider_1 ... piston_3); the platform is handled apart.
+# --- layout of the 12 tree joints (TREE_JOINT_NAMES order) ------------------------------------
+_EX, _EY, _EZ = np.eye(3)
+#: Revolute joints, and the column of the (3, 7, N) point array [B1, B2, B3, A1, A2, A3, p]
+#: holding a point of each one's axis.
+_REVOLUTE = np.array([1, 2, 3, 5, 6, 7, 8, 9, 11])
+_REVOLUTE_POINT = np.array([0, 3, 3, 1, 4, 4, 2, 2, 5])
+_LIMB = np.repeat(np.arange(3), 4)
+#: Tree index of q1, q2, q3.
+_ACTUATED = np.array(K.ACTUATED_INDICES)
+# --- the dual basis of reciprocal wrenches (module docstring, step 2) --------------------------
+#: Joints whose reciprocal wrench is a force: slider_1 (d1 through A1), link_1 (e_z through A1),
+#: slider_2 (d2 through A2), link_2 (e_z through A2), u_3b (d3 x v through A3), piston_3 (d3
+#: through A3). The others get a unit couple along their own axis.
+_FORCE_JOINTS = np.array([0, 1, 4, 5, 9, 10])
+_FORCE_POINT = np.array([3, 3, 4, 4, 5, 5])
+# a couple along an axis measures the sum of that axis's rates: subtract the other joint's rate
+_SUM_JOINT = np.array([2, 6, 11])
+_SUM_MINUS = np.array([1, 5, 9])
+# --- bodies -----------------------------------------------------------------------------------
+#: Tree joint whose child is each limb body (slider_1, link_1, slider_2, link_2, cylinder_3, piston_3).
 _BODY_JOINT = np.array([0, 1, 4, 5, 9, 10])
-# body frames: x axis = _X_CONST + coefficients; origins: rows of [B1, B2, B3, A1, A2, A3, p]
+# body frame origins: columns of [B1, B2, B3, A1, A2, A3, p]
 _BODY_ORIGIN = np.array([0, 0, 1, 1, 2, 5, 6])
-
-
-def _weights(length: float) -> Array:
-    """Row weights of the limb normal equations: angular rows 1, linear rows 1/L^2."""
-    return np.array([1.0, 1.0, 1.0, length**-2, length**-2, length**-2])
+_SWAP = np.array([3, 4, 5, 0, 1, 2])  # x[_SWAP] = Delta x
 
 
 @dataclass(frozen=True)
@@ -114,10 +130,14 @@ class ScrewSolution:
         actuator_jacobian: (N, 3, 3) J_d = dq/deta from reciprocal screws (eqs. 20-22).
         twist_jacobian: (N, 6, 3) J_e referred to O: platform twist at O per unit eta_dot.
         limb_jacobians: (N, 3, 6, 4) J_i, columns the joint screws of limb i (eqs. 17-18).
+        limb_left_inverses: (N, 3, 4, 6) rows ``Y_k^T Delta / (Y_k Delta S_k)``: joint rates of
+            limb i are ``limb_left_inverses[:, i] @ V_p`` (eq. 19).
         actuation_wrenches: (N, 3, 6) unit wrenches $_i along each limb through A_i (eq. 20).
         joint_rates: (N, 12) tree joint rates (eq. 19).
         joint_accelerations: (N, 12) tree joint accelerations (eq. 32).
         influence: (N, 3, 4, 3) G: limb-i joint rates per unit q_dot (eqs. 24-25).
+        platform_twist: (N, 6) platform twist referred to O (eq. 16).
+        platform_acceleration: (N, 6) platform acceleration referred to O (eq. 29).
         body_twists: (N, 7, 6) twists of the bodies.
         body_accelerations: (N, 7, 6) accelerations ``(omega_dot; a_O - omega x v_O)`` (eq. 29).
         centroids: (N, 7, 3) centroid positions (m).
@@ -134,10 +154,13 @@ class ScrewSolution:
     actuator_jacobian: Array
     twist_jacobian: Array
     limb_jacobians: Array
+    limb_left_inverses: Array
     actuation_wrenches: Array
     joint_rates: Array
     joint_accelerations: Array
     influence: Array
+    platform_twist: Array
+    platform_acceleration: Array
     body_twists: Array
     body_accelerations: Array
     centroids: Array
@@ -149,150 +172,175 @@ class ScrewSolution:
 # Inputs
 # ---------------------------------------------------------------------------------------------
 def _matching(x: ArrayLike, n: int, name: str, width: int = 3) -> Array:
+    """Validate (width,) or (n, width) and return it samples-last, (width, n)."""
     a, _ = K.as_batch(x, name, width)
-    if a.shape[0] == 1 and n > 1:
-        return np.broadcast_to(a, (n, width))
     if a.shape[0] != n:
-        raise InputError(f"{name} has {a.shape[0]} samples but eta has {n}", name=name, shape=a.shape)
-    return a
+        if a.shape[0] != 1:
+            raise InputError(f"{name} has {a.shape[0]} samples but eta has {n}", name=name, shape=a.shape)
+        return np.broadcast_to(a.T, (width, n))
+    return a.T
 
 
-def _out(a: Array, single: bool) -> Array:
-    return a[0] if single else a
+def _batch_first(a: Array, single: bool) -> Array:
+    """Samples-last (..., N) -> batch-first (N, ...), dropping N for a single pose."""
+    b = np.moveaxis(a, -1, 0)
+    return b[0] if single else b
 
 
 # ---------------------------------------------------------------------------------------------
-# Geometry and screws
+# Geometry (from pru_upr.kinematics) and screws, samples last
 # ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class _Pose:
-    p: Array  # (N, 3) platform centre
-    R: Array  # (N, 3, 3) platform axes u, v, w as columns
-    q: Array  # (N, 3)
-    points: Array  # (N, 7, 3) rows B1, B2, B3, A1, A2, A3, p
-    d: Array  # (N, 3, 3) unit limb directions B_i -> A_i as rows
+class _Geometry:
+    q: Array  # (3, N)
+    p: Array  # (3, N) platform centre
+    R: Array  # (3, 3, N) platform axes u, v, w as columns
+    points: Array  # (3, 7, N) columns B1, B2, B3, A1, A2, A3, p
+    d: Array  # (3, 3, N) unit limb directions B_i -> A_i as columns
 
 
-def _pose(params: Parameters, eta: Array, enforce_limits: bool) -> _Pose:
-    """Platform pose, q and the joint centres, from :mod:`pru_upr.kinematics` (eqs. 7-8)."""
+def _geometry(params: Parameters, eta: Array, enforce_limits: bool) -> _Geometry:
+    """q, platform pose and joint centres (eqs. 7-8) from :mod:`pru_upr.kinematics`.
+
+    Raises:
+        WorkspaceError: A pose is out of reach (or outside the limits, when enforced).
+    """
     g = params.geometry
-    q = K.inverse_kinematics(g, eta, params.limits if enforce_limits else None)
+    q = K.inverse_kinematics(g, eta, params.limits if enforce_limits else None).T
     p, R = K.platform_pose(eta)
-    u, v = R[..., 0], R[..., 1]
+    p, R = p.T, R.transpose(1, 2, 0)
     n = eta.shape[0]
-    points = np.empty((n, 7, 3))
-    points[:, :3] = K.base_points(g, q)
-    points[:, 3] = p + g.a1 * v
-    points[:, 4] = p - g.a2 * v
-    points[:, 5] = p + g.a3 * u
-    points[:, 6] = p
-    diff = points[:, 3:6] - points[:, :3]
-    d = diff / np.array([g.l1, g.l2, 1.0])[:, None]
-    d[:, 2] /= q[:, 2:3]
-    return _Pose(p=p, R=R, q=q, points=points, d=d)
+    pts = np.zeros((3, 7, n))
+    pts[1, 0] = q[0]
+    pts[1, 1] = -q[1]
+    pts[0, 2] = g.b3
+    # A1 = p + a1 v, A2 = p - a2 v, A3 = p + a3 u
+    pts[:, 3] = p + g.a1 * R[:, 1]
+    pts[:, 4] = p - g.a2 * R[:, 1]
+    pts[:, 5] = p + g.a3 * R[:, 0]
+    pts[:, 6] = p
+    d = pts[:, 3:6] - pts[:, 0:3]
+    d[:, 0] /= g.l1
+    d[:, 1] /= g.l2
+    d[:, 2] /= q[2]
+    return _Geometry(q=q, p=p, R=R, points=pts, d=d)
 
 
-def _joint_screws(pose: _Pose) -> Array:
-    """The 12 tree joint screws in the fixed frame (eq. 13 and its analogues), (N, 12, 6)."""
-    v = pose.R[:, None, :, 1]
-    axes = _AXIS_CONST + _AXIS_V * v + _AXIS_D3 * pose.d[:, None, 2]
-    pts = pose.points[:, _POINT]
-    return np.concatenate([axes * _REVOLUTE, cross(pts, axes) * _REVOLUTE + axes * _PRISMATIC], axis=-1)
+def _joint_screws(geo: _Geometry) -> Array:
+    """The 12 tree joint screws in the fixed frame (eq. 13 and its analogues), (6, 12, N).
+
+    Axes: ``e_y``, ``e_x``, ``e_x``, ``v`` (limb 1); ``-e_y``, ``-e_x``, ``-e_x``, ``-v`` (limb 2);
+    ``e_x``, ``v``, ``d3``, ``v`` (limb 3). Prismatic joints (0, 4, 10) are ``(0; axis)``, the
+    others ``(s; r x s)`` with r a point of the axis.
+    """
+    n = geo.p.shape[-1]
+    v = geo.R[:, 1]
+    S = np.zeros((6, 12, n))
+    S[0, [1, 2, 8]] = 1.0
+    S[0, [5, 6]] = -1.0
+    S[:3, [3, 9, 11]] = v[:, None]
+    S[:3, 7] = -v
+    S[4, 0] = 1.0
+    S[4, 4] = -1.0
+    S[3:, 10] = geo.d[:, 2]
+    S[3:, _REVOLUTE] = cross(geo.points[:, _REVOLUTE_POINT], S[:3, _REVOLUTE], axis=0)
+    return S
 
 
-def _body_frames(pose: _Pose, params: Parameters) -> tuple[Array, Array]:
-    """Body orientations (N, 7, 3, 3) and centroids (N, 7, 3) (conventions, section 3)."""
-    n = pose.p.shape[0]
-    u, v, w = pose.R[..., 0], pose.R[..., 1], pose.R[..., 2]
-    d1, d2, d3 = pose.d[:, 0], pose.d[:, 1], pose.d[:, 2]
-    x3 = cross(v, d3)
-    X = np.empty((n, 7, 3))
-    Z = np.empty((n, 7, 3))
-    X[:, 0:2] = _EX
-    X[:, 2:4] = -_EX
-    X[:, 4] = x3
-    X[:, 5] = x3
-    X[:, 6] = u
-    Z[:, 0] = Z[:, 2] = (0.0, 0.0, 1.0)
-    Z[:, 1] = d1
-    Z[:, 3] = d2
-    Z[:, 4] = d3
-    Z[:, 5] = d3
-    Z[:, 6] = w
-    Rb = np.stack([X, cross(Z, X), Z], axis=-1)
-    com = _inertia_table(params)[1]
-    c = pose.points[:, _BODY_ORIGIN] + np.einsum("nbij,bj->nbi", Rb, com)
-    return Rb, c
+def _left_inverses(geo: _Geometry, S: Array) -> Array:
+    """Rows ``Y_k^T Delta / (Y_k Delta S_k)`` of the limb left inverses (eq. 19), (6, 12, N).
+
+    Column k, dotted with a platform twist V referred to O, gives joint k's rate; it is stored
+    with Delta already applied, so that the reciprocal product is a plain dot product. See the
+    module docstring for the wrenches Y_k. The couples are unit vectors along their own joint's
+    axis, so their denominators are 1.
+    """
+    n = S.shape[-1]
+    v, d = geo.R[:, 1], geo.d
+    force = np.empty((3, 6, n))
+    force[:, [0, 2, 5]] = d
+    force[:, [1, 3]] = _EZ[:, None, None]
+    force[:, 4] = cross(d[:, 2], v, axis=0)
+    L = np.zeros((6, 12, n))  # L[:3] pairs with angular velocity, L[3:] with linear velocity
+    L[0, [2, 8]] = 1.0
+    L[0, 6] = -1.0
+    L[:3, [3, 11]] = v[:, None]
+    L[:3, 7] = -v
+    moment = cross(geo.points[:, _FORCE_POINT], force, axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        den = np.einsum("ikn,ikn->kn", moment, S[:3, _FORCE_JOINTS]) + np.einsum(
+            "ikn,ikn->kn", force, S[3:, _FORCE_JOINTS]
+        )
+        L[:3, _FORCE_JOINTS] = moment / den
+        L[3:, _FORCE_JOINTS] = force / den
+    L[:, _SUM_JOINT] -= L[:, _SUM_MINUS]
+    return L
+
+
+def _platform_screws(geo: _Geometry, Je: Array) -> Array:
+    """J_e referred to O, (6, 3, N): twist at O per unit (z_dot, alpha_dot, beta_dot)."""
+    # v_O = v_o + omega x (O - p) = v_o + p x omega (eq. 5, corrected)
+    JeO = Je.copy()
+    JeO[3:] += cross(geo.p[:, None], Je[:3], axis=0)
+    return JeO
 
 
 def _inertia_table(params: Parameters) -> tuple[Array, Array, Array]:
     """Masses (7,), centroids in the body frames (7, 3) and principal moments (7, 3)."""
     bodies = params.bodies.items()
-    mass = np.array([b.mass for _, b in bodies])
-    com = np.array([b.com for _, b in bodies])
-    moments = np.array([b.moments for _, b in bodies])
-    return mass, com, moments
+    return (
+        np.array([b.mass for _, b in bodies]),
+        np.array([b.com for _, b in bodies]),
+        np.array([b.moments for _, b in bodies]),
+    )
 
 
-def _platform_screws(pose: _Pose, eta: Array) -> Array:
-    """J_e referred to O, as 3 twists per unit (z_dot, alpha_dot, beta_dot): (N, 3, 6)."""
-    Je = np.swapaxes(K.twist_jacobian(eta), 1, 2)
-    # v_O = v_o + omega x (O - p) (eq. 5, corrected)
-    return np.concatenate([Je[..., :3], Je[..., 3:] + cross(pose.p[:, None, :], Je[..., :3])], axis=-1)
+def _body_frames(geo: _Geometry, com: Array) -> tuple[Array, Array]:
+    """Body orientations (3, 3, 7, N) (columns x, y, z) and centroids (3, 7, N).
 
-
-def _limb_pinv(S4: Array, length: float) -> Array:
-    """Pseudo-inverses (N, 3, 4, 6) of the limb Jacobians, weighted normal equations (eq. 19).
-
-    ``J_i^+ = (J_i^T W J_i)^-1 J_i^T W``. The limb systems are consistent (the platform twist
-    lies in each limb's twist space), so any positive weight W gives the exact solution; W
-    only balances the angular rows (1) against the linear ones (1/L^2) for conditioning.
-
-    Raises:
-        SingularityError: A limb Jacobian loses rank (the limb is at a serial singularity).
+    Frames of the conventions, section 3: slider_1 fixed axes at B1; link_1 x = e_x, z along
+    B1 -> A1; slider_2 the fixed axes turned by pi about z at B2; link_2 x = -e_x, z along
+    B2 -> A2; cylinder_3 at B3 and piston_3 at A3 with z along B3 -> A3, y = v; the platform
+    at o with axes u, v, w. In every frame y = z x x.
     """
-    Wt = _weights(length)
-    SW = S4 * Wt
-    Nm = SW @ np.swapaxes(S4, -1, -2)
-    try:
-        Ninv = np.linalg.inv(Nm)
-    except np.linalg.LinAlgError:
-        Ninv = np.full_like(Nm, np.inf)
-    cond = np.sqrt(np.einsum("nlij,nlij->nl", Nm, Nm) * np.einsum("nlij,nlij->nl", Ninv, Ninv))
-    bad = ~(cond <= LIMB_CONDITION_LIMIT)
-    if bad.any():
-        i, limb = (int(x) for x in np.argwhere(bad)[0])
-        raise SingularityError(
-            f"sample {i}: the Jacobian of limb {limb + 1} has lost rank (normal-matrix condition "
-            f"{cond[i, limb]:.3g} > {LIMB_CONDITION_LIMIT:.3g}); its joint rates are not determined",
-            kind="actuator",
-            condition_number=float(cond[i, limb]),
-            limit=LIMB_CONDITION_LIMIT,
-            index=i,
-        )
-    return Ninv @ SW
+    n = geo.p.shape[-1]
+    X = np.empty((3, 7, n))
+    Z = np.empty((3, 7, n))
+    X[:, 0:2] = _EX[:, None, None]
+    X[:, 2:4] = -_EX[:, None, None]
+    X[:, 4:6] = cross(geo.R[:, 1], geo.d[:, 2], axis=0)[:, None]
+    X[:, 6] = geo.R[:, 0]
+    Z[:, 0] = Z[:, 2] = _EZ[:, None]
+    Z[:, 1] = geo.d[:, 0]
+    Z[:, 3] = geo.d[:, 1]
+    Z[:, 4:6] = geo.d[:, 2][:, None]
+    Z[:, 6] = geo.R[:, 2]
+    Rb = np.stack([X, cross(Z, X, axis=0), Z], axis=1)
+    c = geo.points[:, _BODY_ORIGIN] + np.einsum("ijbn,bj->ibn", Rb, com)
+    return Rb, c
 
 
-def _actuation(pose: _Pose, S: Array, Je_O: Array) -> tuple[Array, Array, Array]:
-    """Unit actuation wrenches, J_d from reciprocal screws (eqs. 20-22), and J_d^-1.
+def _inertia_times(Rb: Array, moments: Array, x: Array) -> Array:
+    """``I x`` with ``I = R diag(moments) R^T`` (eq. 38), x of shape (3, ..., 7, N)."""
+    local = np.einsum("ijbn,i...bn->j...bn", Rb, x)
+    local *= moments.T.reshape((3,) + (1,) * (x.ndim - 3) + (7, 1))
+    return np.einsum("ijbn,j...bn->i...bn", Rb, local)
 
-    Returns:
-        ``(W, Jd, Jd_inv)``: (N, 3, 6), (N, 3, 3), (N, 3, 3).
 
-    Raises:
-        SingularityError: J_d is (numerically) singular.
-    """
-    d = pose.d
-    W = np.concatenate([d, cross(pose.points[:, 3:6], d)], axis=-1)
-    # $_i Delta S_i^q: the actuated screws are (0; e_y), (0; -e_y), (0; d3)
-    den = np.stack([d[:, 0, 1], -d[:, 1, 1], np.ones(d.shape[0])], axis=-1)
-    Jd = (np.einsum("nri,nji->nrj", W[..., :3], Je_O[..., 3:])
-          + np.einsum("nri,nji->nrj", W[..., 3:], Je_O[..., :3])) / den[..., None]  # fmt: skip
-    try:
-        Jd_inv = np.linalg.inv(Jd)
-    except np.linalg.LinAlgError:
-        Jd_inv = np.full_like(Jd, np.inf)
-    cond = np.sqrt(np.einsum("nij,nij->n", Jd, Jd) * np.einsum("nij,nij->n", Jd_inv, Jd_inv))
+def _inverse3(M: Array) -> tuple[Array, Array]:
+    """Inverse (3, 3, N) of 3x3 matrices (3, 3, N) by the adjugate, and Frobenius condition numbers."""
+    rows = M.transpose(1, 0, 2)  # (components, row, N)
+    C = cross(rows[:, [1, 2, 0]], rows[:, [2, 0, 1]], axis=0)  # C[:, i] = r_{i+1} x r_{i+2}
+    det = np.einsum("in,in->n", rows[:, 0], C[:, 0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = C / det
+        cond = np.sqrt(np.einsum("ijn,ijn->n", M, M) * np.einsum("ijn,ijn->n", inv, inv))
+    return inv, cond
+
+
+def _check_actuator(Jd: Array) -> Array:
+    """J_d^-1 (3, 3, N), raising SingularityError at the first sample where J_d is singular."""
+    inv, cond = _inverse3(Jd)
     bad = ~(cond <= ACTUATOR_CONDITION_LIMIT)
     if bad.any():
         i = int(np.argmax(bad))
@@ -304,7 +352,39 @@ def _actuation(pose: _Pose, S: Array, Je_O: Array) -> tuple[Array, Array, Array]
             limit=ACTUATOR_CONDITION_LIMIT,
             index=i,
         )
-    return W, Jd, Jd_inv
+    return inv
+
+
+@dataclass(frozen=True)
+class _Velocity:
+    geo: _Geometry
+    Je: Array  # (6, 3, N) platform twist (omega; v_o) per unit eta_dot, v_o at o
+    S: Array  # (6, 12, N) joint screws
+    L: Array  # (6, 12, N) left-inverse rows, Delta applied
+    JeO: Array  # (6, 3, N)
+    H: Array  # (12, 3, N) joint rates per unit eta_dot
+    Pb: Array  # (6, 7, 3, N) body partial screws per unit eta_dot, at O
+    Jd_inv: Array  # (3, 3, N)
+
+
+def _velocity_level(params: Parameters, e: Array, enforce_limits: bool) -> _Velocity:
+    """Screws, left inverses, J_d and the partial screws (eqs. 13, 17-28), samples last."""
+    geo = _geometry(params, e, enforce_limits)
+    S = _joint_screws(geo)
+    L = _left_inverses(geo, S)
+    Je = np.ascontiguousarray(K.twist_jacobian(e).transpose(1, 2, 0))
+    JeO = _platform_screws(geo, Je)
+    H = np.einsum("ikn,ijn->kjn", L, JeO)
+    Jd_inv = _check_actuator(H[_ACTUATED])  # J_d: rows of H for q1, q2, q3 (eqs. 21-22)
+    # partial screws (eqs. 26-28): each limb body moves with the joints before it in its limb
+    Pb = np.empty((6, 7, 3, e.shape[0]))
+    Pb[:, :6] = S[:, _BODY_JOINT, None] * H[None, _BODY_JOINT]
+    Pb[:, 1] += Pb[:, 0]  # link_1 = slider_1 + link_1_joint
+    Pb[:, 3] += Pb[:, 2]  # link_2 = slider_2 + link_2_joint
+    Pb[:, 4] += S[:, 8, None] * H[None, 8]  # cylinder_3 = u_3a + u_3b
+    Pb[:, 5] += Pb[:, 4]  # piston_3 = cylinder_3 + piston_3_joint
+    Pb[:, 6] = JeO
+    return _Velocity(geo=geo, Je=Je, S=S, L=L, JeO=JeO, H=H, Pb=Pb, Jd_inv=Jd_inv)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -318,81 +398,94 @@ def _solve(
     wrench: ArrayLike | None,
     full: bool,
     enforce_limits: bool,
-) -> tuple[dict[str, Any], bool]:
+) -> tuple[dict[str, Array], bool]:
     e, single = K.as_batch(eta, "eta")
     n = e.shape[0]
     ed = _matching(eta_dot, n, "eta_dot")
     edd = _matching(eta_ddot, n, "eta_ddot")
-    pose = _pose(params, e, enforce_limits)
-    g = params.geometry
+    vel = _velocity_level(params, e, enforce_limits)
+    geo, S, L, JeO, H, Pb = vel.geo, vel.S, vel.L, vel.JeO, vel.H, vel.Pb
 
-    # 1-2. screws, limb Jacobians, joint rates (eqs. 13, 17-19)
-    S = _joint_screws(pose)
-    S4 = S.reshape(n, 3, 4, 6)
-    Jp = _limb_pinv(S4, g.l1)  # (N, 3, 4, 6)
-    Je_O = _platform_screws(pose, e)  # (N, 3, 6)
-    H = np.einsum("nlki,nji->nlkj", Jp, Je_O)  # joint rates per unit eta_dot (N, 3, 4, 3)
-    rates = np.einsum("nlkj,nj->nlk", H, ed)
+    # joint rates (eq. 19); platform twist and acceleration, at o from the kinematics, then at O:
+    # V_O = (w; v_o + p x w) (eq. 16) and A_O = d/dt V_O = (w_dot; a_o + p x w_dot + v_o x w) (eq. 29)
+    rates = np.einsum("kjn,jn->kn", H, ed)
+    Je = vel.Je
+    Jed = K.twist_jacobian_dot(e, ed.T).transpose(1, 2, 0)
+    Vo = np.einsum("ijn,jn->in", Je, ed)
+    A_O = np.einsum("ijn,jn->in", Je, edd) + np.einsum("ijn,jn->in", Jed, ed)
+    px = cross(np.stack([geo.p, Vo[3:]], axis=1), np.stack([A_O[:3], Vo[:3]], axis=1), axis=0)
+    A_O[3:] += px[:, 0] + px[:, 1]
 
-    # platform twist and acceleration referred to O (eqs. 16, 29)
-    Je = K.twist_jacobian(e)
-    Vo = np.einsum("nij,nj->ni", Je, ed)  # (omega; v_o)
-    Ao = np.einsum("nij,nj->ni", Je, edd) + np.einsum("nij,nj->ni", K.twist_jacobian_dot(e, ed), ed)
-    pw = cross(pose.p[:, None, :], np.stack([Vo[:, :3], Ao[:, :3]], axis=1))
-    V_O = np.concatenate([Vo[:, :3], Vo[:, 3:] + pw[:, 0]], axis=-1)
-    A_O = np.concatenate([Ao[:, :3], Ao[:, 3:] + pw[:, 1] - cross(Vo[:, :3], Vo[:, 3:])], axis=-1)
-
-    # 5. accelerations: Lie-bracket terms along each limb (eqs. 29-32)
-    Sr = S4 * rates[..., None]
-    Vl = np.cumsum(Sr, axis=2)
-    Bk = np.zeros_like(Sr)
-    Bk[:, :, 1:] = twist_bracket(Vl[:, :, :-1], Sr[:, :, 1:])  # [V_{k-1}, S_k theta_dot_k]
+    # body twists (eqs. 15-17, 27) and the twists carrying each limb's joints 2-4
+    Vb = np.einsum("ibjn,jn->ibn", Pb, ed)
+    Sr = S * rates
+    parent = np.empty((6, 3, 3, n))
+    parent[:, 0, :2] = Vb[:, 0:2]  # slider_1, link_1
+    parent[:, 1, :2] = Vb[:, 2:4]  # slider_2, link_2
+    parent[:, 0, 2] = Vb[:, 1] + Sr[:, 2]  # cross_1
+    parent[:, 1, 2] = Vb[:, 3] + Sr[:, 6]  # cross_2
+    parent[:, 2, 0] = Sr[:, 8]  # cross_3
+    parent[:, 2, 1:] = Vb[:, 4:6]  # cylinder_3, piston_3
+    # Lie-bracket terms [V_{k-1}, S_k theta_dot_k] (eqs. 29-31), S_L, joint accelerations (eq. 32)
+    Bk = twist_bracket(parent, Sr.reshape(6, 3, 4, n)[:, :, 1:], axis=0)
     S_L = Bk.sum(axis=2)
-    accs = np.einsum("nlki,nli->nlk", Jp, A_O[:, None, :] - S_L)
-    Al = np.cumsum(S4 * accs[..., None] + Bk, axis=2)
+    accs = np.einsum("ilkn,iln->lkn", L.reshape(6, 3, 4, n), A_O[:, None] - S_L).reshape(12, n)
+    # body accelerations: A_k = sum over its joints of S theta_ddot + bracket term
+    Ab = np.empty((6, 7, n))
+    Ab[:, :6] = S[:, _BODY_JOINT] * accs[_BODY_JOINT]
+    Ab[:, 1] += Ab[:, 0] + Bk[:, 0, 0]
+    Ab[:, 3] += Ab[:, 2] + Bk[:, 1, 0]
+    Ab[:, 4] += S[:, 8] * accs[8] + Bk[:, 2, 0]
+    Ab[:, 5] += Ab[:, 4] + Bk[:, 2, 1]
+    Ab[:, 6] = A_O
+    V_O = Vb[:, 6]
 
-    # bodies: twists, accelerations, partial screws per unit eta_dot (eqs. 26-28), all at O
-    Vb = np.concatenate([Vl.reshape(n, 12, 6)[:, _BODY_JOINT], V_O[:, None]], axis=1)
-    Ab = np.concatenate([Al.reshape(n, 12, 6)[:, _BODY_JOINT], A_O[:, None]], axis=1)
-    Pl = np.cumsum(H[..., None] * S4[..., None, :], axis=2).reshape(n, 12, 3, 6)
-    Pb = np.concatenate([Pl[:, _BODY_JOINT], Je_O[:, None]], axis=1)  # (N, 7, 3, 6)
-
-    # 6. wrenches (eqs. 38-41) and virtual work (eqs. 45-47)
-    mass, _, moments = _inertia_table(params)
-    Rb, c = _body_frames(pose, params)
-    inertia = np.einsum("nbij,bj,nbkj->nbik", Rb, moments, Rb)
-    F = body_wrenches(mass, inertia, Vb, Ab, c, params.gravity)
+    # wrenches (eqs. 38-41), at the centroids then carried to O
+    mass, com, moments = _inertia_table(params)
+    Rb, c = _body_frames(geo, com)
+    w, wd = Vb[:3], Ab[:3]
+    wc = cross(np.stack([w, wd], axis=1), c[:, None], axis=0)
+    v_c = Vb[3:] + wc[:, 0]
+    Iw = _inertia_times(Rb, moments, np.stack([w, wd], axis=1))
+    wx = cross(w[:, None], np.stack([v_c, Iw[:, 0]], axis=1), axis=0)  # omega x v_c, omega x I omega
+    a_c = Ab[3:] + wc[:, 1] + wx[:, 0]
+    F = np.empty((6, 7, n))
+    F[:3] = mass[:, None] * (np.asarray(params.gravity)[:, None, None] - a_c)
+    F[3:] = cross(c, F[:3], axis=0) - Iw[:, 1] - wx[:, 1]
     if wrench is not None:
-        Fe = _matching(wrench, n, "wrench", width=6)
-        tool = pose.p + g.H * pose.R[..., 2]
-        F[:, 6, :3] += Fe[:, :3]
-        F[:, 6, 3:] += Fe[:, 3:] + cross(tool, Fe[:, :3])
-    tau_eta = generalized_forces(F, np.swapaxes(Pb, -1, -2))
+        We = _matching(wrench, n, "wrench", width=6)
+        tool = geo.p + params.geometry.H * geo.R[:, 2]
+        F[:3, 6] += We[:3]
+        F[3:, 6] += We[3:] + cross(tool, We[:3], axis=0)
 
-    W, Jd, Jd_inv = _actuation(pose, S, Je_O)
-    tau = np.einsum("nji,nj->ni", Jd_inv, tau_eta)  # tau = J_d^-T tau_eta (eq. 47 in q)
-    out: dict[str, Any] = {"tau": tau}
+    # virtual work (eqs. 45-47)
+    tau_eta = -np.einsum("ibn,ibjn->jn", F[_SWAP], Pb)
+    tau = np.einsum("jin,jn->in", vel.Jd_inv, tau_eta)
+    out: dict[str, Array] = {"tau": tau}
     if full:
-        G = np.einsum("nlkj,nji->nlki", H, Jd_inv)  # eq. 25
-        Pq = np.einsum("nbji,njk->nbki", Pb, Jd_inv)  # per unit q_dot, at O (N, 7, 3, 6)
-        Pc = np.concatenate([Pq[..., :3], Pq[..., 3:] + cross(Pq[..., :3], c[:, :, None, :])], axis=-1)
+        G = np.einsum("kjn,jin->kin", H, vel.Jd_inv).reshape(3, 4, 3, n)  # eq. 25
+        Pq = np.einsum("ibjn,jkn->ibkn", Pb, vel.Jd_inv)  # per unit q_dot, at O
+        Pc = np.concatenate([Pq[:3], Pq[3:] + cross(Pq[:3], c[:, :, None], axis=0)])  # at centroids (eq. 28)
         out.update(
             tau_eta=tau_eta,
-            q=pose.q,
-            q_dot=rates[:, np.arange(3), _ACTUATED_IN_LIMB],
-            q_ddot=accs[:, np.arange(3), _ACTUATED_IN_LIMB],
-            actuator_jacobian=Jd,
-            twist_jacobian=np.swapaxes(Je_O, 1, 2),
-            limb_jacobians=np.swapaxes(S4, -1, -2),
-            actuation_wrenches=W,
-            joint_rates=rates.reshape(n, 12),
-            joint_accelerations=accs.reshape(n, 12),
+            q=geo.q,
+            q_dot=rates[_ACTUATED],
+            q_ddot=accs[_ACTUATED],
+            actuator_jacobian=H[_ACTUATED],
+            twist_jacobian=JeO,
+            limb_jacobians=S.reshape(6, 3, 4, n).transpose(1, 0, 2, 3),
+            limb_left_inverses=L.reshape(6, 3, 4, n).transpose(1, 2, 0, 3),
+            actuation_wrenches=np.concatenate([geo.d, cross(geo.points[:, 3:6], geo.d, axis=0)]).transpose(1, 0, 2),
+            joint_rates=rates,
+            joint_accelerations=accs,
             influence=G,
-            body_twists=Vb,
-            body_accelerations=Ab,
-            centroids=c,
-            centroid_partial_screws=np.swapaxes(Pc, -1, -2),
-            body_wrenches=F,
+            platform_twist=V_O,
+            platform_acceleration=A_O,
+            body_twists=Vb.transpose(1, 0, 2),
+            body_accelerations=Ab.transpose(1, 0, 2),
+            centroids=c.transpose(1, 0, 2),
+            centroid_partial_screws=Pc.transpose(1, 0, 2, 3),
+            body_wrenches=F.transpose(1, 0, 2),
         )
     return out, single
 
@@ -420,10 +513,10 @@ def solve(
     Raises:
         InputError: Bad shapes or non-finite values.
         WorkspaceError: A pose is out of reach (or outside the limits).
-        SingularityError: J_d or a limb Jacobian is singular at some sample.
+        SingularityError: J_d is singular at some sample.
     """
     out, single = _solve(params, eta, eta_dot, eta_ddot, wrench, True, enforce_limits)
-    return ScrewSolution(**{k: _out(v, single) for k, v in out.items()})
+    return ScrewSolution(**{k: _batch_first(v, single) for k, v in out.items()})
 
 
 def inverse_dynamics(
@@ -435,80 +528,74 @@ def inverse_dynamics(
     *,
     enforce_limits: bool = True,
 ) -> Array:
-    """Actuator forces tau (N, 3) or (3,) by screw theory and virtual work (eq. 47).
+    """Actuator forces tau (N, 3) or (3,) (N) by screw theory and virtual work (eq. 47).
 
     ``tau . q_dot`` is the power the actuators deliver. Arguments and errors as :func:`solve`.
     """
     out, single = _solve(params, eta, eta_dot, eta_ddot, wrench, False, enforce_limits)
-    return _out(out["tau"], single)
-
-
-def _partial_screws_eta(params: Parameters, e: Array, enforce_limits: bool) -> tuple[_Pose, Array]:
-    """Body partial screws per unit eta_dot referred to O, (N, 7, 3, 6)."""
-    n = e.shape[0]
-    pose = _pose(params, e, enforce_limits)
-    S4 = _joint_screws(pose).reshape(n, 3, 4, 6)
-    Jp = _limb_pinv(S4, params.geometry.l1)
-    Je_O = _platform_screws(pose, e)
-    H = np.einsum("nlki,nji->nlkj", Jp, Je_O)
-    Pl = np.cumsum(H[..., None] * S4[..., None, :], axis=2).reshape(n, 12, 3, 6)
-    return pose, np.concatenate([Pl[:, _BODY_JOINT], Je_O[:, None]], axis=1)
+    return _batch_first(out["tau"], single)
 
 
 def reduced_inertia(params: Parameters, eta: ArrayLike, *, enforce_limits: bool = True) -> Array:
     """Reduced inertia matrix M_eta (N, 3, 3) or (3, 3): ``tau_eta = M_eta eta_ddot + ...``.
 
-    ``M_eta = sum_b m_b V_b^T V_b + Omega_b^T I_b Omega_b``, with ``Omega_b`` (3x3) and ``V_b``
-    (3x3) the angular and centroid-velocity parts of body b's partial screws per unit eta_dot
+    ``M_eta = sum_b m_b V_b^T V_b + Omega_b^T I_b Omega_b``, with ``Omega_b`` and ``V_b`` (3x3)
+    the angular and centroid-velocity parts of body b's partial screws per unit eta_dot
     (eqs. 26-28). It equals the generalized force of unit accelerations at zero rates and no
-    gravity. Units: kg, kg m, kg m^2 by block. Raises as :func:`solve`.
+    gravity (a test checks that against :func:`solve`). Units by block: kg, kg m, kg m^2.
+    ``J_d^-T M_eta J_d^-1`` is the actuator-space inertia. Raises as :func:`solve`.
     """
     e, single = K.as_batch(eta, "eta")
-    pose, Pb = _partial_screws_eta(params, e, enforce_limits)
-    mass, _, moments = _inertia_table(params)
-    Rb, c = _body_frames(pose, params)
-    inertia = np.einsum("nbij,bj,nbkj->nbik", Rb, moments, Rb)
-    Om = Pb[..., :3]  # (N, 7, 3 eta, 3)
-    Vc = Pb[..., 3:] + cross(Om, c[:, :, None, :])
-    M = np.einsum("b,nbji,nbki->njk", mass, Vc, Vc) + np.einsum("nbji,nbil,nbkl->njk", Om, inertia, Om)
-    return _out(M, single)
+    vel = _velocity_level(params, e, enforce_limits)
+    mass, com, moments = _inertia_table(params)
+    Rb, c = _body_frames(vel.geo, com)
+    Om = vel.Pb[:3]  # (3, 7, 3 eta, N)
+    Vc = vel.Pb[3:] + cross(Om, c[:, :, None], axis=0)
+    IOm = _inertia_times(Rb, moments, Om.transpose(0, 2, 1, 3)).transpose(0, 2, 1, 3)
+    M = np.einsum("b,ibjn,ibkn->jkn", mass, Vc, Vc) + np.einsum("ibjn,ibkn->jkn", Om, IOm)
+    return _batch_first(M, single)
 
 
 def actuator_jacobian(params: Parameters, eta: ArrayLike, *, enforce_limits: bool = False) -> Array:
-    """J_d = dq/deta (N, 3, 3) from the reciprocal actuation screws (eqs. 20-22).
+    """J_d = dq/deta (N, 3, 3) or (3, 3) from the reciprocal actuation screws (eqs. 20-22).
 
     Row i is ``$_i^T Delta J_e / ($_i^T Delta S_i^q)``, ``$_i`` the unit force along limb i
-    through A_i, ``S_i^q`` the screw of its actuated prismatic joint.
+    through A_i and ``S_i^q`` the screw of its actuated prismatic joint.
     """
     e, single = K.as_batch(eta, "eta")
-    pose = _pose(params, e, enforce_limits)
-    _, Jd, _ = _actuation(pose, _joint_screws(pose), _platform_screws(pose, e))
-    return _out(Jd, single)
+    return _batch_first(_velocity_level(params, e, enforce_limits).H[_ACTUATED], single)
 
 
 def body_poses(params: Parameters, eta: ArrayLike, *, enforce_limits: bool = False) -> tuple[Array, Array]:
-    """Body orientations (N, 7, 3, 3) and centroids (N, 7, 3) in the fixed frame (:data:`BODIES`)."""
+    """Body orientations (N, 7, 3, 3) (columns the body axes) and centroids (N, 7, 3) (:data:`BODIES`)."""
     e, single = K.as_batch(eta, "eta")
-    Rb, c = _body_frames(_pose(params, e, enforce_limits), params)
-    return _out(Rb, single), _out(c, single)
+    Rb, c = _body_frames(_geometry(params, e, enforce_limits), _inertia_table(params)[1])
+    return _batch_first(Rb.transpose(2, 0, 1, 3), single), _batch_first(c.transpose(1, 0, 2), single)
 
 
 def mechanical_energy(
     params: Parameters, eta: ArrayLike, eta_dot: ArrayLike, *, enforce_limits: bool = False
 ) -> tuple[Array, Array]:
-    """Kinetic and potential energy of each body (N, 7) each (J), from the body twists.
+    """Kinetic and potential energy of each body, (N, 7) each or (7,) (J), from the body twists.
 
     ``T_b = 1/2 m |v_c|^2 + 1/2 omega . I omega`` and ``U_b = -m g . c``.
     """
     e, single = K.as_batch(eta, "eta")
     ed = _matching(eta_dot, e.shape[0], "eta_dot")
-    pose, Pb = _partial_screws_eta(params, e, enforce_limits)
-    V = np.einsum("nbji,nj->nbi", Pb, ed)
-    mass, _, moments = _inertia_table(params)
-    Rb, c = _body_frames(pose, params)
-    inertia = np.einsum("nbij,bj,nbkj->nbik", Rb, moments, Rb)
-    w = V[..., :3]
-    vc = V[..., 3:] + cross(w, c)
-    T = 0.5 * (mass * np.einsum("nbi,nbi->nb", vc, vc) + np.einsum("nbi,nbij,nbj->nb", w, inertia, w))
-    U = -mass * np.einsum("nbi,i->nb", c, np.asarray(params.gravity))
-    return _out(T, single), _out(U, single)
+    vel = _velocity_level(params, e, enforce_limits)
+    V = np.einsum("ibjn,jn->ibn", vel.Pb, ed)
+    mass, com, moments = _inertia_table(params)
+    Rb, c = _body_frames(vel.geo, com)
+    w = V[:3]
+    vc = V[3:] + cross(w, c, axis=0)
+    Iw = _inertia_times(Rb, moments, w)
+    T = 0.5 * (mass[:, None] * np.einsum("ibn,ibn->bn", vc, vc) + np.einsum("ibn,ibn->bn", w, Iw))
+    U = -mass[:, None] * np.einsum("ibn,i->bn", c, np.asarray(params.gravity))
+    return _batch_first(T, single), _batch_first(U, single)
+
+
+def _debug_state(params: Parameters, eta: ArrayLike) -> dict[str, Any]:  # pragma: no cover
+    """Internal arrays at a pose, for interactive inspection."""
+    e, _ = K.as_batch(eta, "eta")
+    vel = _velocity_level(params, e, False)
+    return {"S": vel.S, "L": vel.L, "H": vel.H, "JeO": vel.JeO, "Pb": vel.Pb}
