@@ -356,6 +356,7 @@ def test_server_listens_on_loopback_only():
 def _occupy(port: int):
     """Hold a port on 127.0.0.1 (if someone else holds it already, that is as good)."""
     s = socket.socket()
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as tornado does: TIME_WAIT is not "in use"
     try:
         s.bind((HOST, port))
         s.listen()

@@ -146,6 +146,15 @@ def _make_bridge(host: str, web_port: int, zmq_port: int, fixed_web_port: bool) 
             )
             self.web_url = f"http://{host}:{self.fileserver_port}/static/"
 
+        def wait_for_websockets(self) -> None:
+            # meshcat answers "wait" from a timer with zmq_socket.send(), behind the back of the
+            # ZMQStream that owns the socket; the stream then misses the client's next request
+            # and the client hangs. Answer through the stream instead.
+            if self.websocket_pool:
+                self.zmq_stream.send(b"ok")
+            else:
+                self.ioloop.call_later(0.1, self.wait_for_websockets)
+
     return LoopbackBridge()
 
 

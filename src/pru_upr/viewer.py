@@ -89,7 +89,7 @@ FORCE_COLORS: dict[str, int] = {"screw": 0xE7298A, "pinocchio": 0x17BECF}
 #: Colours for force sets with other names, in order.
 PALETTE: tuple[int, ...] = (0x7570B3, 0x66A61E, 0xE6AB02, 0xA6761D)
 #: Colour of the tool-point path and marker.
-PATH_COLOR = 0xD62728
+PATH_COLOR = 0xFFD400
 #: Colour and opacity of the ellipsoid.
 ELLIPSOID_COLOR = 0x9467BD
 ELLIPSOID_OPACITY = 0.35
@@ -106,7 +106,7 @@ MIN_ARROW_LENGTH = 1e-4
 #: Smallest drawn ellipsoid semi-axis (m), for the same reason.
 MIN_SEMI_AXIS = 1e-6
 #: Length (m) of the axes of the platform triad, radius (m) of the tool marker.
-TRIAD_LENGTH = 0.1
+TRIAD_LENGTH = 0.12
 TOOL_MARKER_RADIUS = 0.005
 #: Points of the tool path line at most (the trajectory is decimated beyond that).
 MAX_PATH_POINTS = 2000
