@@ -80,3 +80,31 @@ def test_mobility_command(capsys):
     assert main(["mobility"]) == 0
     out = capsys.readouterr().out
     assert "rank of J_c              9" in out and "redundant constraints    3" in out
+
+
+def test_collisions_command(capsys):
+    assert main(["collisions", "--samples", "61"]) == 0
+    assert "minimum distance" in capsys.readouterr().out
+
+
+def test_urdf_command_for_a_user_set(tmp_path, params):
+    import dataclasses
+
+    import pru_upr
+
+    mine = dataclasses.replace(params, geometry=dataclasses.replace(params.geometry, l1=0.3, l2=0.3), name="mine")
+    mine.to_toml(tmp_path / "mine.toml")
+    assert main(["urdf", "--params", str(tmp_path / "mine.toml"), "--out", str(tmp_path / "d")]) == 0
+    text = (tmp_path / "d" / "pru_upr.urdf").read_text()
+    assert text != pru_upr.packaged_urdf_path().read_text()
+    assert main(["urdf", "--out", str(tmp_path / "p")]) == 0
+    assert (tmp_path / "p" / "pru_upr.urdf").read_text() == pru_upr.packaged_urdf_path().read_text()
+
+
+def test_dme_command(tmp_path, capsys):
+    out = tmp_path / "dme"
+    assert main(["dme", "--z", "0.10", "0.22", "--samples", "21", "--out", str(out), "--no-progress"]) == 0
+    rows = np.genfromtxt(out / "dme_maps.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
+    assert len(rows) == 2 * 21 * 21
+    png = (out / "dme_maps.png").read_bytes()
+    assert png[:4] == b"\x89PNG" and len(png) > 50_000

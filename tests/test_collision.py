@@ -15,10 +15,10 @@ from tolerances import REF_ETA
 # Tolerances of this file (kept together; candidates for tests/tolerances.py).
 #: Coal distance of two facing flat pin ends against the closed form (m).
 ANALYTIC_DISTANCE = 1e-9
-#: The packaged limb-3 tube and rod are 0.1 m long (description: stroke3 = 0.1 k).
-PACKAGED_STROKE3 = 0.1
-#: A length for them that the helix (q3 >= 0.112 m) clears.
-SHORT_STROKE3 = 0.09
+#: The packaged limb-3 tube and rod are 0.09 m long (description: stroke3 = 0.09 k).
+PACKAGED_STROKE3 = 0.09
+#: A length for them that the helix (q3 >= 0.112 m) cannot clear: the rod's end reaches B3.
+LONG_STROKE3 = 0.1
 
 #: Half-length of a U-joint cross pin in the packaged mesh (m), paper scale.
 CROSS_PIN = 0.015
@@ -44,8 +44,8 @@ def helix_distances(sc, helix):
     return sc.distances(helix.eta)
 
 
-def short_limb3(cl, length):
-    """Collision geometry from the packaged URDF with the limb-3 tube and rod shortened."""
+def limb3_of_length(cl, length):
+    """Collision geometry from the packaged URDF with the limb-3 tube and rod of another length."""
     text = description.urdf_text(cl.params)
     new = text
     for mesh in ("cylinder_3", "piston_3"):
@@ -113,31 +113,19 @@ def test_distance_against_closed_form(sc, rng):
 
 
 # The paper helix --------------------------------------------------------------------------------
-def test_helix_clear_apart_from_limb3_rod(sc, helix, helix_distances):
-    """Every checked pair but the limb-3 rod against the cross at B3 keeps clear of the helix."""
-    k = sc.pair_names.index(("cross_3", "piston_3"))
-    others = np.delete(helix_distances, k, axis=1)
-    assert others.min() > 0.0
-    assert others.min() < 1e-3  # the tube's top passes just under the plate at t = 0 (~0.04 mm)
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="description: the limb-3 rod and tube are 0.1 m long (stroke3 = 0.1 k) but q3 falls to 0.112 m on "
-    "the helix; the rod's end hits cross_3 at B3 (2.1 mm) for t < 0.028 s. Remove this mark when fixed.",
-)
-def test_helix_collision_free(sc, helix):
-    c = sc.min_distance(helix)
-    assert c.collision_free, str(c)
-
-
-def test_helix_collision_free_with_a_shorter_limb3(cl, helix):
-    sc = SelfCollision(cl, geometry_model=short_limb3(cl, SHORT_STROKE3))
+def test_helix_collision_free(sc, helix, helix_distances):
     c = sc.min_distance(helix)
     assert c.collision_free and c.minimum > 5e-3, str(c)
     assert c.distance.shape == (601,) and c.t[c.argmin] == helix.t[c.argmin]
-    assert c.minimum == pytest.approx(sc.distances(helix.eta[c.argmin]).min())
+    assert c.minimum == pytest.approx(helix_distances.min())
     assert "mm between" in str(c)
+
+
+def test_a_longer_limb3_rod_hits_the_cross_at_b3(cl, helix):
+    """With a 0.1 m rod the helix's shortest q3 (0.112 m) drives the rod's end into the cross at B3."""
+    sc = SelfCollision(cl, geometry_model=limb3_of_length(cl, LONG_STROKE3))
+    c = sc.min_distance(helix)
+    assert not c.collision_free and set(c.closest_pair) == {"cross_3", "piston_3"}, str(c)
 
 
 # Poses that collide -----------------------------------------------------------------------------

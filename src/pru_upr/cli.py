@@ -133,6 +133,27 @@ def cmd_mobility(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_collisions(args: argparse.Namespace) -> int:
+    """Self-collision clearance along a trajectory (Coal)."""
+    robot = Robot(_params(args))
+    traj = _trajectory(args.trajectory, args.samples)
+    robot.check_trajectory(traj)
+    c = robot.min_distance(traj)
+    print(c)
+    return 0 if c.collision_free else 1
+
+
+def cmd_urdf(args: argparse.Namespace) -> int:
+    """Write the URDF and loop-closure sidecar of a parameter set."""
+    from pru_upr.description import write_description
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for path in write_description(_params(args), out):
+        print(f"wrote {path}")
+    return 0
+
+
 def cmd_ik(args: argparse.Namespace) -> int:
     """Inverse kinematics of one pose."""
     robot = Robot(_params(args))
@@ -194,6 +215,19 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("mobility", parents=[common], help="mobility report of the loop closures")
     s.add_argument("--eta", help="'z alpha beta' (default: a level pose at mid height)")
     s.set_defaults(func=cmd_mobility)
+
+    s = sub.add_parser("collisions", parents=[common], help="self-collision clearance along a trajectory")
+    s.add_argument("--trajectory", default="paper", help="'paper' (eq. 48) or a CSV file")
+    s.add_argument("--samples", type=int, default=601)
+    s.set_defaults(func=cmd_collisions)
+
+    s = sub.add_parser("urdf", parents=[common], help="write the URDF and sidecar of a parameter set")
+    s.add_argument("--out", required=True, help="output folder")
+    s.set_defaults(func=cmd_urdf)
+
+    from pru_upr.manipulability import add_dme_subcommand
+
+    add_dme_subcommand(sub, parents=[common])
 
     s = sub.add_parser("ik", parents=[common], help="inverse kinematics of one pose")
     s.add_argument("eta", help="'z alpha beta' in m and rad")

@@ -235,7 +235,7 @@ def _visuals(params: Parameters) -> dict[str, list[_Visual]]:
         _box("post_3", "dark_grey", (g.b3 - 0.01 * k, -0.01 * k, -0.05 * k),
              (g.b3 + 0.01 * k, 0.01 * k, -0.005 * k), "rail"),
     ]
-    stroke3 = 0.1 * k
+    stroke3 = 0.09 * k  # drawn length of the limb-3 tube and rod: clears the helix (q3 >= 0.112 m) by 7.9 mm
     out: dict[str, list[_Visual]] = {
         "base": base,
         "slider_1": [_Visual("slider", "blue", scale=kk, name="slider_1")],

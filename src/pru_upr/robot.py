@@ -108,6 +108,21 @@ class Robot:
 
         return ClosedLoopModel(self.params)
 
+    @cached_property
+    def collisions(self) -> Any:
+        """Self-collision checker (:class:`pru_upr.collision.SelfCollision`, Coal), built on first use."""
+        from pru_upr.collision import SelfCollision
+
+        return SelfCollision(self.pinocchio)
+
+    def min_distance(self, trajectory: Trajectory | ArrayLike) -> Any:
+        """Smallest self-collision distance and the closest pair at each sample (Coal)."""
+        return self.collisions.min_distance(trajectory)
+
+    def in_collision(self, eta: ArrayLike, margin: float = 0.0) -> NDArray[np.bool_]:
+        """Whether any checked pair of bodies is closer than ``margin`` (m), pose by pose."""
+        return self.collisions.in_collision(eta, margin)
+
     # Dynamics ---------------------------------------------------------------------------------
     def inverse_dynamics(
         self,
@@ -176,6 +191,16 @@ class Robot:
         from pru_upr.manipulability import manipulability
 
         return manipulability(self.params, eta, solver=solver)
+
+
+    def dme_map(
+        self, z: float, alpha: ArrayLike | None = None, beta: ArrayLike | None = None, solver: str = "screw"
+    ) -> Any:
+        """omega_T and omega_R over alpha x beta at height z (the paper's Figs. 3 and 4)."""
+        _check_solver(solver)
+        from pru_upr.manipulability import dme_map
+
+        return dme_map(self.params, z, alpha, beta, solver)
 
 
 def _check_solver(solver: str) -> None:

@@ -149,23 +149,23 @@
     </inertial>
     <visual name="cylinder_3">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
-      <geometry><mesh filename="package://pru_upr/meshes/cylinder_3.stl" scale="1.0 1.0 0.1"/></geometry>
+      <geometry><mesh filename="package://pru_upr/meshes/cylinder_3.stl" scale="1.0 1.0 0.09"/></geometry>
       <material name="purple"><color rgba="0.5 0.3 0.7 1.0"/></material>
     </visual>
     <collision name="cylinder_3">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
-      <geometry><mesh filename="package://pru_upr/meshes/cylinder_3.stl" scale="1.0 1.0 0.1"/></geometry>
+      <geometry><mesh filename="package://pru_upr/meshes/cylinder_3.stl" scale="1.0 1.0 0.09"/></geometry>
     </collision>
   </link>
   <link name="piston_3">
     <visual name="piston_3">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
-      <geometry><mesh filename="package://pru_upr/meshes/piston_3.stl" scale="1.0 1.0 0.1"/></geometry>
+      <geometry><mesh filename="package://pru_upr/meshes/piston_3.stl" scale="1.0 1.0 0.09"/></geometry>
       <material name="silver"><color rgba="0.82 0.82 0.86 1.0"/></material>
     </visual>
     <collision name="piston_3">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
-      <geometry><mesh filename="package://pru_upr/meshes/piston_3.stl" scale="1.0 1.0 0.1"/></geometry>
+      <geometry><mesh filename="package://pru_upr/meshes/piston_3.stl" scale="1.0 1.0 0.09"/></geometry>
     </collision>
   </link>
   <link name="platform_hinge">

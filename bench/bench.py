@@ -1,0 +1,90 @@
+"""Speed of the two solvers and of the manipulability map, as ratios measured in one run.
+
+Run: ``make bench`` (or ``.venv/bin/python bench/bench.py``). Every figure is the best of
+several repeats, so that a busy machine slows the run less than it slows each number.
+
+Targets (issue 4 and 6):
+- batched screw solver per sample at most 1.0x one ``pin.rnea`` call on the 12-dof tree;
+- Pinocchio closed-loop inverse dynamics per sample at most 15x one ``pin.rnea`` call;
+- screw solver latency for one sample (N = 1) at most 200 us;
+- one 161 x 161 manipulability map at most 1 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+
+import pru_upr
+from pru_upr import screw
+from pru_upr.manipulability import time_map
+
+
+def best_of(fn: Callable[[], object], repeats: int, inner: int = 1) -> float:
+    """Smallest wall time of ``inner`` calls of fn, over ``repeats`` repeats, per call (s)."""
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(inner):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / inner)
+    return best
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    params = pru_upr.Parameters.paper()
+    robot = pru_upr.Robot(params)
+
+    # random smooth states inside the workspace, from the helix with scaled rates
+    big = pru_upr.paper_helix(samples=10_000)
+    eta, ed, edd = big.eta, big.eta_dot, big.eta_ddot
+
+    # one rnea call on the same 12-dof tree, at a state of the helix
+    model = robot.pinocchio.model
+    data = model.createData()
+    motion = pru_upr.kinematics.joint_motion(params.geometry, eta[5000], ed[5000], edd[5000])
+    q, v, a = (np.ascontiguousarray(x) for x in motion)
+    t_rnea = best_of(lambda: pin.rnea(model, data, q, v, a), args.repeats, inner=2000)
+
+    t_screw_batch = best_of(lambda: screw.inverse_dynamics(params, eta, ed, edd), args.repeats) / len(eta)
+    e1, d1, dd1 = eta[:1], ed[:1], edd[:1]
+    t_screw_one = best_of(lambda: screw.inverse_dynamics(params, e1, d1, dd1), args.repeats, inner=200)
+
+    helix = pru_upr.paper_helix()
+    hargs = (helix.eta, helix.eta_dot, helix.eta_ddot)
+    robot.inverse_dynamics(*hargs, solver="pinocchio")
+    t_pin = best_of(lambda: robot.inverse_dynamics(*hargs, solver="pinocchio"), args.repeats) / len(helix)
+
+    t_map = time_map(params, z=0.14, samples=161, repeat=max(2, args.repeats // 2))
+
+    print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}, "
+          f"numpy {np.__version__}, pinocchio {pin.__version__}")
+    print(f"{'measurement':<52} {'time':>12} {'ratio':>10} {'target':>10}")
+    rows = [
+        ("pin.rnea, one call, 12-dof tree", t_rnea, 1.0, None),
+        ("screw solver per sample, N = 10,000 (batched)", t_screw_batch, t_screw_batch / t_rnea, 1.0),
+        ("pinocchio closed-loop ID per sample, N = 601", t_pin, t_pin / t_rnea, 15.0),
+        ("screw solver latency, N = 1", t_screw_one, t_screw_one / t_rnea, None),
+    ]
+    for name, t, ratio, target in rows:
+        tgt = f"<= {target:g}x" if target is not None else ""
+        print(f"{name:<52} {1e6 * t:9.2f} us {ratio:9.2f}x {tgt:>10}")
+    print(f"{'screw latency N = 1 against its 200 us budget':<52} {1e6 * t_screw_one:9.2f} us "
+          f"{t_screw_one / 200e-6:9.2f}x {'<= 1x':>10}")
+    print(f"{'manipulability map 161 x 161 (screw M_eta)':<52} {t_map * 1e3:9.1f} ms {t_map / 1.0:9.2f}x "
+          f"{'<= 1x':>10}")
+    ok = t_screw_batch <= t_rnea and t_pin <= 15 * t_rnea and t_screw_one <= 200e-6 and t_map <= 1.0
+    print("all targets met" if ok else "SOME TARGETS MISSED")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
