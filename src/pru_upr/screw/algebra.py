@@ -60,11 +60,11 @@ def cross(a: ArrayLike, b: ArrayLike, axis: int = -1) -> Array:
         a = np.moveaxis(a, axis, 0)
         b = np.moveaxis(b, axis, 0)
     out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    np.multiply(a[1], b[2], out=out[0])
+    np.multiply(a[1], b[2], out=out[0, ...])
     out[0] -= a[2] * b[1]
-    np.multiply(a[2], b[0], out=out[1])
+    np.multiply(a[2], b[0], out=out[1, ...])
     out[1] -= a[0] * b[2]
-    np.multiply(a[0], b[1], out=out[2])
+    np.multiply(a[0], b[1], out=out[2, ...])
     out[2] -= a[1] * b[0]
     return out if axis == 0 else np.moveaxis(out, 0, axis)
 
