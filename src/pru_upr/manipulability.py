@@ -669,7 +669,7 @@ def dme_maps(
     Raises:
         InputError: Bad heights, angles or solver.
     """
-    from tqdm.auto import tqdm
+    from tqdm import tqdm  # the text bar: works in a terminal and in a notebook without ipywidgets
 
     heights = [_height(z) for z in np.atleast_1d(np.asarray(zs, dtype=object))]
     if not heights:

@@ -1,0 +1,48 @@
+"""Every notebook runs top to bottom on a fresh kernel, and its key cells print what they should."""
+
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("*.ipynb"))
+#: A cell that runs longer than this (s) fails: a guard against hangs, not a speed target.
+TIME_LIMIT = 60
+
+
+def _text(nb) -> str:
+    out = []
+    for cell in nb.cells:
+        for o in cell.get("outputs", []):
+            if o.output_type == "stream":
+                out.append(o.text)
+            elif o.output_type in ("execute_result", "display_data"):
+                out.append(o.data.get("text/plain", ""))
+                out.append(o.data.get("text/html", "")[:200])
+                out.append(o.data.get("text/markdown", ""))
+    return "\n".join(out)
+
+
+EXPECTED = {
+    "01_kinematics_and_workspace.ipynb": ["q = [0.30944199 0.28587229 0.13923135] m", "WorkspaceError", "<iframe"],
+    "02_dynamics_two_solvers.ipynb": ["max |delta|", "rank of J_c              9", "tool-point error"],
+    "03_dynamic_manipulability.ipynb": ["omega_T =", "relative difference", "<iframe"],
+}
+
+
+def test_every_notebook_is_listed():
+    assert {p.name for p in NOTEBOOKS} == set(EXPECTED)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_notebook_runs(path, tmp_path):
+    nb = nbformat.read(path, as_version=4)
+    assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), "outputs must be stripped in git"
+    resources = {"metadata": {"path": str(tmp_path)}}
+    client = NotebookClient(nb, timeout=TIME_LIMIT, kernel_name="python3", resources=resources)
+    client.execute()
+    text = _text(nb)
+    for expected in EXPECTED[path.name]:
+        assert expected in text, f"{path.name}: {expected!r} not in the outputs"
