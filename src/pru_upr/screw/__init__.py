@@ -61,6 +61,7 @@ from pru_upr.screw.pru_upr import (
     reduced_inertia,
     solve,
 )
+from pru_upr.screw.urdf_adapter import serial_chain_from_urdf
 
 __all__ = [
     "BODIES",
@@ -96,6 +97,7 @@ __all__ = [
     "reciprocal_product",
     "reduced_inertia",
     "screw_derivatives",
+    "serial_chain_from_urdf",
     "serial_inverse_dynamics",
     "skew",
     "solve",
