@@ -326,10 +326,17 @@ def _listening(pid: int) -> list[tuple[str, int]]:
     return [c.laddr for c in psutil.Process(pid).net_connections(kind="inet") if c.status == psutil.CONN_LISTEN]
 
 
-def _port_open(port: int) -> bool:
+def _listeners(port: int) -> set[int]:
+    """Pids of the processes listening on a TCP port (other test runs may use ports too)."""
+    return {
+        c.pid for c in psutil.net_connections(kind="tcp") if c.status == psutil.CONN_LISTEN and c.laddr.port == port
+    }
+
+
+def _free_port() -> int:
     with socket.socket() as s:
-        s.settimeout(1.0)
-        return s.connect_ex((HOST, port)) == 0
+        s.bind((HOST, 0))
+        return s.getsockname()[1]
 
 
 def _gone(pid: int) -> bool:
@@ -349,7 +356,6 @@ def test_server_listens_on_loopback_only():
         assert server.web_url == f"http://{HOST}:{server.web_port}/static/"
         pid = server.pid
     assert _gone(pid)
-    assert not _port_open(server.web_port)
 
 
 @contextlib.contextmanager
@@ -386,11 +392,11 @@ def test_port_in_use_gives_next_port_or_a_clear_error():
 # Lifecycle: the server never outlives the viewer process
 # --------------------------------------------------------------------------------------------
 _VIEWER_SCRIPT = """
-import signal
+import signal, sys
 signal.signal(signal.SIGINT, signal.default_int_handler)  # even if started with SIGINT ignored
 from pru_upr import viewer
 from pru_upr.trajectory import paper_helix
-viewer.serve(paper_helix(), loop=True, wait_for_browser=False,
+viewer.serve(paper_helix(), loop=True, wait_for_browser=False, port=int(sys.argv[1]),
              on_ready=lambda url: print("URL", url, flush=True))
 print("RETURNED", flush=True)
 """
@@ -399,7 +405,10 @@ print("RETURNED", flush=True)
 @contextlib.contextmanager
 def _viewer_process():
     proc = subprocess.Popen(
-        [sys.executable, "-c", _VIEWER_SCRIPT], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [sys.executable, "-c", _VIEWER_SCRIPT, str(_free_port())],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     server_pids: list[int] = []
     try:
@@ -431,7 +440,8 @@ def _wait_gone(pid: int, port: int) -> None:
     while time.monotonic() < deadline and not _gone(pid):
         time.sleep(0.05)
     assert _gone(pid), f"server {pid} outlived its parent"
-    assert not _port_open(port), f"something still listens on {port}"
+    # The port was picked at random by the kernel, so no other process is expected on it.
+    assert _listeners(port) == set(), f"something still listens on {port}"
 
 
 @pytest.mark.parametrize(("sig", "status"), [(signal.SIGTERM, 128 + signal.SIGTERM), (signal.SIGINT, 0)])

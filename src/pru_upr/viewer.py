@@ -590,7 +590,11 @@ def _load(vis: Any, scene: _Scene) -> None:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         viz.loadViewerModel(rootNodeName=ROOT)
-    problems = [str(w.message) for w in caught if issubclass(w.category, UserWarning)]
+    # Pinocchio reports a geometry it cannot load with a plain UserWarning and goes on.
+    problems = [str(w.message) for w in caught if w.category is UserWarning]
+    for w in caught:
+        if w.category is not UserWarning:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
     if problems:
         raise ViewerError("the robot's meshes could not all be loaded: " + "; ".join(problems))
     for path, obj in scene.objects:
