@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import base64
 import contextlib
-import errno
 import html
 import os
 import re
@@ -358,23 +357,6 @@ def test_server_listens_on_loopback_only():
     assert _gone(pid)
 
 
-@contextlib.contextmanager
-def _occupy(port: int):
-    """Hold a port on 127.0.0.1 (if someone else holds it already, that is as good)."""
-    s = socket.socket()
-    s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as tornado does: TIME_WAIT is not "in use"
-    try:
-        s.bind((HOST, port))
-        s.listen()
-    except OSError as exc:
-        if exc.errno != errno.EADDRINUSE:
-            raise
-    try:
-        yield
-    finally:
-        s.close()
-
-
 def test_port_in_use_gives_next_port_or_a_clear_error():
     with socket.socket() as s:
         s.bind((HOST, 0))
@@ -382,8 +364,8 @@ def test_port_in_use_gives_next_port_or_a_clear_error():
         taken = s.getsockname()[1]
         with pytest.raises(ViewerError, match=f"web port {taken} on 127.0.0.1 is in use"):
             MeshcatServer(port=taken).start()
-    with _occupy(7000), MeshcatServer() as server:
-        assert server.web_port > 7000
+        with MeshcatServer(first_port=taken) as server:
+            assert server.web_port > taken
     with pytest.raises(ViewerError, match="port must be an integer"):
         MeshcatServer(port=70000)
 

@@ -246,6 +246,7 @@ class MeshcatServer:
         port: Web port. ``None`` tries :data:`DEFAULT_WEB_PORT` and the following ports until
             one is free; an explicit port is used as given or the start fails.
         zmq_port: First ZMQ port tried; the next free one is taken.
+        first_port: First web port tried when ``port`` is ``None``.
 
     Attributes:
         zmq_url: ``tcp://127.0.0.1:PORT`` once started.
@@ -253,12 +254,15 @@ class MeshcatServer:
         web_port: The web port once started.
     """
 
-    def __init__(self, port: int | None = None, *, zmq_port: int = DEFAULT_ZMQ_PORT) -> None:
-        for name, value in (("port", port), ("zmq_port", zmq_port)):
+    def __init__(
+        self, port: int | None = None, *, zmq_port: int = DEFAULT_ZMQ_PORT, first_port: int = DEFAULT_WEB_PORT
+    ) -> None:
+        for name, value in (("port", port), ("zmq_port", zmq_port), ("first_port", first_port)):
             if value is not None and not (isinstance(value, int) and 1 <= value <= 65535):
                 raise ViewerError(f"{name} must be an integer in 1..65535, got {value!r}")
         self.port = port
         self.zmq_port = zmq_port
+        self.first_port = first_port
         self.zmq_url: str | None = None
         self.web_url: str | None = None
         self.web_port: int | None = None
@@ -286,7 +290,7 @@ class MeshcatServer:
         """
         if self._proc is not None:
             raise ViewerError("this MeshcatServer is already started")
-        web_port = DEFAULT_WEB_PORT if self.port is None else self.port
+        web_port = self.first_port if self.port is None else self.port
         cmd = [
             sys.executable,
             "-u",
