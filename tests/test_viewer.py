@@ -5,6 +5,7 @@ The browser itself is exercised in test_browser.py.
 
 from __future__ import annotations
 
+import atexit
 import base64
 import contextlib
 import html
@@ -346,7 +347,9 @@ def _gone(pid: int) -> bool:
 
 
 def test_server_listens_on_loopback_only():
+    registered = atexit._ncallbacks()
     with MeshcatServer() as server:
+        assert atexit._ncallbacks() == registered + 1  # stop() runs at exit if nobody calls it
         addrs = _listening(server.pid)
         ports = {a.port for a in addrs}
         zmq_port = int(server.zmq_url.rsplit(":", 1)[1])
@@ -355,6 +358,7 @@ def test_server_listens_on_loopback_only():
         assert server.web_url == f"http://{HOST}:{server.web_port}/static/"
         pid = server.pid
     assert _gone(pid)
+    assert atexit._ncallbacks() == registered
 
 
 def test_port_in_use_gives_next_port_or_a_clear_error():
@@ -442,3 +446,18 @@ def test_server_dies_with_a_killed_parent():
         proc.kill()  # SIGKILL: no cleanup code runs in the parent
         proc.wait(EXIT_TIMEOUT)
         _wait_gone(server_pid, port)
+
+
+def test_server_stops_when_its_owner_exits_normally():
+    """No stop() call: atexit (or, failing that, the parent-death watch) stops the server."""
+    script = (
+        "from pru_upr._meshcat_server import MeshcatServer\n"
+        "s = MeshcatServer(first_port=int(__import__('sys').argv[1])).start()\n"
+        "print(s.pid, s.web_port, flush=True)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script, str(_free_port())], capture_output=True, text=True, timeout=READY_TIMEOUT
+    )
+    assert out.returncode == 0, out.stderr
+    pid, port = (int(x) for x in out.stdout.split())
+    _wait_gone(pid, port)
