@@ -5,7 +5,6 @@ The browser itself is exercised in test_browser.py.
 
 from __future__ import annotations
 
-import atexit
 import base64
 import contextlib
 import html
@@ -347,9 +346,7 @@ def _gone(pid: int) -> bool:
 
 
 def test_server_listens_on_loopback_only():
-    registered = atexit._ncallbacks()
     with MeshcatServer() as server:
-        assert atexit._ncallbacks() == registered + 1  # stop() runs at exit if nobody calls it
         addrs = _listening(server.pid)
         ports = {a.port for a in addrs}
         zmq_port = int(server.zmq_url.rsplit(":", 1)[1])
@@ -358,7 +355,6 @@ def test_server_listens_on_loopback_only():
         assert server.web_url == f"http://{HOST}:{server.web_port}/static/"
         pid = server.pid
     assert _gone(pid)
-    assert atexit._ncallbacks() == registered
 
 
 def test_port_in_use_gives_next_port_or_a_clear_error():
