@@ -60,22 +60,24 @@ replaced by that of :func:`pru_upr.kinematics.twist_jacobian`; the paper's "link
 Results: ``tau`` is conjugate to ``q`` (``tau . q_dot`` is the actuator power); ``tau1 > 0`` pushes
 slider 1 toward +y, ``tau2 > 0`` pushes slider 2 toward -y, ``tau3 > 0`` extends limb 3.
 
-Implementation note: internally every array has the samples on its last axis ((6, 12, N) joint
+Implementation notes: internally every array has the samples on its last axis ((6, 12, N) joint
 screws, (3, 7, N) centroids ...), so that each numpy call runs over long contiguous rows; the
-public functions take and return batch-first arrays.
+public functions take and return batch-first arrays. Internally the platform comes before
+piston_3, so that a massless piston_3 (the paper's set) drops out by slicing; results are
+returned in the order of :data:`BODIES`.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as K
 from pru_upr.errors import InputError, SingularityError
-from pru_upr.parameters import BODY_NAMES, Parameters
+from pru_upr.parameters import BODY_NAMES, Bodies, Parameters
 from pru_upr.screw.algebra import cross, twist_bracket
 
 Array = NDArray[np.float64]
@@ -92,7 +94,6 @@ _EX, _EY, _EZ = np.eye(3)
 #: holding a point of each one's axis.
 _REVOLUTE = np.array([1, 2, 3, 5, 6, 7, 8, 9, 11])
 _REVOLUTE_POINT = np.array([0, 3, 3, 1, 4, 4, 2, 2, 5])
-_LIMB = np.repeat(np.arange(3), 4)
 #: Tree index of q1, q2, q3.
 _ACTUATED = np.array(K.ACTUATED_INDICES)
 # --- the dual basis of reciprocal wrenches (module docstring, step 2) --------------------------
@@ -107,8 +108,14 @@ _SUM_MINUS = np.array([1, 5, 9])
 # --- bodies -----------------------------------------------------------------------------------
 #: Tree joint whose child is each limb body (slider_1, link_1, slider_2, link_2, cylinder_3, piston_3).
 _BODY_JOINT = np.array([0, 1, 4, 5, 9, 10])
-# body frame origins: columns of [B1, B2, B3, A1, A2, A3, p]
-_BODY_ORIGIN = np.array([0, 0, 1, 1, 2, 5, 6])
+#: Internal body order: the platform before piston_3, so that a massless piston_3 (the paper's
+#: set) is left out by slicing; ``_PUBLIC`` restores the order of :data:`BODIES`.
+_INTERNAL = np.array([0, 1, 2, 3, 4, 6, 5])
+_PUBLIC = np.argsort(_INTERNAL)
+#: Limb body of each internal body 0-4 and 6 in the (6, 3 limbs, 3 joints, N) running twists.
+_BODY_IN_LIMB = np.array([0, 1, 3, 4, 7])
+# body frame origins (internal order): columns of [B1, B2, B3, A1, A2, A3, p]
+_BODY_ORIGIN = np.array([0, 0, 1, 1, 2, 6, 5])
 _SWAP = np.array([3, 4, 5, 0, 1, 2])  # x[_SWAP] = Delta x
 
 
@@ -285,45 +292,64 @@ def _platform_screws(geo: _Geometry, Je: Array) -> Array:
     return JeO
 
 
-def _inertia_table(params: Parameters) -> tuple[Array, Array, Array]:
-    """Masses (7,), centroids in the body frames (7, 3) and principal moments (7, 3)."""
-    bodies = params.bodies.items()
-    return (
-        np.array([b.mass for _, b in bodies]),
-        np.array([b.com for _, b in bodies]),
-        np.array([b.moments for _, b in bodies]),
-    )
+def _inertia_table(params: Parameters) -> tuple[Array, Array, Array, int]:
+    """Masses (7,), centroids in the body frames (7, 3), principal moments (7, 3), internal order.
+
+    The fourth value is the number of bodies to carry: 6 when piston_3 (last internally) is
+    massless, else 7. Cached per (frozen, hashable) :class:`~pru_upr.parameters.Bodies`.
+    """
+    return _inertia_table_of(params.bodies)
+
+
+@functools.lru_cache(maxsize=64)
+def _inertia_table_of(bodies_set: Bodies) -> tuple[Array, Array, Array, int]:
+    bodies = [bodies_set.items()[k][1] for k in _INTERNAL]
+    count = 6 if bodies[6].is_massless else 7
+    table = tuple(np.array([getattr(b, f) for b in bodies]) for f in ("mass", "com", "moments"))
+    for a in table:
+        a.setflags(write=False)
+    return (*table, count)
 
 
 def _body_frames(geo: _Geometry, com: Array) -> tuple[Array, Array]:
-    """Body orientations (3, 3, 7, N) (columns x, y, z) and centroids (3, 7, N).
+    """Body orientations (3, 3, 7, N) (columns x, y, z) and centroids (3, 7, N), internal order.
 
     Frames of the conventions, section 3: slider_1 fixed axes at B1; link_1 x = e_x, z along
     B1 -> A1; slider_2 the fixed axes turned by pi about z at B2; link_2 x = -e_x, z along
     B2 -> A2; cylinder_3 at B3 and piston_3 at A3 with z along B3 -> A3, y = v; the platform
-    at o with axes u, v, w. In every frame y = z x x.
+    at o with axes u, v, w. In every frame y = z x x, written out: d1 and d2 have no x part.
+
+    Args:
+        geo: The pose.
+        com: (7, 3) centroids in the body frames, internal order.
     """
     n = geo.p.shape[-1]
-    X = np.empty((3, 7, n))
-    Z = np.empty((3, 7, n))
-    X[:, 0:2] = _EX[:, None, None]
-    X[:, 2:4] = -_EX[:, None, None]
-    X[:, 4:6] = cross(geo.R[:, 1], geo.d[:, 2], axis=0)[:, None]
-    X[:, 6] = geo.R[:, 0]
-    Z[:, 0] = Z[:, 2] = _EZ[:, None]
-    Z[:, 1] = geo.d[:, 0]
-    Z[:, 3] = geo.d[:, 1]
-    Z[:, 4:6] = geo.d[:, 2][:, None]
-    Z[:, 6] = geo.R[:, 2]
-    Rb = np.stack([X, cross(Z, X, axis=0), Z], axis=1)
+    u, v, w = geo.R[:, 0], geo.R[:, 1], geo.R[:, 2]
+    d1, d2, d3 = geo.d[:, 0], geo.d[:, 1], geo.d[:, 2]
+    Rb = np.zeros((3, 3, 7, n))
+    X, Y, Z = Rb[:, 0], Rb[:, 1], Rb[:, 2]
+    X[0, 0:2] = 1.0
+    X[0, 2:4] = -1.0
+    X[:, 4] = X[:, 6] = cross(v, d3, axis=0)
+    X[:, 5] = u
+    Y[1, 0] = 1.0
+    Y[1, 1], Y[2, 1] = d1[2], -d1[1]
+    Y[1, 2] = -1.0
+    Y[1, 3], Y[2, 3] = -d2[2], d2[1]
+    Y[:, 4:] = v[:, None]
+    Z[2, 0] = Z[2, 2] = 1.0
+    Z[:, 1] = d1
+    Z[:, 3] = d2
+    Z[:, 4] = Z[:, 6] = d3
+    Z[:, 5] = w
     c = geo.points[:, _BODY_ORIGIN] + np.einsum("ijbn,bj->ibn", Rb, com)
     return Rb, c
 
 
 def _inertia_times(Rb: Array, moments: Array, x: Array) -> Array:
-    """``I x`` with ``I = R diag(moments) R^T`` (eq. 38), x of shape (3, ..., 7, N)."""
+    """``I x`` with ``I = R diag(moments) R^T`` (eq. 38), x of shape (3, ..., B, N), moments (B, 3)."""
     local = np.einsum("ijbn,i...bn->j...bn", Rb, x)
-    local *= moments.T.reshape((3,) + (1,) * (x.ndim - 3) + (7, 1))
+    local *= moments.T.reshape((3,) + (1,) * (x.ndim - 3) + (moments.shape[0], 1))
     return np.einsum("ijbn,j...bn->i...bn", Rb, local)
 
 
@@ -360,10 +386,11 @@ class _Velocity:
     geo: _Geometry
     Je: Array  # (6, 3, N) platform twist (omega; v_o) per unit eta_dot, v_o at o
     S: Array  # (6, 12, N) joint screws
+    Sb: Array  # (6, 6, N) screws of the joints whose children are the limb bodies
     L: Array  # (6, 12, N) left-inverse rows, Delta applied
     JeO: Array  # (6, 3, N)
     H: Array  # (12, 3, N) joint rates per unit eta_dot
-    Pb: Array  # (6, 7, 3, N) body partial screws per unit eta_dot, at O
+    Pb: Array  # (6, 7, 3, N) body partial screws per unit eta_dot, at O, internal body order
     Jd_inv: Array  # (3, 3, N)
 
 
@@ -376,15 +403,17 @@ def _velocity_level(params: Parameters, e: Array, enforce_limits: bool) -> _Velo
     JeO = _platform_screws(geo, Je)
     H = np.einsum("ikn,ijn->kjn", L, JeO)
     Jd_inv = _check_actuator(H[_ACTUATED])  # J_d: rows of H for q1, q2, q3 (eqs. 21-22)
-    # partial screws (eqs. 26-28): each limb body moves with the joints before it in its limb
+    # partial screws (eqs. 26-28), internal body order: each limb body moves with the joints
+    # before it in its limb; the platform with J_e
+    Sb = S[:, _BODY_JOINT]  # the joint whose child is each limb body
     Pb = np.empty((6, 7, 3, e.shape[0]))
-    Pb[:, :6] = S[:, _BODY_JOINT, None] * H[None, _BODY_JOINT]
+    Pb[:, [0, 1, 2, 3, 4, 6]] = Sb[:, :, None] * H[None, _BODY_JOINT]
     Pb[:, 1] += Pb[:, 0]  # link_1 = slider_1 + link_1_joint
     Pb[:, 3] += Pb[:, 2]  # link_2 = slider_2 + link_2_joint
     Pb[:, 4] += S[:, 8, None] * H[None, 8]  # cylinder_3 = u_3a + u_3b
-    Pb[:, 5] += Pb[:, 4]  # piston_3 = cylinder_3 + piston_3_joint
-    Pb[:, 6] = JeO
-    return _Velocity(geo=geo, Je=Je, S=S, L=L, JeO=JeO, H=H, Pb=Pb, Jd_inv=Jd_inv)
+    Pb[:, 6] += Pb[:, 4]  # piston_3 = cylinder_3 + piston_3_joint
+    Pb[:, 5] = JeO
+    return _Velocity(geo=geo, Je=Je, S=S, Sb=Sb, L=L, JeO=JeO, H=H, Pb=Pb, Jd_inv=Jd_inv)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -413,59 +442,65 @@ def _solve(
     Jed = K.twist_jacobian_dot(e, ed.T).transpose(1, 2, 0)
     Vo = np.einsum("ijn,jn->in", Je, ed)
     A_O = np.einsum("ijn,jn->in", Je, edd) + np.einsum("ijn,jn->in", Jed, ed)
-    px = cross(np.stack([geo.p, Vo[3:]], axis=1), np.stack([A_O[:3], Vo[:3]], axis=1), axis=0)
-    A_O[3:] += px[:, 0] + px[:, 1]
+    px = cross(np.array([geo.p, Vo[3:], geo.p]), np.array([A_O[:3], Vo[:3], Vo[:3]]), axis=1)
+    A_O[3:] += px[0] + px[1]
+    V_O = np.concatenate([Vo[:3], Vo[3:] + px[2]])
 
-    # body twists (eqs. 15-17, 27) and the twists carrying each limb's joints 2-4
-    Vb = np.einsum("ibjn,jn->ibn", Pb, ed)
-    Sr = S * rates
-    parent = np.empty((6, 3, 3, n))
-    parent[:, 0, :2] = Vb[:, 0:2]  # slider_1, link_1
-    parent[:, 1, :2] = Vb[:, 2:4]  # slider_2, link_2
-    parent[:, 0, 2] = Vb[:, 1] + Sr[:, 2]  # cross_1
-    parent[:, 1, 2] = Vb[:, 3] + Sr[:, 6]  # cross_2
-    parent[:, 2, 0] = Sr[:, 8]  # cross_3
-    parent[:, 2, 1:] = Vb[:, 4:6]  # cylinder_3, piston_3
+    # running twists along each limb after its joints 1-3 (eqs. 15-17), which carry joints 2-4
+    Sr = (S * rates).reshape(6, 3, 4, n)
+    Vl = np.empty((6, 3, 3, n))
+    Vl[:, :, 0] = Sr[:, :, 0]
+    np.add(Vl[:, :, 0], Sr[:, :, 1], out=Vl[:, :, 1])
+    np.add(Vl[:, :, 1], Sr[:, :, 2], out=Vl[:, :, 2])
     # Lie-bracket terms [V_{k-1}, S_k theta_dot_k] (eqs. 29-31), S_L, joint accelerations (eq. 32)
-    Bk = twist_bracket(parent, Sr.reshape(6, 3, 4, n)[:, :, 1:], axis=0)
+    Bk = twist_bracket(Vl, Sr[:, :, 1:], axis=0)
     S_L = Bk.sum(axis=2)
     accs = np.einsum("ilkn,iln->lkn", L.reshape(6, 3, 4, n), A_O[:, None] - S_L).reshape(12, n)
-    # body accelerations: A_k = sum over its joints of S theta_ddot + bracket term
-    Ab = np.empty((6, 7, n))
-    Ab[:, :6] = S[:, _BODY_JOINT] * accs[_BODY_JOINT]
+
+    # body motion, internal order: TA[:, 0] twists, TA[:, 1] accelerations (eq. 29), at O
+    TA = np.empty((6, 2, 7, n))
+    Vb, Ab = TA[:, 0], TA[:, 1]
+    Vb[:, :5] = Vl.reshape(6, 9, n)[:, _BODY_IN_LIMB]
+    Vb[:, 5] = V_O
+    Vb[:, 6] = Vl[:, 2, 2]
+    Ab[:, [0, 1, 2, 3, 4, 6]] = vel.Sb * accs[_BODY_JOINT]
     Ab[:, 1] += Ab[:, 0] + Bk[:, 0, 0]
     Ab[:, 3] += Ab[:, 2] + Bk[:, 1, 0]
     Ab[:, 4] += S[:, 8] * accs[8] + Bk[:, 2, 0]
-    Ab[:, 5] += Ab[:, 4] + Bk[:, 2, 1]
-    Ab[:, 6] = A_O
-    V_O = Vb[:, 6]
+    Ab[:, 6] += Ab[:, 4] + Bk[:, 2, 1]
+    Ab[:, 5] = A_O
 
-    # wrenches (eqs. 38-41), at the centroids then carried to O
-    mass, com, moments = _inertia_table(params)
+    # wrenches (eqs. 38-41) of the bodies that carry inertia, at the centroids, then at O
+    mass, com, moments, nb = _inertia_table(params)
     Rb, c = _body_frames(geo, com)
-    w, wd = Vb[:3], Ab[:3]
-    wc = cross(np.stack([w, wd], axis=1), c[:, None], axis=0)
-    v_c = Vb[3:] + wc[:, 0]
-    Iw = _inertia_times(Rb, moments, np.stack([w, wd], axis=1))
-    wx = cross(w[:, None], np.stack([v_c, Iw[:, 0]], axis=1), axis=0)  # omega x v_c, omega x I omega
-    a_c = Ab[3:] + wc[:, 1] + wx[:, 0]
+    mass, moments, Rb, c, TAm = mass[:nb], moments[:nb], Rb[:, :, :nb], c[:, :nb], TA[:, :, :nb]
+    W2 = TAm[:3]  # (3, 2, nb, N): omega, omega_dot
+    wc = cross(W2, c[:, None], axis=0)  # omega x c, omega_dot x c
+    v_c = TAm[3:, 0] + wc[:, 0]
+    Iw = _inertia_times(Rb, moments, W2)
+    wx = cross(W2[:, :1], np.array([v_c, Iw[:, 0]]).swapaxes(0, 1), axis=0)  # omega x v_c, omega x I omega
     F = np.empty((6, 7, n))
-    F[:3] = mass[:, None] * (np.asarray(params.gravity)[:, None, None] - a_c)
-    F[3:] = cross(c, F[:3], axis=0) - Iw[:, 1] - wx[:, 1]
+    F[:, nb:] = 0.0
+    Fm = F[:, :nb]
+    np.subtract(np.asarray(params.gravity)[:, None, None], TAm[3:, 1] + wc[:, 1] + wx[:, 0], out=Fm[:3])
+    Fm[:3] *= mass[:, None]  # m (g - a_c)
+    np.subtract(cross(c, Fm[:3], axis=0), Iw[:, 1] + wx[:, 1], out=Fm[3:])  # c x f - I w_dot - w x I w
     if wrench is not None:
         We = _matching(wrench, n, "wrench", width=6)
         tool = geo.p + params.geometry.H * geo.R[:, 2]
-        F[:3, 6] += We[:3]
-        F[3:, 6] += We[3:] + cross(tool, We[:3], axis=0)
+        F[:3, 5] += We[:3]
+        F[3:, 5] += We[3:] + cross(tool, We[:3], axis=0)
 
     # virtual work (eqs. 45-47)
-    tau_eta = -np.einsum("ibn,ibjn->jn", F[_SWAP], Pb)
+    nw = 7 if wrench is not None else nb
+    tau_eta = -np.einsum("ibn,ibjn->jn", F[_SWAP, :nw], Pb[:, :nw])
     tau = np.einsum("jin,jn->in", vel.Jd_inv, tau_eta)
     out: dict[str, Array] = {"tau": tau}
     if full:
         G = np.einsum("kjn,jin->kin", H, vel.Jd_inv).reshape(3, 4, 3, n)  # eq. 25
+        c_all = _body_frames(geo, com)[1]
         Pq = np.einsum("ibjn,jkn->ibkn", Pb, vel.Jd_inv)  # per unit q_dot, at O
-        Pc = np.concatenate([Pq[:3], Pq[3:] + cross(Pq[:3], c[:, :, None], axis=0)])  # at centroids (eq. 28)
+        Pc = np.concatenate([Pq[:3], Pq[3:] + cross(Pq[:3], c_all[:, :, None], axis=0)])  # at centroids (eq. 28)
         out.update(
             tau_eta=tau_eta,
             q=geo.q,
@@ -481,11 +516,11 @@ def _solve(
             influence=G,
             platform_twist=V_O,
             platform_acceleration=A_O,
-            body_twists=Vb.transpose(1, 0, 2),
-            body_accelerations=Ab.transpose(1, 0, 2),
-            centroids=c.transpose(1, 0, 2),
-            centroid_partial_screws=Pc.transpose(1, 0, 2, 3),
-            body_wrenches=F.transpose(1, 0, 2),
+            body_twists=Vb[:, _PUBLIC].transpose(1, 0, 2),
+            body_accelerations=Ab[:, _PUBLIC].transpose(1, 0, 2),
+            centroids=c_all[:, _PUBLIC].transpose(1, 0, 2),
+            centroid_partial_screws=Pc[:, _PUBLIC].transpose(1, 0, 2, 3),
+            body_wrenches=F[:, _PUBLIC].transpose(1, 0, 2),
         )
     return out, single
 
@@ -547,7 +582,7 @@ def reduced_inertia(params: Parameters, eta: ArrayLike, *, enforce_limits: bool 
     """
     e, single = K.as_batch(eta, "eta")
     vel = _velocity_level(params, e, enforce_limits)
-    mass, com, moments = _inertia_table(params)
+    mass, com, moments, _ = _inertia_table(params)
     Rb, c = _body_frames(vel.geo, com)
     Om = vel.Pb[:3]  # (3, 7, 3 eta, N)
     Vc = vel.Pb[3:] + cross(Om, c[:, :, None], axis=0)
@@ -570,6 +605,7 @@ def body_poses(params: Parameters, eta: ArrayLike, *, enforce_limits: bool = Fal
     """Body orientations (N, 7, 3, 3) (columns the body axes) and centroids (N, 7, 3) (:data:`BODIES`)."""
     e, single = K.as_batch(eta, "eta")
     Rb, c = _body_frames(_geometry(params, e, enforce_limits), _inertia_table(params)[1])
+    Rb, c = Rb[:, :, _PUBLIC], c[:, _PUBLIC]
     return _batch_first(Rb.transpose(2, 0, 1, 3), single), _batch_first(c.transpose(1, 0, 2), single)
 
 
@@ -584,18 +620,12 @@ def mechanical_energy(
     ed = _matching(eta_dot, e.shape[0], "eta_dot")
     vel = _velocity_level(params, e, enforce_limits)
     V = np.einsum("ibjn,jn->ibn", vel.Pb, ed)
-    mass, com, moments = _inertia_table(params)
+    mass, com, moments, _ = _inertia_table(params)
     Rb, c = _body_frames(vel.geo, com)
     w = V[:3]
     vc = V[3:] + cross(w, c, axis=0)
     Iw = _inertia_times(Rb, moments, w)
     T = 0.5 * (mass[:, None] * np.einsum("ibn,ibn->bn", vc, vc) + np.einsum("ibn,ibn->bn", w, Iw))
     U = -mass[:, None] * np.einsum("ibn,i->bn", c, np.asarray(params.gravity))
-    return _batch_first(T, single), _batch_first(U, single)
+    return _batch_first(T[_PUBLIC], single), _batch_first(U[_PUBLIC], single)
 
-
-def _debug_state(params: Parameters, eta: ArrayLike) -> dict[str, Any]:  # pragma: no cover
-    """Internal arrays at a pose, for interactive inspection."""
-    e, _ = K.as_batch(eta, "eta")
-    vel = _velocity_level(params, e, False)
-    return {"S": vel.S, "L": vel.L, "H": vel.H, "JeO": vel.JeO, "Pb": vel.Pb}
