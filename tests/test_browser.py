@@ -88,7 +88,9 @@ class _Page:
 
     def __init__(self, browser, url: str) -> None:
         self.errors: list[str] = []
+        self.requests: list[str] = []
         self.page = browser.new_page(viewport=VIEWPORT)
+        self.page.on("request", lambda request: self.requests.append(request.url))
         self.page.on("pageerror", lambda exc: self.errors.append(f"pageerror: {exc}"))
         self.page.on("console", self._console)
         self.page.goto(url)
@@ -174,6 +176,9 @@ def test_static_page_draws_the_robot_offline(browser, tmp_path, empty_canvas, ta
     img = page.wait_for_robot()
     page.save("static_final_pose.png")
     assert page.errors == []
+    assert page.requests[0] == path.as_uri()
+    offline = ("file:", "data:", "blob:")
+    assert [u for u in page.requests if not u.startswith(offline)] == [], "the page reached for the network"
     _assert_robot_drawn(img, empty_canvas)
     assert _path_pixels(img) >= MIN_PATH_PIXELS, "the tool path does not show"
     # The animation has run: its final pose differs from its first.
