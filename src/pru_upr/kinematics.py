@@ -55,13 +55,20 @@ SINGULAR_CONDITION = 1e8
 def as_batch(x: ArrayLike, name: str, width: int = 3) -> tuple[Array, bool]:
     """Validate an array of shape (width,) or (N, width); return it as (N, width) and a flag.
 
+    The result is read-only. A read-only float64 array is used as it is (no copy: nothing here
+    writes to it); anything else is copied.
+
     Raises:
         InputError: Wrong shape, empty, or non-finite entries.
     """
-    try:
-        a = np.array(x, dtype=np.float64, copy=True)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be numeric, got {x!r}", name=name) from exc
+    if isinstance(x, np.ndarray) and x.dtype == np.float64 and not x.flags.writeable:
+        a = x
+    else:
+        try:
+            a = np.array(x, dtype=np.float64, copy=True)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{name} must be numeric, got {x!r}", name=name) from exc
+        a.setflags(write=False)
     single = a.ndim == 1
     if single:
         a = a[None, :]
@@ -71,12 +78,10 @@ def as_batch(x: ArrayLike, name: str, width: int = 3) -> tuple[Array, bool]:
             name=name,
             shape=tuple(np.shape(x)),
         )
-    bad = ~np.isfinite(a)
-    if bad.any():
-        i, j = np.argwhere(bad)[0]
+    if not np.isfinite(a).all():
+        i, j = np.argwhere(~np.isfinite(a))[0]
         where = f"{name}[{j}]" if single else f"{name}[{i}, {j}]"
         raise InputError(f"{where} is {a[i, j]}; every entry must be finite", name=name, shape=a.shape)
-    a.setflags(write=False)
     return a, single
 
 
@@ -227,30 +232,37 @@ class Reach:
         radicands: (N, 2) values of l_i^2 - z_Ai^2 for limbs 1 and 2 (must be > 0).
         anchor_heights: (N, 3) heights of A1, A2, A3 (must be > 0).
         limb3_height: (N,) component of A3 - B3 along the limb-3 plane normal (must be > 0).
-        tree: (N, 12) tree joint values (NaN where unreachable).
+        tree: (N, 12) tree joint values (NaN where unreachable), or None when not asked for.
     """
 
     q: Array
     radicands: Array
     anchor_heights: Array
     limb3_height: Array
-    tree: Array
+    tree: Array | None
 
 
-def reach(geometry: Geometry, eta: Array) -> Reach:
-    """Evaluate the closed-form inverse kinematics without raising (internal building block)."""
+def reach(geometry: Geometry, eta: Array, tree: bool = True) -> Reach:
+    """Evaluate the closed-form inverse kinematics without raising (internal building block).
+
+    With ``tree=False`` the passive joint values are not computed (``Reach.tree`` is None).
+    """
     z, a, b = _split(eta)
     t = _terms(geometry, z, a, b)
     with np.errstate(invalid="ignore"):
-        tree = np.stack(_tree_from_terms(t, a, b), axis=-1)
-    q = tree[:, list(ACTUATED_INDICES)]
-    za3 = z - geometry.a3 * np.cos(a) * np.sin(b)
+        if tree:
+            values = np.stack(_tree_from_terms(t, a, b), axis=-1)
+            q = values[:, list(ACTUATED_INDICES)]
+        else:
+            values = None
+            q = np.stack(_q_from_terms(t), axis=-1)
+    za3 = z - geometry.a3 * t["ca"] * t["sb"]
     return Reach(
         q=q,
         radicands=np.stack([t["r1"], t["r2"]], axis=-1),
         anchor_heights=np.stack([t["za1"], t["za2"], za3], axis=-1),
         limb3_height=t["z3"],
-        tree=tree,
+        tree=values,
     )
 
 
@@ -334,10 +346,12 @@ def _all_inside(geometry: Geometry, eta: Array, limits: Limits | None, r: Reach)
         return True
     if not bool(np.all((r.q >= limits.actuator_lower) & (r.q <= limits.actuator_upper))):
         return False
-    for name, (plo, phi) in limits.passive.items():
-        val = r.tree[:, TREE_JOINT_NAMES.index(name)]
-        if not bool(np.all((val >= plo) & (val <= phi))):
-            return False
+    if limits.passive:
+        tree = r.tree if r.tree is not None else reach(geometry, eta).tree
+        for name, (plo, phi) in limits.passive.items():
+            val = tree[:, TREE_JOINT_NAMES.index(name)]
+            if not bool(np.all((val >= plo) & (val <= phi))):
+                return False
     return True
 
 
@@ -352,7 +366,7 @@ def first_violation(
         limits: Limits to enforce, or None for reachability alone.
         r: The :func:`reach` of eta, when the caller has it already.
     """
-    if _all_inside(geometry, eta, limits, r if r is not None else reach(geometry, eta)):
+    if _all_inside(geometry, eta, limits, r if r is not None else reach(geometry, eta, tree=False)):
         return None
     _, checks = workspace_violations(geometry, eta, limits)
     bad_any = np.zeros(eta.shape[0], dtype=bool)
@@ -391,7 +405,7 @@ def inverse_kinematics(geometry: Geometry, eta: ArrayLike, limits: Limits | None
             and the condition.
     """
     e, single = as_batch(eta, "eta")
-    r = reach(geometry, e)
+    r = reach(geometry, e, tree=False)
     err = first_violation(geometry, e, limits, r)
     if err is not None:
         raise err
@@ -597,7 +611,7 @@ def wrench_matrix(geometry: Geometry, eta: ArrayLike) -> Array:
     """
     e, single = as_batch(eta, "eta")
     A = anchors(geometry, e)
-    q = reach(geometry, e).q
+    q = reach(geometry, e, tree=False).q
     B = base_points(geometry, q)
     _, R = platform_pose(e)
     v = R[..., 1]
@@ -669,7 +683,7 @@ def check(
     mode = np.full(n, np.nan)
     if ok.any():
         eo = e[ok]
-        q[ok] = reach(geometry, eo).q
+        q[ok] = reach(geometry, eo, tree=False).q
         Jd = actuator_jacobian(geometry, eo)
         cj[ok] = np.linalg.cond(Jd)
         mode[ok] = np.sign(np.linalg.det(Jd))
@@ -800,7 +814,7 @@ def forward_kinematics(
     mode = paper_assembly_mode(geometry)
 
     def residual(e: Array, target: Array) -> tuple[Array, Array]:
-        r = reach(geometry, e)
+        r = reach(geometry, e, tree=False)
         ok = (r.radicands > 0).all(axis=1) & (r.anchor_heights > 0).all(axis=1) & (r.limb3_height > 0)
         ok &= (np.abs(e[:, 1]) < 1.5) & (np.abs(e[:, 2]) < 1.5)
         if ok.any():  # never cross the actuator singularity into another assembly mode
