@@ -241,7 +241,8 @@ def test_trajectory_leaving_the_workspace_is_refused_naming_the_sample(helix, tm
         ({"ellipsoids": np.zeros((601, 3))}, r"ellipsoids must have shape \(601, 3, 3\)"),
         ({"speed": 0.0}, "speed must be a positive"),
         ({"fps": -1}, "fps must be a positive"),
-        ({"force_scale": -1.0}, "force_scale must be"),
+        ({"force_scale": -1.0}, r"force_scale \(m/N\) must be a positive"),
+        ({"force_scale": "big"}, r"force_scale \(m/N\) must be a positive"),
     ],
 )
 def test_bad_inputs_are_refused(helix, no_server, kwargs, match):

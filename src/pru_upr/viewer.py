@@ -60,6 +60,7 @@ from pinocchio.visualize import MeshcatVisualizer
 from pru_upr import kinematics
 from pru_upr._meshcat_server import MeshcatServer
 from pru_upr.errors import DescriptionError, InputError, ViewerError, WorkspaceError
+from pru_upr.loader import load_pinocchio
 from pru_upr.parameters import Parameters
 
 if TYPE_CHECKING:
@@ -182,8 +183,6 @@ class _Scene:
 
 def _robot_models(params: Parameters) -> tuple[Any, Any]:
     """Pinocchio tree model and visual model of the robot described by ``params``."""
-    from pru_upr.loader import load_pinocchio
-
     description = load_pinocchio(params)
     return description.model, description.visual_model
 
@@ -456,8 +455,8 @@ def _build_scene(
     if force_scale is None:
         peak = max((float(np.abs(f).max()) for f in force_sets.values()), default=0.0)
         force_scale = LONGEST_ARROW / peak if peak > 0 else 0.0
-    elif not (math.isfinite(float(force_scale)) and force_scale >= 0):
-        raise InputError(f"force_scale must be a finite number >= 0 (m/N), got {force_scale}", name="force_scale")
+    elif force_scale != 0:
+        force_scale = _positive(force_scale, "force_scale (m/N)")
 
     try:
         tree = kinematics.joint_positions(params.geometry, eta, params.limits)
