@@ -442,9 +442,12 @@ def _solve(
     Jed = K.twist_jacobian_dot(e, ed.T).transpose(1, 2, 0)
     Vo = np.einsum("ijn,jn->in", Je, ed)
     A_O = np.einsum("ijn,jn->in", Je, edd) + np.einsum("ijn,jn->in", Jed, ed)
-    px = cross(np.array([geo.p, Vo[3:], geo.p]), np.array([A_O[:3], Vo[:3], Vo[:3]]), axis=1)
-    A_O[3:] += px[0] + px[1]
-    V_O = np.concatenate([Vo[:3], Vo[3:] + px[2]])
+    left, right = np.empty((3, 3, n)), np.empty((3, 3, n))
+    left[:, 0], left[:, 1], left[:, 2] = geo.p, Vo[3:], geo.p
+    right[:, 0], right[:, 1], right[:, 2] = A_O[:3], Vo[:3], Vo[:3]
+    px = cross(left, right, axis=0)  # p x w_dot, v_o x w, p x w
+    A_O[3:] += px[:, 0] + px[:, 1]
+    V_O = np.concatenate([Vo[:3], Vo[3:] + px[:, 2]])
 
     # running twists along each limb after its joints 1-3 (eqs. 15-17), which carry joints 2-4
     Sr = (S * rates).reshape(6, 3, 4, n)
@@ -478,7 +481,9 @@ def _solve(
     wc = cross(W2, c[:, None], axis=0)  # omega x c, omega_dot x c
     v_c = TAm[3:, 0] + wc[:, 0]
     Iw = _inertia_times(Rb, moments, W2)
-    wx = cross(W2[:, :1], np.array([v_c, Iw[:, 0]]).swapaxes(0, 1), axis=0)  # omega x v_c, omega x I omega
+    right = np.empty((3, 2, nb, n))
+    right[:, 0], right[:, 1] = v_c, Iw[:, 0]
+    wx = cross(W2[:, :1], right, axis=0)  # omega x v_c, omega x I omega
     F = np.empty((6, 7, n))
     F[:, nb:] = 0.0
     Fm = F[:, :nb]
