@@ -154,6 +154,37 @@ def cmd_urdf(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    """Show a trajectory in the browser (live), or write it as one offline HTML file (--export)."""
+    from pru_upr import viewer
+
+    robot = Robot(_params(args))
+    traj = _trajectory(args.trajectory, args.samples)
+    robot.check_trajectory(traj)  # refuse a bad trajectory before any server starts
+    forces = None
+    if not args.no_forces:
+        log.info("solving the inverse dynamics with both solvers")
+        forces = {
+            s: robot.inverse_dynamics(traj.eta, traj.eta_dot, traj.eta_ddot, solver=s) for s in ("screw", "pinocchio")
+        }
+    if args.export:
+        path = viewer.export_html(traj, args.export, robot.params, forces, loop=args.loop, speed=args.speed)
+        print(f"wrote {path}")
+        return 0
+    viewer.serve(
+        traj,
+        robot.params,
+        forces,
+        loop=args.loop,
+        speed=args.speed,
+        port=args.port,
+        open_browser=args.open,
+        wait_for_browser=not args.no_wait,
+        on_ready=lambda url: print(f"viewer at {url} (Ctrl-C to stop)", flush=True),
+    )
+    return 0
+
+
 def cmd_ik(args: argparse.Namespace) -> int:
     """Inverse kinematics of one pose."""
     robot = Robot(_params(args))
@@ -215,6 +246,18 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("mobility", parents=[common], help="mobility report of the loop closures")
     s.add_argument("--eta", help="'z alpha beta' (default: a level pose at mid height)")
     s.set_defaults(func=cmd_mobility)
+
+    s = sub.add_parser("view", parents=[common], help="show a trajectory in the browser, or export it as HTML")
+    s.add_argument("--trajectory", default="paper", help="'paper' (eq. 48) or a CSV file")
+    s.add_argument("--samples", type=int, default=601)
+    s.add_argument("--loop", action="store_true", help="start over at the end, until Ctrl-C")
+    s.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default 1)")
+    s.add_argument("--port", type=int, help="web port (default: the first free one from 7000)")
+    s.add_argument("--open", action="store_true", help="open the system's web browser")
+    s.add_argument("--no-wait", action="store_true", help="play at once, without waiting for a browser")
+    s.add_argument("--no-forces", action="store_true", help="skip the actuator-force arrows")
+    s.add_argument("--export", metavar="FILE", help="write a self-contained HTML animation instead of serving")
+    s.set_defaults(func=cmd_view)
 
     s = sub.add_parser("collisions", parents=[common], help="self-collision clearance along a trajectory")
     s.add_argument("--trajectory", default="paper", help="'paper' (eq. 48) or a CSV file")
