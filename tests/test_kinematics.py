@@ -274,3 +274,9 @@ def test_parallel_singularity_is_detected(params):
     z = 1e-9
     W = kin.wrench_matrix(g, np.array([[z, 0.0, 0.1]]))
     assert np.linalg.cond(W[0]) > 1e8
+
+
+def test_report_reads_plainly(robot):
+    assert "reachable, q = (0.309442, 0.285872, 0.139231) m" in str(robot.check(REF_ETA))
+    assert str(robot.check([0.3, 0.0, 0.0])) == "unreachable: reach (limb 1)"
+    assert str(robot.check(np.array([REF_ETA, [0.3, 0, 0]]))).startswith("2 poses: 1 reachable, 0 singular")

@@ -662,6 +662,23 @@ class PoseReport:
         """True when every pose is reachable and regular."""
         return bool(np.all(self.reachable) and not np.any(self.singular))
 
+    def __str__(self) -> str:
+        if np.ndim(self.reachable) > 0:
+            n = int(np.size(self.reachable))
+            return (
+                f"{n} poses: {int(np.sum(self.reachable))} reachable, {int(np.sum(self.singular))} singular "
+                f"(condition number above {self.limit:.0e})"
+            )
+        if not self.reachable:
+            return f"unreachable: {self.reason}"
+        q = ", ".join(f"{x:.6f}" for x in self.q)
+        mode = "the paper's" if self.assembly_mode == self.paper_mode else "NOT the paper's"
+        return (
+            f"reachable, q = ({q}) m; cond(J_d) = {self.actuator_condition:.4g}, "
+            f"cond(actuation + constraint wrenches) = {self.parallel_condition:.4g}"
+            f"{' (SINGULAR)' if self.singular else ''}; assembly mode: {mode}"
+        )
+
 
 def check(
     geometry: Geometry, eta: ArrayLike, limits: Limits | None = None, limit: float = SINGULAR_CONDITION
