@@ -108,3 +108,12 @@ def test_dme_command(tmp_path, capsys):
     assert len(rows) == 2 * 21 * 21
     png = (out / "dme_maps.png").read_bytes()
     assert png[:4] == b"\x89PNG" and len(png) > 50_000
+
+
+def test_inverse_dynamics_of_the_paper_helix(capsys):
+    assert main(["inverse-dynamics", "--input", "paper", "--samples", "601"]) == 0
+    out = capsys.readouterr().out
+    assert "601 samples, solver pinocchio" in out
+    row = next(line for line in out.splitlines() if line.strip().startswith("0.300"))
+    tau = np.array([float(x) for x in row.split()[1:]])
+    assert np.abs(tau - np.array([-206.0428356, -180.3019386, 65.4382875])).max() < 1e-6

@@ -79,3 +79,11 @@ def test_view_export(tmp_path, capsys):
     assert main(["view", "--samples", "31", "--export", str(out)]) == 0
     text = out.read_text()
     assert "<html" in text.lower() and len(text) > 100_000
+
+
+def test_view_export_with_the_dme_ellipse(tmp_path):
+    plain, dme = tmp_path / "plain.html", tmp_path / "dme.html"
+    assert main(["view", "--samples", "31", "--no-forces", "--export", str(plain)]) == 0
+    assert main(["view", "--samples", "31", "--no-forces", "--dme", "translation", "--export", str(dme)]) == 0
+    # the ellipse adds one animated object: a mesh and 31 keyframes of its pose
+    assert len(dme.read_bytes()) > len(plain.read_bytes()) + 1000

@@ -96,7 +96,11 @@ def cmd_inverse_dynamics(args: argparse.Namespace) -> int:
     from pru_upr.trajectory import read_csv
 
     robot = Robot(_params(args))
-    traj, lines = read_csv(args.input)
+    if args.input == "paper":
+        traj = paper_helix(samples=args.samples)
+        lines = list(range(2, len(traj) + 2))
+    else:
+        traj, lines = read_csv(args.input)
     wrench = _floats(args.wrench, 6, "wrench") if args.wrench else None
     try:
         robot.check_trajectory(traj)
@@ -112,16 +116,20 @@ def cmd_inverse_dynamics(args: argparse.Namespace) -> int:
                 index=exc.index,
             ) from exc
         raise
-    np.savetxt(
-        args.output,
-        np.column_stack([traj.t, tau]),
-        delimiter=",",
-        header="t,tau1,tau2,tau3",
-        comments="",
-        fmt="%.17g",
-    )
-    print(f"{len(traj)} samples, solver {args.solver}: max |tau| = {np.abs(tau).max(axis=0)} N")
-    print(f"wrote {args.output}")
+    print(f"{len(traj)} samples, solver {args.solver}")
+    print(f"{'t [s]':>7} {'tau1 [N]':>14} {'tau2 [N]':>14} {'tau3 [N]':>14}")
+    for i in range(0, len(traj), max(1, len(traj) // 12)):
+        print(f"{traj.t[i]:7.3f} {tau[i, 0]:14.7f} {tau[i, 1]:14.7f} {tau[i, 2]:14.7f}")
+    if args.output:
+        np.savetxt(
+            args.output,
+            np.column_stack([traj.t, tau]),
+            delimiter=",",
+            header="t,tau1,tau2,tau3",
+            comments="",
+            fmt="%.17g",
+        )
+        print(f"wrote {args.output}")
     return 0
 
 
@@ -167,14 +175,23 @@ def cmd_view(args: argparse.Namespace) -> int:
         forces = {
             s: robot.inverse_dynamics(traj.eta, traj.eta_dot, traj.eta_ddot, solver=s) for s in ("screw", "pinocchio")
         }
+    ellipsoids, scale = None, 1.0
+    if args.dme:
+        m = robot.manipulability(traj.eta)
+        ellipsoids = m.axes_t if args.dme == "translation" else m.axes_r
+        scale = 0.03 / float(np.abs(ellipsoids).max())  # the largest semi-axis drawn 3 cm long
     if args.export:
-        path = viewer.export_html(traj, args.export, robot.params, forces, loop=args.loop, speed=args.speed)
+        path = viewer.export_html(
+            traj, args.export, robot.params, forces, ellipsoids, loop=args.loop, speed=args.speed, ellipsoid_scale=scale
+        )
         print(f"wrote {path}")
         return 0
     viewer.serve(
         traj,
         robot.params,
         forces,
+        ellipsoids,
+        ellipsoid_scale=scale,
         loop=args.loop,
         speed=args.speed,
         port=args.port,
@@ -237,9 +254,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_compare)
 
     s = sub.add_parser("inverse-dynamics", parents=[common], help="actuator forces of a trajectory CSV")
-    s.add_argument("--input", required=True, help="trajectory CSV (columns t, z, alpha, beta and rates)")
+    s.add_argument("--input", required=True, help="'paper' (eq. 48) or a trajectory CSV (t, z, alpha, beta, rates)")
+    s.add_argument("--samples", type=int, default=601, help="samples of eq. 48 with --input paper")
     s.add_argument("--solver", choices=("screw", "pinocchio"), default="pinocchio")
-    s.add_argument("--output", required=True, help="CSV to write: t, tau1, tau2, tau3")
+    s.add_argument("--output", help="CSV to write: t, tau1, tau2, tau3 (otherwise a table is printed)")
     s.add_argument("--wrench", help="'fx fy fz mx my mz': load on the platform at the tool point (N, N m)")
     s.set_defaults(func=cmd_inverse_dynamics)
 
@@ -256,6 +274,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--open", action="store_true", help="open the system's web browser")
     s.add_argument("--no-wait", action="store_true", help="play at once, without waiting for a browser")
     s.add_argument("--no-forces", action="store_true", help="skip the actuator-force arrows")
+    s.add_argument(
+        "--dme",
+        choices=("translation", "rotation"),
+        help="draw the dynamic manipulability ellipse at the platform (largest semi-axis 3 cm)",
+    )
     s.add_argument("--export", metavar="FILE", help="write a self-contained HTML animation instead of serving")
     s.set_defaults(func=cmd_view)
 
