@@ -158,7 +158,7 @@ def test_limits_from_params(paper_urdf, params, loaded):
 def test_tree_shape_and_joint_order(loaded):
     model, constraint_models, _actuation, visual_model, collision_model = loaded  # Gepetto's shape
     assert model.njoints - 1 == 12 and model.nq == 12 and model.nv == 12
-    assert tuple(model.names[1:]) == kinematics.TREE_JOINT_NAMES == description.TREE_JOINT_NAMES
+    assert tuple(model.names[1:]) == kinematics.TREE_JOINT_NAMES
     assert [model.joints[i].shortname() for i in range(1, 13)] == [
         "JointModelPY", "JointModelRX", "JointModelRX", "JointModelRY",
         "JointModelPY", "JointModelRX", "JointModelRX", "JointModelRY",

@@ -45,6 +45,7 @@ from importlib import resources
 from pathlib import Path
 
 from pru_upr.errors import DescriptionError, ParameterError
+from pru_upr.kinematics import ACTUATED_INDICES, TREE_JOINT_NAMES
 from pru_upr.parameters import Parameters
 
 logger = logging.getLogger(__name__)
@@ -52,24 +53,8 @@ logger = logging.getLogger(__name__)
 #: Name of the robot in the URDF, and stem of the packaged files.
 ROBOT_NAME = "pru_upr"
 
-#: The 12 tree joints, in the order of the Pinocchio model's configuration vector.
-TREE_JOINT_NAMES: tuple[str, ...] = (
-    "slider_1_joint",
-    "link_1_joint",
-    "u_1a_joint",
-    "u_1b_joint",
-    "slider_2_joint",
-    "link_2_joint",
-    "u_2a_joint",
-    "u_2b_joint",
-    "u_3a_joint",
-    "u_3b_joint",
-    "piston_3_joint",
-    "platform_joint",
-)
-
 #: The actuated joints (q1, q2, q3).
-ACTUATED_JOINT_NAMES: tuple[str, ...] = ("slider_1_joint", "slider_2_joint", "piston_3_joint")
+ACTUATED_JOINT_NAMES: tuple[str, ...] = tuple(TREE_JOINT_NAMES[i] for i in ACTUATED_INDICES)
 
 #: Loop closures: pairs of frames welded together (6D).
 CLOSURE_FRAME_PAIRS: tuple[tuple[str, str], ...] = (("end_1", "platform_a1"), ("end_2", "platform_a2"))
