@@ -60,6 +60,17 @@ replaced by that of :func:`pru_upr.kinematics.twist_jacobian`; the paper's "link
 Results: ``tau`` is conjugate to ``q`` (``tau . q_dot`` is the actuator power); ``tau1 > 0`` pushes
 slider 1 toward +y, ``tau2 > 0`` pushes slider 2 toward -y, ``tau3 > 0`` extends limb 3.
 
+Backends: :func:`inverse_dynamics` and :func:`reduced_inertia` take ``backend="auto"``
+(default), ``"compiled"`` or ``"numpy"``. ``"compiled"`` runs the same steps, with the same
+names, as one numba kernel per sample (:mod:`pru_upr.screw._kernel`, imported and compiled on
+first use, cached on disk); ``"auto"`` uses it when numba imports and this module otherwise.
+Input validation is the same code for both. The kernel flags each sample whose workspace
+margins, actuator or passive limits, or cond(J_d) are at or near their limits (or whose result
+is not finite); any flag sends the whole call through this module, which raises exactly the
+errors it always raises (or, for a pose on the very edge, returns its own result). Both
+backends agree to rounding (about 1e-15 relative). :func:`solve` and the other functions here
+are numpy only.
+
 Implementation notes: internally every array has the samples on its last axis ((6, 12, N) joint
 screws, (3, 7, N) centroids ...), so that each numpy call runs over long contiguous rows; the
 public functions take and return batch-first arrays. Internally the platform comes before
@@ -70,23 +81,28 @@ returned in the order of :data:`BODIES`.
 from __future__ import annotations
 
 import functools
+import logging
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as K
 from pru_upr.errors import InputError, SingularityError
-from pru_upr.parameters import BODY_NAMES, Bodies, Parameters
+from pru_upr.parameters import BODY_NAMES, Bodies, Geometry, Limits, Parameters
 from pru_upr.screw.algebra import cross, twist_bracket
 
 Array = NDArray[np.float64]
+logger = logging.getLogger(__name__)
 
 #: Bodies that carry inertia, in the order of every (N, 7, ...) body array of this module.
 BODIES: tuple[str, ...] = BODY_NAMES
 
 #: Frobenius condition number of J_d beyond which a pose is called singular.
 ACTUATOR_CONDITION_LIMIT: float = K.SINGULAR_CONDITION
+#: Backends of :func:`inverse_dynamics` and :func:`reduced_inertia` (module docstring).
+BACKENDS: tuple[str, ...] = ("auto", "compiled", "numpy")
 
 # --- layout of the 12 tree joints (TREE_JOINT_NAMES order) ------------------------------------
 _EX, _EY, _EZ = np.eye(3)
@@ -178,12 +194,18 @@ class ScrewSolution:
 # ---------------------------------------------------------------------------------------------
 # Inputs
 # ---------------------------------------------------------------------------------------------
+def _rows(x: ArrayLike, n: int, name: str, width: int = 3) -> Array:
+    """Validate (width,) or (n, width); return it batch-first, (1, width) or (n, width)."""
+    a, _ = K.as_batch(x, name, width)
+    if a.shape[0] != n and a.shape[0] != 1:
+        raise InputError(f"{name} has {a.shape[0]} samples but eta has {n}", name=name, shape=a.shape)
+    return a
+
+
 def _matching(x: ArrayLike, n: int, name: str, width: int = 3) -> Array:
     """Validate (width,) or (n, width) and return it samples-last, (width, n)."""
-    a, _ = K.as_batch(x, name, width)
+    a = _rows(x, n, name, width)
     if a.shape[0] != n:
-        if a.shape[0] != 1:
-            raise InputError(f"{name} has {a.shape[0]} samples but eta has {n}", name=name, shape=a.shape)
         return np.broadcast_to(a.T, (width, n))
     return a.T
 
@@ -417,6 +439,102 @@ def _velocity_level(params: Parameters, e: Array, enforce_limits: bool) -> _Velo
 
 
 # ---------------------------------------------------------------------------------------------
+# The compiled backend (pru_upr.screw._kernel, numba), loaded on first use
+# ---------------------------------------------------------------------------------------------
+@functools.lru_cache(maxsize=1)
+def _load_kernel() -> tuple[ModuleType | None, str]:
+    """The compiled kernel module and "", or None and why it cannot be imported."""
+    try:
+        from pru_upr.screw import _kernel
+    except (ImportError, OSError) as exc:  # numba missing, or its LLVM cannot load
+        logger.info("compiled screw backend unavailable, using numpy: %s", exc)
+        return None, f"{type(exc).__name__}: {exc}"
+    return _kernel, ""
+
+
+def _kernel_for(backend: str) -> ModuleType | None:
+    """The kernel module for ``backend``, or None for the numpy path.
+
+    Raises:
+        InputError: Unknown backend, or "compiled" without a working numba.
+    """
+    if backend == "numpy":
+        return None
+    if backend not in BACKENDS:
+        raise InputError(f"backend must be one of {', '.join(map(repr, BACKENDS))}, got {backend!r}", name="backend")
+    kernel, why = _load_kernel()
+    if kernel is None and backend == "compiled":
+        raise InputError(f"backend 'compiled' needs numba, which cannot be imported ({why})", name="backend")
+    return kernel
+
+
+@functools.lru_cache(maxsize=64)
+def _kernel_constants(geometry: Geometry, gravity: tuple[float, float, float]) -> Array:
+    """The kernel's constants vector: l1 l2 a1 a2 a3 b3 H, gravity, condition limit (read-only)."""
+    g = geometry
+    k = np.array([g.l1, g.l2, g.a1, g.a2, g.a3, g.b3, g.H, *gravity, ACTUATOR_CONDITION_LIMIT], dtype=np.float64)
+    k.setflags(write=False)
+    return k
+
+
+def _kernel_limits(limits: Limits | None) -> tuple[Array, Array, bool]:
+    """(12,) lower and upper limits of the tree joints (-inf / inf where free), and whether any is passive."""
+    if limits is None:
+        return _kernel_limits_of(None)
+    return _kernel_limits_of((limits.actuator_lower, limits.actuator_upper, tuple(sorted(limits.passive.items()))))
+
+
+@functools.lru_cache(maxsize=64)
+def _kernel_limits_of(key: tuple | None) -> tuple[Array, Array, bool]:
+    lo, hi = np.full(12, -np.inf), np.full(12, np.inf)
+    passive: tuple = ()
+    if key is not None:
+        lower, upper, passive = key
+        lo[_ACTUATED], hi[_ACTUATED] = lower, upper
+        for name, (a, b) in passive:
+            j = K.TREE_JOINT_NAMES.index(name)
+            lo[j], hi[j] = a, b
+    lo.setflags(write=False)
+    hi.setflags(write=False)
+    return lo, hi, bool(passive)
+
+
+def _compiled_tau(
+    kernel: ModuleType,
+    params: Parameters,
+    eta: ArrayLike,
+    eta_dot: ArrayLike,
+    eta_ddot: ArrayLike,
+    wrench: ArrayLike | None,
+    enforce_limits: bool,
+) -> Array | None:
+    """Actuator forces from the compiled kernel, or None when the numpy path must decide (module docstring).
+
+    Raises:
+        InputError: Bad eta, eta_dot or eta_ddot (the same checks, in the same order, as
+            :func:`_solve`).
+    """
+    e, single = K.as_batch(eta, "eta")
+    n = e.shape[0]
+    ed = _rows(eta_dot, n, "eta_dot")
+    edd = _rows(eta_ddot, n, "eta_ddot")
+    wr = None
+    if wrench is not None:
+        try:
+            wr = _rows(wrench, n, "wrench", width=6)
+        except InputError:
+            return None  # the numpy path raises it, after the checks that come first there
+    mass, com, moments, nb = _inertia_table(params)
+    lo, hi, has_passive = _kernel_limits(params.limits if enforce_limits else None)
+    k = _kernel_constants(params.geometry, params.gravity)
+    tau, flags = kernel.tau_batch(e, ed, edd, wr, k, mass, com, moments, nb, lo, hi, has_passive)
+    if flags.any():
+        logger.debug("compiled screw backend flagged %d of %d samples; numpy decides", np.count_nonzero(flags), n)
+        return None
+    return tau[0] if single else tau
+
+
+# ---------------------------------------------------------------------------------------------
 # The solver
 # ---------------------------------------------------------------------------------------------
 def _solve(
@@ -567,25 +685,48 @@ def inverse_dynamics(
     wrench: ArrayLike | None = None,
     *,
     enforce_limits: bool = True,
+    backend: str = "auto",
 ) -> Array:
     """Actuator forces tau (N, 3) or (3,) (N) by screw theory and virtual work (eq. 47).
 
-    ``tau . q_dot`` is the power the actuators deliver. Arguments and errors as :func:`solve`.
+    ``tau . q_dot`` is the power the actuators deliver. Arguments and errors as :func:`solve`;
+    ``backend`` is "auto", "compiled" or "numpy" (module docstring). The errors do not depend
+    on the backend.
+
+    Raises:
+        InputError: Also for an unknown backend, or "compiled" when numba cannot be imported.
     """
+    kernel = _kernel_for(backend)
+    if kernel is not None:
+        tau = _compiled_tau(kernel, params, eta, eta_dot, eta_ddot, wrench, enforce_limits)
+        if tau is not None:
+            return tau
     out, single = _solve(params, eta, eta_dot, eta_ddot, wrench, False, enforce_limits)
     return _batch_first(out["tau"], single)
 
 
-def reduced_inertia(params: Parameters, eta: ArrayLike, *, enforce_limits: bool = True) -> Array:
+def reduced_inertia(
+    params: Parameters, eta: ArrayLike, *, enforce_limits: bool = True, backend: str = "auto"
+) -> Array:
     """Reduced inertia matrix M_eta (N, 3, 3) or (3, 3): ``tau_eta = M_eta eta_ddot + ...``.
 
     ``M_eta = sum_b m_b V_b^T V_b + Omega_b^T I_b Omega_b``, with ``Omega_b`` and ``V_b`` (3x3)
     the angular and centroid-velocity parts of body b's partial screws per unit eta_dot
     (eqs. 26-28). It equals the generalized force of unit accelerations at zero rates and no
     gravity (a test checks that against :func:`solve`). Units by block: kg, kg m, kg m^2.
-    ``J_d^-T M_eta J_d^-1`` is the actuator-space inertia. Raises as :func:`solve`.
+    ``J_d^-T M_eta J_d^-1`` is the actuator-space inertia. Raises as :func:`solve`;
+    ``backend`` as :func:`inverse_dynamics`.
     """
+    kernel = _kernel_for(backend)
     e, single = K.as_batch(eta, "eta")
+    if kernel is not None:
+        mass, com, moments, _ = _inertia_table(params)
+        lo, hi, has_passive = _kernel_limits(params.limits if enforce_limits else None)
+        k = _kernel_constants(params.geometry, params.gravity)
+        M, flags = kernel.inertia_batch(e, k, mass, com, moments, lo, hi, has_passive)
+        if not flags.any():
+            return M[0] if single else M
+        logger.debug("compiled screw backend flagged %d of %d poses; numpy decides", np.count_nonzero(flags), len(e))
     vel = _velocity_level(params, e, enforce_limits)
     mass, com, moments, _ = _inertia_table(params)
     Rb, c = _body_frames(vel.geo, com)

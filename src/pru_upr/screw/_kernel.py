@@ -1,0 +1,690 @@
+"""Compiled (numba) backend of the 2PRU-UPR screw-theory inverse dynamics.
+
+The same method as :mod:`pru_upr.screw.pru_upr`, step for step and with the same names, written
+as a scalar kernel per sample so that nothing is allocated and no numpy call is made inside the
+loop over samples. The method is described in that module's docstring; the steps here are
+(equation numbers are the paper's):
+
+1. Closed-form geometry (eqs. 7-8), as in :mod:`pru_upr.kinematics`: ``p``, ``R = (u, v, w)``,
+   the joint centres ``B1, B2, B3, A1, A2, A3``, ``q`` and the unit limb directions ``d_i``.
+   The workspace margins (|alpha|, |beta| < pi/2, the radicands ``l_i^2 - z_Ai^2``, the anchor
+   heights, the limb-3 direction, the actuator and passive limits) are evaluated on the way;
+   a sample that fails one is flagged, never raised on.
+2. The 12 joint screws of the limbs in the fixed frame (eq. 13 and its analogues).
+3. The limb left inverses from reciprocal wrenches (eq. 19): for each joint a wrench reciprocal
+   to the limb's other joints, divided by its reciprocal product with the joint's own screw.
+4. ``J_e`` of the conventions (not the paper's eq. 11) referred to O, the joint rates per unit
+   eta_dot ``H = L^T J_e^O``, and ``J_d`` = the rows of H for q1, q2, q3 (eqs. 20-22), inverted
+   by its adjugate with its Frobenius condition number; then the partial screws per unit
+   eta_dot of the bodies (eqs. 26-28).
+5. The platform twist and acceleration at O (eqs. 16, 29), the running limb twists, the
+   Lie-bracket derivatives of the joint screws and their sums ``S_L`` (eqs. 29-31), and the
+   joint accelerations ``L (A_O - S_L)`` (eq. 32).
+6. Body twists and accelerations; inertia and gravity wrenches at the centroids, referred to O
+   (eqs. 38-41); the load at o'; virtual work ``tau_eta = -sum_b F_b . P_b`` (eqs. 45-46) and
+   ``tau = J_d^-T tau_eta`` (eq. 47).
+
+Per-sample arrays are joint- or body-first with the 6 (or 3) components last, the transposes
+of the numpy solver's samples-last arrays: ``S[k]`` is the screw of tree joint k, ``L[k]`` its
+left-inverse row (Delta applied), ``Pb[b, j]`` body b's partial screw per unit eta_dot_j,
+``geo`` the rows B1, B2, B3, A1, A2, A3, p, u, v, w, d1, d2, d3. Bodies are in the numpy
+solver's internal order (slider_1, link_1, slider_2, link_2, cylinder_3, platform, piston_3);
+the first ``nb`` carry inertia. The work arrays are allocated once per chunk of samples and
+passed as arguments; small vectors are tuples. No array is sliced inside the per-sample code:
+in numba every view costs a reference-count round trip, which is most of the time of a kernel
+this small.
+
+Argument names shared by the compiled functions: ``eta`` (N, 3) poses (z, alpha, beta);
+``ed``, ``edd`` (N, 3) or (1, 3) rates and accelerations (one row is broadcast); ``wr`` (N, 6)
+or (1, 6) loads (f; m) at o' in the fixed frame, read when ``has_wrench``; ``k``
+(N_CONSTANTS,) the constants l1 l2 a1 a2 a3 b3 H, gravity (3), condition-number limit;
+``mass``, ``com``, ``moments`` (7,), (7, 3), (7, 3) the inertia table in the internal body
+order; ``nb`` the number of bodies that carry inertia (6 when piston_3 is massless); ``lo``,
+``hi`` (12,) limits of the tree joints, the actuated ones and any passive ones (-inf / inf
+where free); ``has_passive`` whether to evaluate the passive joints against them; ``tau``
+(N, 3) and ``flags`` (N,) uint8 outputs; ``s`` a sample.
+
+Nothing is raised here. Every sample returns a flag; a flagged sample (a workspace margin, the
+condition number near or past the limit, a non-finite result) makes the caller run the numpy
+solver on the whole batch, which raises the errors it always raises. The margins are widened by
+small bands, so that a pose on an edge, where the last bits of the two backends could disagree,
+is always decided by the numpy solver.
+
+Compilation is lazy (on the first call) and cached on disk (``cache=True``); importing
+:mod:`pru_upr` or :mod:`pru_upr.screw` imports neither this module nor numba.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+
+import numpy as np
+from numba import get_num_threads, njit, prange
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+#: Flag bits returned per sample.
+WORKSPACE = 1  # a workspace margin within its band of zero (or beyond)
+SINGULAR = 2  # cond(J_d) above (1 - CONDITION_BAND) times the limit
+NONFINITE = 4  # the result is not finite
+#: Workspace margins (m^2 for the radicands, m or rad for the others) up to this are left to numpy.
+WORKSPACE_BAND = 1e-12
+#: Relative band below the condition-number limit within which numpy decides.
+CONDITION_BAND = 1e-4
+#: From this many samples on the threaded driver is used.
+PARALLEL_MIN = 512
+
+#: Layout of the constants vector ``k``.
+L1, L2, A1, A2, A3, B3, H_TOOL, GX, GY, GZ, LIMIT = range(11)
+N_CONSTANTS = 11
+# rows of ``geo``
+_B1, _B2, _B3, _A1, _A2, _A3, _P, _U, _V, _W, _D1, _D2, _D3 = range(13)
+_GEO_ROWS = 13
+# tree index of each revolute joint and the geo row of a point of its axis
+_REVOLUTE = (1, 2, 3, 5, 6, 7, 8, 9, 11)
+_REVOLUTE_POINT = (_B1, _A1, _A1, _B2, _A2, _A2, _B3, _B3, _A3)
+# joints whose reciprocal wrench is a force, and the geo row of the point it passes through
+_FORCE_JOINTS = (0, 1, 4, 5, 9, 10)
+_FORCE_POINT = (_A1, _A1, _A2, _A2, _A3, _A3)
+# body frame origins (internal order): B1, B1, B2, B2, B3, p, A3
+_BODY_ORIGIN = (_B1, _B1, _B2, _B2, _B3, _P, _A3)
+
+_JIT = {"cache": True, "fastmath": False, "error_model": "numpy"}
+
+
+# ---------------------------------------------------------------------------------------------
+# Small vectors as tuples
+# ---------------------------------------------------------------------------------------------
+@njit(inline="always", **_JIT)
+def _x(a, b):  # pragma: no cover - compiled
+    """``a x b`` of two 3-vectors (tuples or arrays), as a tuple."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@njit(inline="always", **_JIT)
+def _row3(A, r):  # pragma: no cover - compiled
+    """Row r of a (., 3) array as a tuple."""
+    return (A[r, 0], A[r, 1], A[r, 2])
+
+
+@njit(inline="always", **_JIT)
+def _set3(A, r, c, t):  # pragma: no cover - compiled
+    """``A[r, c:c + 3] = t``."""
+    A[r, c] = t[0]
+    A[r, c + 1] = t[1]
+    A[r, c + 2] = t[2]
+
+
+@njit(inline="always", **_JIT)
+def _bracket(a, b):  # pragma: no cover - compiled
+    """Lie bracket of twists (eq. 6), 6-tuples: ``[a, b] = (w_a x w_b; w_a x v_b - w_b x v_a)``."""
+    return (
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+        (a[1] * b[5] - a[2] * b[4]) - (b[1] * a[5] - b[2] * a[4]),
+        (a[2] * b[3] - a[0] * b[5]) - (b[2] * a[3] - b[0] * a[5]),
+        (a[0] * b[4] - a[1] * b[3]) - (b[0] * a[4] - b[1] * a[3]),
+    )
+
+
+@njit(inline="always", **_JIT)
+def _inertia(Rb, b, moments, x):  # pragma: no cover - compiled
+    """``I x`` with ``I = R diag(moments[b]) R^T`` (eq. 38), R = Rb[b] (columns the body axes)."""
+    l0 = (Rb[b, 0, 0] * x[0] + Rb[b, 1, 0] * x[1] + Rb[b, 2, 0] * x[2]) * moments[b, 0]
+    l1 = (Rb[b, 0, 1] * x[0] + Rb[b, 1, 1] * x[1] + Rb[b, 2, 1] * x[2]) * moments[b, 1]
+    l2 = (Rb[b, 0, 2] * x[0] + Rb[b, 1, 2] * x[1] + Rb[b, 2, 2] * x[2]) * moments[b, 2]
+    return (
+        Rb[b, 0, 0] * l0 + Rb[b, 0, 1] * l1 + Rb[b, 0, 2] * l2,
+        Rb[b, 1, 0] * l0 + Rb[b, 1, 1] * l1 + Rb[b, 1, 2] * l2,
+        Rb[b, 2, 0] * l0 + Rb[b, 2, 1] * l1 + Rb[b, 2, 2] * l2,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Velocity level: geometry, screws, left inverses, J_d, partial screws (steps 1-4)
+# ---------------------------------------------------------------------------------------------
+@njit(inline="always", **_JIT)
+def _velocity_level(eta, s, k, lo, hi, has_passive, geo, S, L, JeO, H, Jd_inv, Pb):  # pragma: no cover
+    """Steps 1-4 for pose ``eta[s]``; returns ``(flag, cond(J_d), cos alpha, sin alpha, tan alpha)``.
+
+    Fills ``geo`` (13, 3), ``S`` and ``L`` (12, 6), ``JeO`` (3, 6), ``H`` (12, 3), ``Jd_inv``
+    (3, 3) and ``Pb`` (7, 3, 6); the other arguments are those of the module docstring.
+    """
+    l1, l2, a1, a2, a3, b3 = k[L1], k[L2], k[A1], k[A2], k[A3], k[B3]
+    band = WORKSPACE_BAND
+    z, al, be = eta[s, 0], eta[s, 1], eta[s, 2]
+
+    # 1. geometry (eqs. 7-8) with the terms of pru_upr.kinematics, and the workspace margins
+    ca, sa, cb, sb = math.cos(al), math.sin(al), math.cos(be), math.sin(be)
+    ta = math.tan(al)
+    y = z * ta
+    ya1, za1 = y + a1 * ca, z - a1 * sa
+    ya2, za2 = y - a2 * ca, z + a2 * sa
+    r1 = l1 * l1 - za1 * za1
+    r2 = l2 * l2 - za2 * za2
+    x3 = a3 * cb - b3
+    z3 = z / ca - a3 * sb
+    za3 = z - a3 * ca * sb
+    half_pi = 0.5 * math.pi
+    inside = half_pi - abs(al) > band and half_pi - abs(be) > band
+    inside = inside and r1 > band and r2 > band and z3 > band
+    inside = inside and za1 > band and za2 > band and za3 > band
+    if not inside:
+        return WORKSPACE, math.inf, ca, sa, ta
+    sq1, sq2 = math.sqrt(r1), math.sqrt(r2)
+    q1 = ya1 + sq1
+    q2 = -ya2 + sq2
+    q3 = math.sqrt(x3 * x3 + z3 * z3)
+    inside = lo[0] + band < q1 < hi[0] - band and lo[4] + band < q2 < hi[4] - band
+    if not (inside and lo[10] + band < q3 < hi[10] - band):
+        return WORKSPACE, math.inf, ca, sa, ta
+    if has_passive:
+        th1 = math.atan2(sq1, za1)
+        th2 = math.atan2(sq2, za2)
+        psi3 = math.atan2(x3, z3)
+        tree = (q1, th1, -al - th1, be, q2, th2, al - th2, -be, -al, psi3, q3, be - psi3)
+        for j in range(12):
+            if not (lo[j] + band < tree[j] < hi[j] - band):
+                return WORKSPACE, math.inf, ca, sa, ta
+    p = (0.0, y, z)
+    u = (cb, -sa * sb, -ca * sb)
+    v = (0.0, ca, -sa)
+    w = (sb, sa * cb, ca * cb)
+    _set3(geo, _P, 0, p)
+    _set3(geo, _U, 0, u)
+    _set3(geo, _V, 0, v)
+    _set3(geo, _W, 0, w)
+    _set3(geo, _B1, 0, (0.0, q1, 0.0))
+    _set3(geo, _B2, 0, (0.0, -q2, 0.0))
+    _set3(geo, _B3, 0, (b3, 0.0, 0.0))
+    for i in range(3):
+        geo[_A1, i] = p[i] + a1 * v[i]  # A1 = p + a1 v
+        geo[_A2, i] = p[i] - a2 * v[i]  # A2 = p - a2 v
+        geo[_A3, i] = p[i] + a3 * u[i]  # A3 = p + a3 u
+        geo[_D1, i] = (geo[_A1, i] - geo[_B1, i]) / l1
+        geo[_D2, i] = (geo[_A2, i] - geo[_B2, i]) / l2
+        geo[_D3, i] = (geo[_A3, i] - geo[_B3, i]) / q3
+
+    # 2. joint screws (eq. 13): e_y, e_x, e_x, v | -e_y, -e_x, -e_x, -v | e_x, v, d3, v
+    for kk in range(12):
+        for i in range(6):
+            S[kk, i] = 0.0
+    S[1, 0] = S[2, 0] = S[8, 0] = 1.0
+    S[5, 0] = S[6, 0] = -1.0
+    for i in range(3):
+        S[3, i] = S[9, i] = S[11, i] = v[i]
+        S[7, i] = -v[i]
+        S[10, 3 + i] = geo[_D3, i]
+    S[0, 4] = 1.0
+    S[4, 4] = -1.0
+    for m in range(9):  # revolute joints (s; r x s)
+        kk = _REVOLUTE[m]
+        _set3(S, kk, 3, _x(_row3(geo, _REVOLUTE_POINT[m]), (S[kk, 0], S[kk, 1], S[kk, 2])))
+
+    # 3. left inverses (eq. 19): unit couples along their own axes, forces for the other joints
+    for kk in range(12):
+        for i in range(6):
+            L[kk, i] = 0.0
+    L[2, 0] = L[8, 0] = 1.0
+    L[6, 0] = -1.0
+    for i in range(3):
+        L[3, i] = L[11, i] = v[i]
+        L[7, i] = -v[i]
+    d1, d2, d3 = _row3(geo, _D1), _row3(geo, _D2), _row3(geo, _D3)
+    e_z = (0.0, 0.0, 1.0)
+    for m in range(6):
+        kk = _FORCE_JOINTS[m]
+        if m == 0:
+            force = d1
+        elif m == 2:
+            force = d2
+        elif m == 4:
+            force = _x(d3, v)
+        elif m == 5:
+            force = d3
+        else:
+            force = e_z
+        moment = _x(_row3(geo, _FORCE_POINT[m]), force)
+        den = (moment[0] * S[kk, 0] + moment[1] * S[kk, 1] + moment[2] * S[kk, 2]) + (
+            force[0] * S[kk, 3] + force[1] * S[kk, 4] + force[2] * S[kk, 5]
+        )
+        for i in range(3):
+            L[kk, i] = moment[i] / den
+            L[kk, 3 + i] = force[i] / den
+    for i in range(6):  # a couple along an axis measures the sum of that axis's rates
+        L[2, i] -= L[1, i]
+        L[6, i] -= L[5, i]
+        L[11, i] -= L[9, i]
+
+    # 4. J_e (conventions, section 1) referred to O: v_O = v_o + p x omega; H = L^T J_e^O
+    for j in range(3):
+        for i in range(6):
+            JeO[j, i] = 0.0
+    JeO[1, 0] = -1.0
+    JeO[2, 1] = ca
+    JeO[2, 2] = -sa
+    JeO[0, 4] = ta
+    JeO[1, 4] = z / ca**2
+    JeO[0, 5] = 1.0
+    for j in range(3):
+        pw = _x(p, (JeO[j, 0], JeO[j, 1], JeO[j, 2]))
+        for i in range(3):
+            JeO[j, 3 + i] += pw[i]
+    for kk in range(12):
+        for j in range(3):
+            acc = 0.0
+            for i in range(6):
+                acc += L[kk, i] * JeO[j, i]
+            H[kk, j] = acc
+    # J_d (eqs. 20-22): rows of H for q1, q2, q3; inverse by the adjugate
+    r0, rr1, rr2 = _row3(H, 0), _row3(H, 4), _row3(H, 10)
+    C0, C1, C2 = _x(rr1, rr2), _x(rr2, r0), _x(r0, rr1)
+    det = r0[0] * C0[0] + r0[1] * C0[1] + r0[2] * C0[2]
+    fro_m = 0.0
+    fro_i = 0.0
+    for a in range(3):
+        Jd_inv[a, 0] = C0[a] / det
+        Jd_inv[a, 1] = C1[a] / det
+        Jd_inv[a, 2] = C2[a] / det
+        fro_m += r0[a] * r0[a] + rr1[a] * rr1[a] + rr2[a] * rr2[a]
+        fro_i += Jd_inv[a, 0] ** 2 + Jd_inv[a, 1] ** 2 + Jd_inv[a, 2] ** 2
+    cond = math.sqrt(fro_m * fro_i)
+    if not (cond <= k[LIMIT] * (1.0 - CONDITION_BAND)):
+        return SINGULAR, cond, ca, sa, ta
+
+    # partial screws per unit eta_dot (eqs. 26-28): each limb body moves with the joints
+    # before it in its limb, the platform with J_e
+    for j in range(3):
+        for i in range(6):
+            Pb[0, j, i] = S[0, i] * H[0, j]
+            Pb[1, j, i] = S[1, i] * H[1, j] + Pb[0, j, i]  # link_1 = slider_1 + link_1_joint
+            Pb[2, j, i] = S[4, i] * H[4, j]
+            Pb[3, j, i] = S[5, i] * H[5, j] + Pb[2, j, i]  # link_2 = slider_2 + link_2_joint
+            Pb[4, j, i] = S[9, i] * H[9, j] + S[8, i] * H[8, j]  # cylinder_3 = u_3a + u_3b
+            Pb[6, j, i] = S[10, i] * H[10, j] + Pb[4, j, i]  # piston_3 = cylinder_3 + piston_3_joint
+            Pb[5, j, i] = JeO[j, i]
+    return 0, cond, ca, sa, ta
+
+
+@njit(inline="always", **_JIT)
+def _body_frames(com, geo, Rb, c):  # pragma: no cover - compiled
+    """Body axes ``Rb[b]`` (columns x, y, z) and centroids ``c[b]``, internal order.
+
+    Frames of the conventions, section 3 (as in the numpy solver's ``_body_frames``): slider_1
+    the fixed axes at B1; link_1 x = e_x, z = d1; slider_2 the fixed axes turned by pi about z
+    at B2; link_2 x = -e_x, z = d2; cylinder_3 at B3 and piston_3 at A3 with z = d3, y = v;
+    the platform at o with u, v, w. In every frame y = z x x, written out.
+    """
+    for b in range(7):
+        for i in range(3):
+            for j in range(3):
+                Rb[b, i, j] = 0.0
+    v, d1, d2, d3 = _row3(geo, _V), _row3(geo, _D1), _row3(geo, _D2), _row3(geo, _D3)
+    x3 = _x(v, d3)
+    Rb[0, 0, 0] = Rb[1, 0, 0] = 1.0
+    Rb[2, 0, 0] = Rb[3, 0, 0] = -1.0
+    for i in range(3):
+        Rb[4, i, 0] = Rb[6, i, 0] = x3[i]
+        Rb[5, i, 0] = geo[_U, i]
+        Rb[4, i, 1] = Rb[5, i, 1] = Rb[6, i, 1] = v[i]
+        Rb[1, i, 2] = d1[i]
+        Rb[3, i, 2] = d2[i]
+        Rb[4, i, 2] = Rb[6, i, 2] = d3[i]
+        Rb[5, i, 2] = geo[_W, i]
+    Rb[0, 1, 1] = 1.0
+    Rb[1, 1, 1], Rb[1, 2, 1] = d1[2], -d1[1]
+    Rb[2, 1, 1] = -1.0
+    Rb[3, 1, 1], Rb[3, 2, 1] = -d2[2], d2[1]
+    Rb[0, 2, 2] = Rb[2, 2, 2] = 1.0
+    for b in range(7):  # centroid = origin + Rb com
+        o = _BODY_ORIGIN[b]
+        for i in range(3):
+            c[b, i] = geo[o, i] + (Rb[b, i, 0] * com[b, 0] + Rb[b, i, 1] * com[b, 1] + Rb[b, i, 2] * com[b, 2])
+
+
+# ---------------------------------------------------------------------------------------------
+# Acceleration level and virtual work (steps 5-6)
+# ---------------------------------------------------------------------------------------------
+@njit(**_JIT)
+def _tau_range(
+    start, stop, eta, ed, edd, wr, has_wrench, k, mass, com, moments, nb, lo, hi, has_passive, tau, flags
+):  # pragma: no cover - compiled
+    """Actuator forces of samples start .. stop - 1 into ``tau``, their flags into ``flags``.
+
+    The work arrays are allocated once; the velocity level and the body frames are inlined,
+    so that the loop body calls no function that takes arrays. Arguments: see the module
+    docstring.
+    """
+    geo = np.zeros((_GEO_ROWS, 3))
+    S = np.zeros((12, 6))  # joint screws
+    L = np.zeros((12, 6))  # left-inverse rows, Delta applied
+    JeO = np.zeros((3, 6))  # row j: platform twist at O per unit eta_dot_j
+    H = np.zeros((12, 3))  # joint rates per unit eta_dot
+    Jd_inv = np.zeros((3, 3))
+    Pb = np.zeros((7, 3, 6))  # partial screws per unit eta_dot, at O
+    Rb = np.zeros((7, 3, 3))  # body axes as columns
+    c = np.zeros((7, 3))  # centroids
+    rates = np.zeros(12)
+    accs = np.zeros(12)
+    Sr = np.zeros((12, 6))  # S_k theta_dot_k
+    Vl = np.zeros((3, 3, 6))  # running limb twists after joints 1-3
+    Bk = np.zeros((3, 3, 6))  # [V_{k-1}, S_k theta_dot_k]
+    Vb = np.zeros((7, 6))
+    Ab = np.zeros((7, 6))
+    F = np.zeros((7, 6))
+    one_ed, one_edd, one_wr = ed.shape[0] == 1, edd.shape[0] == 1, wr.shape[0] == 1
+    for s in range(start, stop):
+        ie = 0 if one_ed else s  # rows of ed, edd and wr to read
+        ia = 0 if one_edd else s
+        iw = 0 if one_wr else s
+        flag, _, ca, sa, ta = _velocity_level(eta, s, k, lo, hi, has_passive, geo, S, L, JeO, H, Jd_inv, Pb)
+        if flag != 0:
+            tau[s, 0] = tau[s, 1] = tau[s, 2] = math.nan
+            flags[s] = flag
+            continue
+        z = eta[s, 0]
+        zd, ad, bd = ed[ie, 0], ed[ie, 1], ed[ie, 2]
+        zdd, add, bdd = edd[ia, 0], edd[ia, 1], edd[ia, 2]
+        p = _row3(geo, _P)
+
+        # joint rates (eq. 19)
+        for kk in range(12):
+            rates[kk] = H[kk, 0] * zd + H[kk, 1] * ad + H[kk, 2] * bd
+        # platform twist and acceleration at o (J_e and its rate), then at O:
+        # V_O = (w; v_o + p x w) (eq. 16), A_O = (w_dot; a_o + p x w_dot + v_o x w) (eq. 29)
+        sec2 = 1.0 / ca**2
+        w = (-ad, ca * bd, -sa * bd)
+        v_o = (0.0, ta * zd + z / ca**2 * ad, zd)
+        w_dot = (-add, ca * bdd + (-sa * ad) * bd, -sa * bdd + (-ca * ad) * bd)
+        a_o = (
+            0.0,
+            (ta * zdd + z / ca**2 * add) + (sec2 * ad * zd + (zd * sec2 + 2.0 * z * ta * sec2 * ad) * ad),
+            zdd,
+        )
+        pwd, vw, pw = _x(p, w_dot), _x(v_o, w), _x(p, w)
+        A_O = (
+            w_dot[0], w_dot[1], w_dot[2],
+            a_o[0] + (pwd[0] + vw[0]), a_o[1] + (pwd[1] + vw[1]), a_o[2] + (pwd[2] + vw[2]),
+        )  # fmt: skip
+        V_O = (w[0], w[1], w[2], v_o[0] + pw[0], v_o[1] + pw[1], v_o[2] + pw[2])
+
+        # running twists along each limb after its joints 1-3 (eqs. 15-17)
+        for kk in range(12):
+            for i in range(6):
+                Sr[kk, i] = S[kk, i] * rates[kk]
+        for limb in range(3):
+            for i in range(6):
+                Vl[limb, 0, i] = Sr[4 * limb, i]
+                Vl[limb, 1, i] = Vl[limb, 0, i] + Sr[4 * limb + 1, i]
+                Vl[limb, 2, i] = Vl[limb, 1, i] + Sr[4 * limb + 2, i]
+        # Lie-bracket terms [V_{k-1}, S_k theta_dot_k] (eqs. 29-31), S_L, joint accelerations (eq. 32)
+        for limb in range(3):
+            for m in range(3):
+                kk = 4 * limb + m + 1
+                Vk = (Vl[limb, m, 0], Vl[limb, m, 1], Vl[limb, m, 2], Vl[limb, m, 3], Vl[limb, m, 4], Vl[limb, m, 5])
+                Sk = (Sr[kk, 0], Sr[kk, 1], Sr[kk, 2], Sr[kk, 3], Sr[kk, 4], Sr[kk, 5])
+                br = _bracket(Vk, Sk)
+                for i in range(6):
+                    Bk[limb, m, i] = br[i]
+            for m in range(4):
+                kk = 4 * limb + m
+                acc = 0.0
+                for i in range(6):
+                    acc += L[kk, i] * (A_O[i] - (Bk[limb, 0, i] + Bk[limb, 1, i] + Bk[limb, 2, i]))
+                accs[kk] = acc
+
+        # body motion, internal order (eq. 29), referred to O
+        for i in range(6):
+            Vb[0, i] = Vl[0, 0, i]
+            Vb[1, i] = Vl[0, 1, i]
+            Vb[2, i] = Vl[1, 0, i]
+            Vb[3, i] = Vl[1, 1, i]
+            Vb[4, i] = Vl[2, 1, i]
+            Vb[5, i] = V_O[i]
+            Vb[6, i] = Vl[2, 2, i]
+            Ab[0, i] = S[0, i] * accs[0]
+            Ab[1, i] = S[1, i] * accs[1] + (Ab[0, i] + Bk[0, 0, i])
+            Ab[2, i] = S[4, i] * accs[4]
+            Ab[3, i] = S[5, i] * accs[5] + (Ab[2, i] + Bk[1, 0, i])
+            Ab[4, i] = S[9, i] * accs[9] + (S[8, i] * accs[8] + Bk[2, 0, i])
+            Ab[6, i] = S[10, i] * accs[10] + (Ab[4, i] + Bk[2, 1, i])
+            Ab[5, i] = A_O[i]
+
+        # wrenches (eqs. 38-41) at the centroids, referred to O
+        _body_frames(com, geo, Rb, c)
+        gx, gy, gz = k[GX], k[GY], k[GZ]
+        for b in range(nb):
+            omega = (Vb[b, 0], Vb[b, 1], Vb[b, 2])
+            omega_dot = (Ab[b, 0], Ab[b, 1], Ab[b, 2])
+            cb_ = (c[b, 0], c[b, 1], c[b, 2])
+            wc0 = _x(omega, cb_)  # omega x c
+            wc1 = _x(omega_dot, cb_)  # omega_dot x c
+            v_c = (Vb[b, 3] + wc0[0], Vb[b, 4] + wc0[1], Vb[b, 5] + wc0[2])
+            Iw = _inertia(Rb, b, moments, omega)
+            Iwd = _inertia(Rb, b, moments, omega_dot)
+            wx0 = _x(omega, v_c)  # omega x v_c
+            wx1 = _x(omega, Iw)  # omega x I omega
+            m = mass[b]
+            f = (
+                (gx - ((Ab[b, 3] + wc1[0]) + wx0[0])) * m,
+                (gy - ((Ab[b, 4] + wc1[1]) + wx0[1])) * m,
+                (gz - ((Ab[b, 5] + wc1[2]) + wx0[2])) * m,
+            )  # m (g - a_c)
+            cf = _x(cb_, f)
+            for i in range(3):
+                F[b, i] = f[i]
+                F[b, 3 + i] = cf[i] - (Iwd[i] + wx1[i])  # c x f - I w_dot - w x I w
+        if has_wrench:  # the load at o' = p + H w acts on the platform (internal body 5)
+            tool = (p[0] + k[H_TOOL] * geo[_W, 0], p[1] + k[H_TOOL] * geo[_W, 1], p[2] + k[H_TOOL] * geo[_W, 2])
+            tf = _x(tool, (wr[iw, 0], wr[iw, 1], wr[iw, 2]))
+            for i in range(3):
+                F[5, i] += wr[iw, i]
+                F[5, 3 + i] += wr[iw, 3 + i] + tf[i]
+
+        # virtual work (eqs. 45-47): tau_eta = -sum_b F_b . P_b, tau = J_d^-T tau_eta
+        te0 = te1 = te2 = 0.0
+        for b in range(nb):
+            for i in range(3):
+                te0 += F[b, 3 + i] * Pb[b, 0, i] + F[b, i] * Pb[b, 0, 3 + i]
+                te1 += F[b, 3 + i] * Pb[b, 1, i] + F[b, i] * Pb[b, 1, 3 + i]
+                te2 += F[b, 3 + i] * Pb[b, 2, i] + F[b, i] * Pb[b, 2, 3 + i]
+        te0, te1, te2 = -te0, -te1, -te2
+        for i in range(3):
+            tau[s, i] = Jd_inv[0, i] * te0 + Jd_inv[1, i] * te1 + Jd_inv[2, i] * te2
+        finite = math.isfinite(tau[s, 0]) and math.isfinite(tau[s, 1]) and math.isfinite(tau[s, 2])
+        flags[s] = 0 if finite else NONFINITE
+
+
+@njit(**_JIT)
+def tau_serial(
+    eta, ed, edd, wr, has_wrench, k, mass, com, moments, nb, lo, hi, has_passive, tau, flags
+):  # pragma: no cover - compiled
+    """Actuator forces tau (N, 3) and flags (N,) of N samples on the calling thread."""
+    n = eta.shape[0]
+    _tau_range(0, n, eta, ed, edd, wr, has_wrench, k, mass, com, moments, nb, lo, hi, has_passive, tau, flags)
+
+
+@njit(parallel=True, **_JIT)
+def tau_parallel(
+    eta, ed, edd, wr, has_wrench, k, mass, com, moments, nb, lo, hi, has_passive, tau, flags, chunks
+):  # pragma: no cover - compiled
+    """:func:`tau_serial` over ``chunks`` contiguous chunks of samples, one per thread."""
+    n = eta.shape[0]
+    for ch in prange(chunks):
+        _tau_range(
+            ch * n // chunks, (ch + 1) * n // chunks,
+            eta, ed, edd, wr, has_wrench, k, mass, com, moments, nb, lo, hi, has_passive, tau, flags,
+        )  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# Reduced inertia M_eta
+# ---------------------------------------------------------------------------------------------
+@njit(**_JIT)
+def _inertia_range(start, stop, eta, k, mass, com, moments, lo, hi, has_passive, M, flags):  # pragma: no cover
+    """``M_eta = sum_b m_b V_b^T V_b + Omega_b^T I_b Omega_b`` of samples start .. stop - 1.
+
+    ``Omega_b`` and ``V_b`` are the angular and centroid-velocity parts of body b's partial
+    screws per unit eta_dot (eqs. 26-28), summed over all seven bodies as in the numpy solver.
+    """
+    geo = np.zeros((_GEO_ROWS, 3))
+    S = np.zeros((12, 6))
+    L = np.zeros((12, 6))
+    JeO = np.zeros((3, 6))
+    H = np.zeros((12, 3))
+    Jd_inv = np.zeros((3, 3))
+    Pb = np.zeros((7, 3, 6))
+    Rb = np.zeros((7, 3, 3))
+    c = np.zeros((7, 3))
+    for s in range(start, stop):
+        flag, _, _, _, _ = _velocity_level(eta, s, k, lo, hi, has_passive, geo, S, L, JeO, H, Jd_inv, Pb)
+        if flag == 0:
+            _body_frames(com, geo, Rb, c)
+            for j in range(3):
+                for kk in range(3):
+                    M[s, j, kk] = 0.0
+            for b in range(7):
+                cb_ = (c[b, 0], c[b, 1], c[b, 2])
+                Om0 = (Pb[b, 0, 0], Pb[b, 0, 1], Pb[b, 0, 2])
+                Om1 = (Pb[b, 1, 0], Pb[b, 1, 1], Pb[b, 1, 2])
+                Om2 = (Pb[b, 2, 0], Pb[b, 2, 1], Pb[b, 2, 2])
+                x0, x1, x2 = _x(Om0, cb_), _x(Om1, cb_), _x(Om2, cb_)
+                V0 = (Pb[b, 0, 3] + x0[0], Pb[b, 0, 4] + x0[1], Pb[b, 0, 5] + x0[2])
+                V1 = (Pb[b, 1, 3] + x1[0], Pb[b, 1, 4] + x1[1], Pb[b, 1, 5] + x1[2])
+                V2 = (Pb[b, 2, 3] + x2[0], Pb[b, 2, 4] + x2[1], Pb[b, 2, 5] + x2[2])
+                I0, I1, I2 = _inertia(Rb, b, moments, Om0), _inertia(Rb, b, moments, Om1), _inertia(Rb, b, moments, Om2)
+                Om, Vc, IOm = (Om0, Om1, Om2), (V0, V1, V2), (I0, I1, I2)
+                for j in range(3):
+                    for kk in range(3):
+                        lin = Vc[j][0] * Vc[kk][0] + Vc[j][1] * Vc[kk][1] + Vc[j][2] * Vc[kk][2]
+                        ang = Om[j][0] * IOm[kk][0] + Om[j][1] * IOm[kk][1] + Om[j][2] * IOm[kk][2]
+                        M[s, j, kk] += mass[b] * lin + ang
+            for j in range(3):
+                for kk in range(3):
+                    if not math.isfinite(M[s, j, kk]):
+                        flag = NONFINITE
+        else:
+            for j in range(3):
+                for kk in range(3):
+                    M[s, j, kk] = math.nan
+        flags[s] = flag
+
+
+@njit(**_JIT)
+def inertia_serial(eta, k, mass, com, moments, lo, hi, has_passive, M, flags):  # pragma: no cover
+    """M_eta (N, 3, 3) and flags (N,) of N poses on one thread (arguments as :func:`tau_serial`)."""
+    _inertia_range(0, eta.shape[0], eta, k, mass, com, moments, lo, hi, has_passive, M, flags)
+
+
+@njit(parallel=True, **_JIT)
+def inertia_parallel(eta, k, mass, com, moments, lo, hi, has_passive, M, flags, chunks):  # pragma: no cover
+    """:func:`inertia_serial` over ``chunks`` contiguous chunks of poses, one per thread."""
+    n = eta.shape[0]
+    for ch in prange(chunks):
+        start, stop = ch * n // chunks, (ch + 1) * n // chunks
+        _inertia_range(start, stop, eta, k, mass, com, moments, lo, hi, has_passive, M, flags)
+
+
+# ---------------------------------------------------------------------------------------------
+# Python entry points (choose the driver, allocate the outputs)
+# ---------------------------------------------------------------------------------------------
+_NO_WRENCH = np.zeros((1, 6))
+_NO_WRENCH.setflags(write=False)
+#: Held while a threaded driver runs: a second Python thread runs the serial driver instead,
+#: so that no threading layer is ever entered twice at once (the workqueue layer forbids it).
+_THREADED = threading.Lock()
+#: The process that may use the threaded drivers; a forked child runs serially (GNU OpenMP,
+#: numba's usual layer on Linux, cannot run in a child forked after it started).
+_OWNER_PID = os.getpid()
+
+
+def _frozen(a: Array) -> Array:
+    """``a`` as a read-only C-contiguous float64 array, so that one compiled signature serves all calls."""
+    if a.flags.c_contiguous and not a.flags.writeable and a.dtype == np.float64:
+        return a
+    b = np.array(a, dtype=np.float64, order="C")
+    b.setflags(write=False)
+    return b
+
+
+def _chunks(n: int) -> int:
+    """Number of threaded chunks for n samples, or 0 to run on the calling thread."""
+    if n < PARALLEL_MIN or os.getpid() != _OWNER_PID:
+        return 0
+    threads = get_num_threads()
+    return min(n, threads) if threads > 1 else 0
+
+
+def tau_batch(
+    eta: Array,
+    eta_dot: Array,
+    eta_ddot: Array,
+    wrench: Array | None,
+    constants: Array,
+    mass: Array,
+    com: Array,
+    moments: Array,
+    nb: int,
+    lower: Array,
+    upper: Array,
+    has_passive: bool,
+) -> tuple[Array, NDArray[np.uint8]]:
+    """Actuator forces (N, 3) (N) and per-sample flags (N,) of N samples (validated inputs).
+
+    Args:
+        eta: (N, 3) poses (z, alpha, beta), m and rad.
+        eta_dot: (N, 3) or (1, 3) rates (one row is broadcast).
+        eta_ddot: (N, 3) or (1, 3) accelerations.
+        wrench: (N, 6) or (1, 6) loads (f; m) at o', fixed frame (N, N m), or None.
+        constants: (N_CONSTANTS,) l1 l2 a1 a2 a3 b3 H (m), gravity (m/s^2), condition limit.
+        mass: (7,) masses (kg), internal body order.
+        com: (7, 3) centroids in the body frames (m).
+        moments: (7, 3) principal moments about the centroids (kg m^2).
+        nb: Number of bodies that carry inertia (the first nb).
+        lower: (12,) lower limits of the tree joints (-inf where free).
+        upper: (12,) upper limits (inf where free).
+        has_passive: Check the passive joints against lower and upper too.
+
+    Returns:
+        tau, flags; tau is NaN where flags is nonzero.
+    """
+    n = eta.shape[0]
+    tau = np.empty((n, 3))
+    flags = np.empty(n, dtype=np.uint8)
+    has_wrench = wrench is not None
+    args = (
+        _frozen(eta), _frozen(eta_dot), _frozen(eta_ddot), _frozen(wrench) if has_wrench else _NO_WRENCH,
+        has_wrench, constants, mass, com, moments, int(nb), lower, upper, bool(has_passive), tau, flags,
+    )  # fmt: skip
+    chunks = _chunks(n)
+    if chunks and _THREADED.acquire(blocking=False):
+        try:
+            tau_parallel(*args, chunks)
+        finally:
+            _THREADED.release()
+    else:
+        tau_serial(*args)
+    return tau, flags
+
+
+def inertia_batch(
+    eta: Array, constants: Array, mass: Array, com: Array, moments: Array, lower: Array, upper: Array, has_passive: bool
+) -> tuple[Array, NDArray[np.uint8]]:
+    """Reduced inertia M_eta (N, 3, 3) and per-sample flags (N,) (arguments as :func:`tau_batch`)."""
+    n = eta.shape[0]
+    M = np.empty((n, 3, 3))
+    flags = np.empty(n, dtype=np.uint8)
+    args = (_frozen(eta), constants, mass, com, moments, lower, upper, bool(has_passive), M, flags)
+    chunks = _chunks(n)
+    if chunks and _THREADED.acquire(blocking=False):
+        try:
+            inertia_parallel(*args, chunks)
+        finally:
+            _THREADED.release()
+    else:
+        inertia_serial(*args)
+    return M, flags
