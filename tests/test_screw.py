@@ -569,9 +569,22 @@ def test_screw_package_never_imports_pinocchio():
         from pru_upr.parameters import Parameters
 
         p = Parameters.paper()
-        tau = screw.inverse_dynamics(p, [0.1301853648, 0.0679658323, 0.1809196210], [0.1, 0.1, -0.8], [0, -0.8, -1.7])
-        M = screw.reduced_inertia(p, [0.15, 0.0, 0.0])
+        state = ([0.1301853648, 0.0679658323, 0.1809196210], [0.1, 0.1, -0.8], [0, -0.8, -1.7])
+        tau = screw.inverse_dynamics(p, *state, backend="numpy")
+        M = screw.reduced_inertia(p, [0.15, 0.0, 0.0], backend="numpy")
         assert np.all(np.isfinite(tau)) and np.all(np.isfinite(M))
+        try:  # the compiled backend too, threaded (N >= 512) and not, when numba is installed
+            import numba  # noqa: F401
+        except ImportError:
+            pass
+        else:
+            big = np.tile(np.asarray(state), (600, 1, 1)).transpose(1, 0, 2)
+            tau_c = screw.inverse_dynamics(p, *state, backend="compiled")
+            tau_b = screw.inverse_dynamics(p, *big, backend="compiled")
+            M_c = screw.reduced_inertia(p, np.tile([0.15, 0.0, 0.0], (600, 1)), backend="compiled")
+            assert "pru_upr.screw._kernel" in sys.modules
+            assert np.allclose(tau_c, tau, rtol=1e-13, atol=0) and np.allclose(tau_b, tau, rtol=1e-13, atol=0)
+            assert np.allclose(M_c, M, rtol=1e-13, atol=1e-13 * np.abs(M).max())
         loaded = sorted(m for m in sys.modules if m.split(".")[0] in ("pinocchio", "coal", "hppfcl", "eigenpy"))
         print("blocked", blocked, "loaded", loaded)
         assert not blocked and not loaded, (blocked, loaded)
