@@ -1,6 +1,6 @@
 """The accuracy figures of the README, measured in one run.
 
-Run: ``.venv/bin/python bench/accuracy.py`` (about 15 s). Each line is one check of the
+Run: ``.venv/bin/python bench/accuracy.py`` (about 5 s on this machine). Each line is one check of the
 "Measured results" table: the two solvers against each other and against the reference value,
 the reduced inertia three ways, power balance, loop closures, a feed-forward simulation, free
 fall, and the self-collision clearance of the helix.

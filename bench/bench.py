@@ -43,7 +43,7 @@ def main() -> int:
     params = pru_upr.Parameters.paper()
     robot = pru_upr.Robot(params)
 
-    # random smooth states inside the workspace, from the helix with scaled rates
+    # 10,000 samples of the paper helix (smooth states inside the workspace)
     big = pru_upr.paper_helix(samples=10_000)
     eta, ed, edd = big.eta, big.eta_dot, big.eta_ddot
 

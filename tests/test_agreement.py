@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 import pru_upr
 from pru_upr.trajectory import Trajectory
-from tolerances import REF_T, REF_TAU, SOLVER_AGREEMENT, TAU_REFERENCE
+from tolerances import POWER_BALANCE, REF_T, REF_TAU, SOLVER_AGREEMENT, TAU_REFERENCE
 
 
 @pytest.mark.parametrize("solver", ["screw", "pinocchio"])
@@ -80,15 +80,23 @@ def test_random_smooth_trajectories(robot, e0, e1, amp, freq):
 
 
 def test_power_balance_along_the_helix(robot):
-    """tau . q_dot = dE/dt (kinetic + potential energy of the Pinocchio tree)."""
+    """tau . q_dot = dE/dt, with E the kinetic + potential energy of the Pinocchio tree.
+
+    dE/dt is the derivative of E along the state's own motion, (eta, eta_dot) + h (eta_dot, eta_ddot),
+    by a central difference with h = 1e-6 s: its error is O(h^2) plus rounding (~1e-9 W here).
+    """
     h = pru_upr.paper_helix(samples=601)
     tau = robot.inverse_dynamics(h.eta, h.eta_dot, h.eta_ddot, solver="screw")
     qd = np.einsum("nij,nj->ni", robot.actuator_jacobian(h.eta), h.eta_dot)
-    E = robot.pinocchio.kinetic_energy(h.eta, h.eta_dot) + robot.pinocchio.potential_energy(h.eta)
-    dE = np.gradient(E, h.t, edge_order=2)
+    cl = robot.pinocchio
+
+    def energy(sign: float) -> np.ndarray:
+        eta, rate = h.eta + sign * 1e-6 * h.eta_dot, h.eta_dot + sign * 1e-6 * h.eta_ddot
+        return cl.kinetic_energy(eta, rate) + cl.potential_energy(eta)
+
+    dE = (energy(1.0) - energy(-1.0)) / 2e-6
     power = np.einsum("ni,ni->n", tau, qd)
-    inner = slice(5, -5)
-    assert np.abs(power[inner] - dE[inner]).max() < 1e-3 * np.abs(power).max()
+    assert np.abs(power - dE).max() < POWER_BALANCE * np.abs(power).max()
 
 
 def test_solver_name_is_checked(robot):

@@ -80,6 +80,7 @@ def test_mobility_command(capsys):
     assert main(["mobility"]) == 0
     out = capsys.readouterr().out
     assert "rank of J_c              9" in out and "redundant constraints    3" in out
+    assert out.count("redundant direction") == 3
 
 
 def test_collisions_command(capsys):
@@ -117,3 +118,24 @@ def test_inverse_dynamics_of_the_paper_helix(capsys):
     row = next(line for line in out.splitlines() if line.strip().startswith("0.300"))
     tau = np.array([float(x) for x in row.split()[1:]])
     assert np.abs(tau - np.array([-206.0428356, -180.3019386, 65.4382875])).max() < 1e-6
+
+
+def test_unwritable_outputs_are_one_line_errors(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["compare", "--no-html", "--samples", "11", "--out", str(blocker)]) == 2
+    assert main(["inverse-dynamics", "--input", "paper", "--output", str(tmp_path / "no" / "x.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("error:") == 2 and "Traceback" not in err
+
+
+def test_a_singular_row_is_reported_by_its_line(tmp_path, capsys, params):
+    import pru_upr
+
+    near = np.array([params.geometry.l1 * (1 - 1e-14), 0.0, 0.0])  # links vertical: J_d blows up
+    zero = np.zeros((3, 3))
+    tr = pru_upr.Trajectory(np.array([0.0, 0.1, 0.2]), np.array([REF_ETA, near, REF_ETA]), zero, zero)
+    path = tmp_path / "t.csv"
+    tr.to_csv(path)
+    assert main(["inverse-dynamics", "--input", str(path), "--solver", "pinocchio"]) == 2
+    assert "line 3" in capsys.readouterr().err

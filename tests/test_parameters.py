@@ -89,4 +89,18 @@ def test_malformed_files(tmp_path, params):
 
 def test_every_body_named():
     assert set(BODY_NAMES) == {f.name for f in dataclasses.fields(pru_upr.Bodies)}
-    assert Geometry(1, 1, 1, 1, 1, 1, 0).H == 0.0
+    # H = 0 puts the tool point at o: the tool-point formulas divide by H
+    with pytest.raises(pru_upr.ParameterError, match=r"geometry\.H"):
+        Geometry(1, 1, 1, 1, 1, 1, 0)
+
+
+def test_bad_containers_are_parameter_errors():
+    with pytest.raises(pru_upr.ParameterError, match=r"limits\.passive"):
+        Limits(passive=[1, 2])
+
+
+def test_non_utf8_file(tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_bytes(b"name = \"\xff\xfe\"\n")
+    with pytest.raises(pru_upr.ParameterError, match="UTF-8"):
+        Parameters.from_toml(path)

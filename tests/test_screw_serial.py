@@ -32,8 +32,7 @@ SAMPLES = 25
 def _ur5_path() -> Path:
     share = Path(str(importlib.metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")))
     path = share / "example-robot-data" / "robots" / "ur_description" / "urdf" / "ur5_robot.urdf"
-    if not path.is_file():
-        pytest.skip(f"example-robot-data has no UR5 at {path}")
+    assert path.is_file(), f"example-robot-data (a test dependency) has no UR5 at {path}"
     return path
 
 

@@ -129,3 +129,28 @@ def test_csv_bad_rows_name_the_line(tmp_path):
         Trajectory.from_csv(path)
     with pytest.raises(pru_upr.TrajectoryError, match="cannot read"):
         Trajectory.from_csv(tmp_path / "nope.csv")
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: paper_helix("abc"),
+        lambda: paper_helix(samples=10.5),
+        lambda: paper_helix(samples=10**9),
+        lambda: paper_helix(H=0.01),
+        lambda: paper_helix(H=-0.049),
+        lambda: quintic([0.1, 0, 0], [0.12, 0, 0], "a"),
+        lambda: Trajectory("abc", np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3))),
+        lambda: Trajectory([0.0, 1.0], [[0, 0, 0], [1, 2]], np.zeros((2, 3)), np.zeros((2, 3))),
+    ],
+)
+def test_bad_arguments_are_trajectory_errors(make):
+    with pytest.raises(pru_upr.TrajectoryError):
+        make()
+
+
+def test_non_utf8_csv(tmp_path):
+    path = tmp_path / "t.csv"
+    path.write_bytes(b"t,z\n\xff\xfe\n")
+    with pytest.raises(pru_upr.TrajectoryError, match="UTF-8"):
+        Trajectory.from_csv(path)

@@ -23,3 +23,5 @@ FK_AGREEMENT = 1e-12
 CLOSURE = 1e-12
 #: Inertias of the Pinocchio model against the parameter set.
 INERTIA_MATCH = 1e-12
+#: Power balance tau . q_dot = dE/dt, relative to the largest power along the motion.
+POWER_BALANCE = 1e-6

@@ -27,9 +27,14 @@ def _params(args: argparse.Namespace) -> Parameters:
     return Parameters.from_toml(args.params) if args.params else Parameters.paper()
 
 
-def _trajectory(spec: str, samples: int) -> Trajectory:
+def _helix(robot: Robot, samples: int) -> Trajectory:
+    """Eq. (48) for this robot: the tool point of a set with its own H still traces the helix."""
+    return paper_helix(samples=samples, H=robot.geometry.H)
+
+
+def _trajectory(spec: str, samples: int, robot: Robot) -> Trajectory:
     if spec == "paper":
-        return paper_helix(samples=samples)
+        return _helix(robot, samples)
     return Trajectory.from_csv(spec)
 
 
@@ -59,9 +64,9 @@ def _print_kinematics(robot: Robot, traj: Trajectory, every: int) -> None:
 def cmd_kinematics(args: argparse.Namespace) -> int:
     """Print the inverse kinematics of a trajectory."""
     robot = Robot(_params(args))
-    traj = _trajectory(args.trajectory, args.samples)
+    traj = _trajectory(args.trajectory, args.samples, robot)
     robot.check_trajectory(traj)
-    _print_kinematics(robot, traj, max(1, len(traj) // args.rows))
+    _print_kinematics(robot, traj, max(1, len(traj) // max(1, args.rows)))
     return 0
 
 
@@ -70,7 +75,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from pru_upr import compare as cmp
 
     robot = Robot(_params(args))
-    traj = paper_helix(samples=args.samples)
+    traj = _helix(robot, args.samples)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     log.info("solving %d samples with both solvers", len(traj))
@@ -92,12 +97,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def cmd_inverse_dynamics(args: argparse.Namespace) -> int:
     """Actuator forces of a user's trajectory (CSV), with either solver."""
-    from pru_upr.errors import WorkspaceError
+    from pru_upr.errors import SingularityError, WorkspaceError
     from pru_upr.trajectory import read_csv
 
     robot = Robot(_params(args))
     if args.input == "paper":
-        traj = paper_helix(samples=args.samples)
+        traj = _helix(robot, args.samples)
         lines = list(range(2, len(traj) + 2))
     else:
         traj, lines = read_csv(args.input)
@@ -105,16 +110,11 @@ def cmd_inverse_dynamics(args: argparse.Namespace) -> int:
     try:
         robot.check_trajectory(traj)
         tau = robot.inverse_dynamics(traj.eta, traj.eta_dot, traj.eta_ddot, solver=args.solver, wrench=wrench)
-    except WorkspaceError as exc:
-        if exc.index is not None:
-            raise WorkspaceError(
-                f"{args.input}: line {lines[exc.index]}: {exc}",
-                limb=exc.limb,
-                condition=exc.condition,
-                value=exc.value,
-                limit=exc.limit,
-                index=exc.index,
-            ) from exc
+    except (WorkspaceError, SingularityError) as exc:
+        if exc.index is None:
+            raise
+        where = "eq. 48" if args.input == "paper" else args.input
+        exc.args = (f"{where}: line {lines[exc.index]}: {exc}",)
         raise
     print(f"{len(traj)} samples, solver {args.solver}")
     print(f"{'t [s]':>7} {'tau1 [N]':>14} {'tau2 [N]':>14} {'tau3 [N]':>14}")
@@ -144,7 +144,7 @@ def cmd_mobility(args: argparse.Namespace) -> int:
 def cmd_collisions(args: argparse.Namespace) -> int:
     """Self-collision clearance along a trajectory (Coal)."""
     robot = Robot(_params(args))
-    traj = _trajectory(args.trajectory, args.samples)
+    traj = _trajectory(args.trajectory, args.samples, robot)
     robot.check_trajectory(traj)
     c = robot.min_distance(traj)
     print(c)
@@ -167,7 +167,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     from pru_upr import viewer
 
     robot = Robot(_params(args))
-    traj = _trajectory(args.trajectory, args.samples)
+    traj = _trajectory(args.trajectory, args.samples, robot)
     robot.check_trajectory(traj)  # refuse a bad trajectory before any server starts
     forces = None
     if not args.no_forces:
@@ -257,7 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--input", required=True, help="'paper' (eq. 48) or a trajectory CSV (t, z, alpha, beta, rates)")
     s.add_argument("--samples", type=int, default=601, help="samples of eq. 48 with --input paper")
     s.add_argument("--solver", choices=("screw", "pinocchio"), default="pinocchio")
-    s.add_argument("--output", help="CSV to write: t, tau1, tau2, tau3 (otherwise a table is printed)")
+    s.add_argument("--output", help="CSV to write: t, tau1, tau2, tau3 (a short table is printed either way)")
     s.add_argument("--wrench", help="'fx fy fz mx my mz': load on the platform at the tool point (N, N m)")
     s.set_defaults(func=cmd_inverse_dynamics)
 
@@ -316,11 +316,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s")
     try:
         return int(args.func(args))
-    except PruUprError as exc:
+    except (PruUprError, argparse.ArgumentTypeError) as exc:
         print(f"pru-upr {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except argparse.ArgumentTypeError as exc:
-        print(f"pru-upr {args.command}: error: {exc}", file=sys.stderr)
+    except BrokenPipeError:  # the reader went away (e.g. `| head`): stop quietly
+        sys.stderr.close()
+        return 0
+    except OSError as exc:  # an output folder or file that cannot be written
+        print(f"pru-upr {args.command}: error: {exc.strerror or exc}: {exc.filename or ''}", file=sys.stderr)
         return 2
 
 

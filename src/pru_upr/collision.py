@@ -263,12 +263,14 @@ class SelfCollision:
                 penetrating.
         """
         e, single = kin.as_batch(eta, "eta")
+        margin = _margin(margin)
         flags = np.min(np.atleast_2d(self.distances(e)), axis=1) <= margin
         return flags[0] if single else flags
 
     def colliding_pairs(self, eta: ArrayLike, margin: float = 0.0) -> list[tuple[str, str, float]]:
         """The pairs closer than ``margin`` at one pose, as (name, name, distance), closest first."""
         e, single = kin.as_batch(eta, "eta")
+        margin = _margin(margin)
         if not single:
             raise InputError("colliding_pairs takes one pose of shape (3,)", name="eta", shape=e.shape)
         d = self.distances(e[0])
@@ -305,3 +307,14 @@ class SelfCollision:
             out[k] = coal.distance(gi, ti, gj, tj, coal.DistanceRequest(), coal.DistanceResult())
         out.setflags(write=False)
         return out[0] if single else out
+
+
+def _margin(margin: float) -> float:
+    """A finite distance (m), or InputError."""
+    try:
+        m = float(margin)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"margin must be a distance in m, got {margin!r}", name="margin") from exc
+    if not np.isfinite(m):
+        raise InputError(f"margin must be finite, got {m}", name="margin")
+    return m

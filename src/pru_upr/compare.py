@@ -2,13 +2,15 @@
 
 :func:`compare` runs one trajectory through both inverse-dynamics solvers (the screw-theory
 method of the paper and Pinocchio's closed-loop model), times them, and returns a
-:class:`Comparison`. :func:`write_outputs` writes the table, ``compare.csv`` and ``forces.png``
-(and the viewer writes ``compare.html``).
+:class:`Comparison`. :meth:`Comparison.table`, :func:`write_csv` and :func:`plot_forces` give the
+table, ``compare.csv`` and ``forces.png``
+(the CLI also writes ``compare.html`` with :func:`pru_upr.viewer.export_html`).
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,6 +36,7 @@ class Comparison:
         tau_pinocchio: (N, 3) forces from the Pinocchio closed-loop model (N).
         seconds_screw: Wall time of the screw solver for the whole batch (s).
         seconds_pinocchio: Wall time of the Pinocchio solver for the whole batch (s).
+        repeats: The times are the best of this many runs.
     """
 
     trajectory: Trajectory
@@ -42,6 +45,7 @@ class Comparison:
     tau_pinocchio: Array
     seconds_screw: float
     seconds_pinocchio: float
+    repeats: int = 1
 
     @property
     def difference(self) -> Array:
@@ -69,23 +73,35 @@ class Comparison:
             )
         lines.append(
             f"time per sample: screw {1e6 * self.seconds_screw / n:.2f} us, "
-            f"pinocchio {1e6 * self.seconds_pinocchio / n:.2f} us (forces in N, max of |tau|)"
+            f"pinocchio {1e6 * self.seconds_pinocchio / n:.2f} us (best of {self.repeats} runs; forces in N)"
         )
         return "\n".join(lines)
 
 
-def compare(robot: Robot, trajectory: Trajectory) -> Comparison:
-    """Run both solvers on a trajectory (gravity on, no external load)."""
+def _timed(fn: Callable[[], Array], repeats: int) -> tuple[Array, float]:
+    """The result of fn and its best wall time over ``repeats`` calls (s)."""
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return out, best
+
+
+def compare(robot: Robot, trajectory: Trajectory, repeats: int = 3) -> Comparison:
+    """Run both solvers on a trajectory (gravity on, no external load).
+
+    Each solver is warmed up once (model building, first-call compilation) and then timed as
+    the best of ``repeats`` runs over the whole trajectory.
+    """
     robot.check_trajectory(trajectory)
     q = robot.inverse_kinematics(trajectory.eta)
     args = (trajectory.eta, trajectory.eta_dot, trajectory.eta_ddot)
-    robot.inverse_dynamics(*(a[:1] for a in args), solver="pinocchio")  # build the model outside the timing
-    t0 = time.perf_counter()
-    tau_s = robot.inverse_dynamics(*args, solver="screw")
-    t1 = time.perf_counter()
-    tau_p = robot.inverse_dynamics(*args, solver="pinocchio")
-    t2 = time.perf_counter()
-    return Comparison(trajectory, q, tau_s, tau_p, t1 - t0, t2 - t1)
+    for solver in SOLVERS:  # warm-up outside the timing
+        robot.inverse_dynamics(*(a[:1] for a in args), solver=solver)
+    tau_s, t_s = _timed(lambda: robot.inverse_dynamics(*args, solver="screw"), max(1, repeats))
+    tau_p, t_p = _timed(lambda: robot.inverse_dynamics(*args, solver="pinocchio"), max(1, repeats))
+    return Comparison(trajectory, q, tau_s, tau_p, t_s, t_p, max(1, repeats))
 
 
 def write_csv(c: Comparison, path: Path) -> Path:

@@ -856,8 +856,8 @@ def forward_kinematics(
         Jd = actuator_jacobian(geometry, ea)
         try:
             step = -np.linalg.solve(Jd, res[active][..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            step = -np.linalg.lstsq(Jd[0], res[active][0], rcond=None)[0][None, :]
+        except np.linalg.LinAlgError:  # an exactly singular J_d somewhere: least squares, sample by sample
+            step = -np.einsum("nij,nj->ni", np.linalg.pinv(Jd), res[active])
         scale = np.ones(ea.shape[0])
         best_e, best_res, best_norm = ea.copy(), res[active], norm[active]
         pending = np.ones(ea.shape[0], dtype=bool)

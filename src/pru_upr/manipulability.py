@@ -599,6 +599,10 @@ def _grid(z: float, alpha: Array, beta: Array) -> Array:
     return np.stack([np.full(A.size, z), A.ravel(), B.ravel()], axis=-1)
 
 
+#: Most poses in one map (2001 x 2001): a guard against a typo that would exhaust memory.
+MAX_MAP_POSES = 2001 * 2001
+
+
 def dme_map(
     params: Parameters,
     z: float,
@@ -625,6 +629,11 @@ def dme_map(
     zf = _height(z)
     a = _angles(default_angles() if alpha is None else alpha, "alpha")
     b = _angles(default_angles() if beta is None else beta, "beta")
+    if a.size * b.size > MAX_MAP_POSES:
+        raise InputError(
+            f"a {a.size} x {b.size} map has {a.size * b.size} poses; at most {MAX_MAP_POSES} are mapped at once",
+            name="alpha",
+        )
     res = _evaluate_chunked(params, _grid(zf, a, b), solver)
     shape = (a.size, b.size)
     mask = res["mask"].reshape(shape)

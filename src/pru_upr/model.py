@@ -149,7 +149,21 @@ class Mobility:
             f"smallest kept {gap:.3g}, largest dropped {nxt:.3g})\n"
             f"  mobility               {self.mobility:3d}   (= {self.tree_dof} - {self.rank})\n"
             f"  redundant constraints  {self.redundant:3d}   (= {self.constraint_rows} - {self.rank})"
+            + "".join(
+                f"\n    redundant direction {k + 1}: {self._wrench_text(w)}"
+                for k, w in enumerate(self.redundant_wrenches)
+            )
         )
+
+    @staticmethod
+    def _wrench_text(w: Array) -> str:
+        """One left-null vector of J_c as per-weld (force; moment), in each weld's frame (unit norm overall)."""
+
+        def vec(x: Array) -> str:
+            return "(" + ", ".join(f"{v:+.3f}" for v in x) + ")"
+
+        welds = (w[6 * i : 6 * i + 6] for i in range(w.size // 6))
+        return "; ".join(f"weld {i + 1} f {vec(x[:3])} m {vec(x[3:])}" for i, x in enumerate(welds))
 
 
 @dataclass(frozen=True)
@@ -930,6 +944,13 @@ class ClosedLoopModel:
 
     @staticmethod
     def _check_settings(duration: float, dt: float, mu: float, iterations: int, baumgarte: tuple[float, float]) -> None:
+        for name, value in (("duration", duration), ("dt", dt), ("mu", mu), ("iterations", iterations)):
+            if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+                raise InputError(f"{name} must be a number, got {value!r}", name=name)
+        try:
+            kp, kd = (float(x) for x in baumgarte)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"baumgarte must be two gains (Kp, Kd), got {baumgarte!r}", name="baumgarte") from exc
         if not (math.isfinite(duration) and duration > 0):
             raise InputError(f"duration must be > 0 s, got {duration}", name="duration")
         if not (0 < dt <= 1e-3):
@@ -938,7 +959,6 @@ class ClosedLoopModel:
             raise InputError(f"mu must be in [1e-9, 1e-1] (1e-6 .. 1e-3 advised), got {mu}", name="mu")
         if not (1 <= int(iterations) <= 1000):
             raise InputError(f"iterations must be in [1, 1000], got {iterations}", name="iterations")
-        kp, kd = baumgarte
         if not (kp >= 0 and kd >= 0 and math.isfinite(kp) and math.isfinite(kd)):
             raise InputError(f"baumgarte gains must be finite and >= 0, got {baumgarte}", name="baumgarte")
 
@@ -948,7 +968,12 @@ class ClosedLoopModel:
         controller: Callable[[float, Array, Array], ArrayLike] | None,
     ) -> Callable[..., Array]:
         def checked(value: ArrayLike, t: float) -> Array:
-            out = np.asarray(value, dtype=np.float64)
+            try:
+                out = np.asarray(value, dtype=np.float64)
+            except (TypeError, ValueError) as exc:
+                raise InputError(
+                    f"actuator forces at t = {t:.6g} s must be 3 finite numbers, got {value!r:.80}", name="tau"
+                ) from exc
             if out.shape != (3,) or not np.isfinite(out).all():
                 raise InputError(
                     f"actuator forces at t = {t:.6g} s must be 3 finite numbers, got {value!r}",

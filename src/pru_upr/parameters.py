@@ -92,12 +92,7 @@ class Geometry:
         for f in dataclasses.fields(self):
             value = _finite(f"geometry.{f.name}", getattr(self, f.name))
             object.__setattr__(self, f.name, value)
-            if f.name == "H":
-                if value < 0.0:
-                    raise ParameterError(
-                        f"geometry.H must be >= 0 m, got {value}", field="geometry.H", value=value
-                    )
-            elif value <= 0.0:
+            if value <= 0.0:
                 raise ParameterError(
                     f"geometry.{f.name} must be a positive length in m, got {value}",
                     field=f"geometry.{f.name}",
@@ -221,7 +216,15 @@ class Limits:
                     value=lo[i],
                 )
         passive: dict[str, tuple[float, float]] = {}
-        for name, bounds in dict(self.passive).items():
+        try:
+            given = dict(self.passive)
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(
+                f"limits.passive must map joint names to [lower, upper], got {self.passive!r:.80}",
+                field="limits.passive",
+                value=self.passive,
+            ) from exc
+        for name, bounds in given.items():
             if name not in PASSIVE_JOINT_NAMES:
                 raise ParameterError(
                     f"limits.passive names unknown joint {name!r}; known: {', '.join(PASSIVE_JOINT_NAMES)}",
@@ -416,6 +419,8 @@ def load(path: Any) -> Parameters:
         text = path.read_text(encoding="utf-8") if hasattr(path, "read_text") else Path(path).read_text("utf-8")
     except FileNotFoundError as exc:
         raise ParameterError(f"parameter file {path} does not exist", field="") from exc
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})", field="") from exc
     except OSError as exc:
         raise ParameterError(f"cannot read parameter file {path}: {exc}", field="") from exc
     try:

@@ -38,7 +38,11 @@ class Robot:
     def __init__(self, params: Parameters | None = None) -> None:
         self.params = params if params is not None else Parameters.paper()
         if not isinstance(self.params, Parameters):
-            raise TypeError(f"params must be a pru_upr.Parameters, got {type(self.params).__name__}")
+            raise InputError(
+                f"params must be a pru_upr.Parameters (e.g. Parameters.paper() or Parameters.from_toml(path)), "
+                f"got {type(self.params).__name__}",
+                name="params",
+            )
 
     def __repr__(self) -> str:
         return f"Robot(params=<{self.params.name}>)"
@@ -75,8 +79,17 @@ class Robot:
         return kin.tool_point(self.geometry, eta)
 
     def tool_to_eta(self, tool: ArrayLike) -> Array:
-        """Platform coordinates that put the tool point at ``tool`` (closed form)."""
-        return kin.tool_to_eta(self.geometry, tool)
+        """Platform coordinates that put the tool point at ``tool`` (closed form).
+
+        Raises:
+            WorkspaceError: The pose that would put the tool there is out of reach or outside
+                the limits (naming the first bad sample).
+        """
+        eta = kin.tool_to_eta(self.geometry, tool)
+        err = kin.first_violation(self.geometry, np.atleast_2d(eta), self.params.limits)
+        if err is not None:
+            raise err
+        return eta
 
     def joint_positions(self, eta: ArrayLike) -> Array:
         """The 12 tree joint values in :data:`~pru_upr.kinematics.TREE_JOINT_NAMES` order."""

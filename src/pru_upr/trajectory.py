@@ -60,12 +60,12 @@ class Trajectory:
     eta_ddot: Array
 
     def __post_init__(self) -> None:
-        t = np.array(self.t, dtype=np.float64, copy=True)
+        t = _float_array(self.t, "t")
         if t.ndim != 1 or t.size == 0:
             raise TrajectoryError(f"t must be a non-empty 1-D array, got shape {t.shape}")
         n = t.size
         for name in ("eta", "eta_dot", "eta_ddot"):
-            a = np.array(getattr(self, name), dtype=np.float64, copy=True)
+            a = _float_array(getattr(self, name), name)
             if a.shape != (n, 3):
                 raise TrajectoryError(f"{name} must have shape ({n}, 3) to match t, got {a.shape}")
             bad = ~np.isfinite(a)
@@ -133,6 +133,8 @@ def read_csv(path: str | Path) -> tuple[Trajectory, list[int]]:
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise TrajectoryError(f"{p}: not a UTF-8 text file ({exc.reason} at byte {exc.start})", line=1) from exc
     except OSError as exc:
         raise TrajectoryError(f"cannot read trajectory file {p}: {exc}") from exc
     rows = list(csv.reader(io.StringIO(text)))
@@ -180,12 +182,25 @@ def _from_jets(t: Array, z: J.Jet, a: J.Jet, b: J.Jet) -> Trajectory:
     return Trajectory(t, np.stack(parts[0], -1), np.stack(parts[1], -1), np.stack(parts[2], -1))
 
 
+#: Most samples a generated trajectory may have (a guard against typos that exhaust memory).
+MAX_SAMPLES = 10_000_000
+
+
+def _float_array(x: ArrayLike, name: str) -> Array:
+    try:
+        return np.array(x, dtype=np.float64, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise TrajectoryError(f"{name} must be numeric with a regular shape, got {x!r:.80}") from exc
+
+
 def _times(t: ArrayLike | None, duration: float, samples: int) -> Array:
     if t is None:
-        if samples < 2:
-            raise TrajectoryError(f"samples must be >= 2, got {samples}")
-        return np.linspace(0.0, duration, samples)
-    arr = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        if not isinstance(samples, int | np.integer) or isinstance(samples, bool):
+            raise TrajectoryError(f"samples must be a whole number, got {samples!r}")
+        if not 2 <= samples <= MAX_SAMPLES:
+            raise TrajectoryError(f"samples must be in [2, {MAX_SAMPLES}], got {samples}")
+        return np.linspace(0.0, duration, int(samples))
+    arr = np.atleast_1d(_float_array(t, "t"))
     if arr.ndim != 1:
         raise TrajectoryError(f"t must be 1-D, got shape {arr.shape}")
     return arr
@@ -203,6 +218,8 @@ def paper_helix(t: ArrayLike | None = None, *, samples: int = 601, H: float = 0.
         samples: Number of samples when t is not given.
         H: Tool offset oo' (m); eq. 48 uses 0.049.
     """
+    if not (isinstance(H, int | float | np.floating) and np.isfinite(H) and H > 0.015):
+        raise TrajectoryError(f"H must be a length above the helix radius 0.015 m (asin(0.015/H)), got {H!r}")
     tt = _times(t, 0.6, samples)
     tj = _time_jet(tt)
     x = 0.015 * J.cos(np.pi * tj)
@@ -240,7 +257,7 @@ def tool_path(
     n = tt.size
     arrays = []
     for name, arr in (("position", position), ("velocity", velocity), ("acceleration", acceleration)):
-        a = np.asarray(arr, dtype=np.float64)
+        a = _float_array(arr, name)
         if a.shape != (n, 3):
             raise TrajectoryError(f"{name} must have shape ({n}, 3), got {a.shape}")
         arrays.append(a)
@@ -285,12 +302,16 @@ def quintic(
 
     eta(t) = eta_start + (eta_end - eta_start) s(t/T), s(x) = 10 x^3 - 15 x^4 + 6 x^5.
     """
-    e0 = np.asarray(eta_start, dtype=np.float64)
-    e1 = np.asarray(eta_end, dtype=np.float64)
+    e0 = _float_array(eta_start, "eta_start")
+    e1 = _float_array(eta_end, "eta_end")
     if e0.shape != (3,) or e1.shape != (3,):
         raise TrajectoryError(f"eta_start and eta_end must have shape (3,), got {e0.shape} and {e1.shape}")
     if not (np.isfinite(e0).all() and np.isfinite(e1).all()):
         raise TrajectoryError("eta_start and eta_end must be finite")
+    try:
+        duration = float(duration)
+    except (TypeError, ValueError) as exc:
+        raise TrajectoryError(f"duration must be a number of seconds, got {duration!r}") from exc
     if not (np.isfinite(duration) and duration > 0):
         raise TrajectoryError(f"duration must be > 0 s, got {duration}")
     tt = _times(None, duration, samples)
