@@ -153,8 +153,8 @@ def test_random_poses_heavy_piston_and_broadcast_rates(params, heavy, rng):
 
 
 def test_threaded_and_serial_drivers_give_the_same_bits(params, helix):
-    """601 samples run threaded (>= PARALLEL_MIN), slices of 100 on the calling thread."""
-    assert helix[0].shape[0] >= _kernel.PARALLEL_MIN > 100
+    """601 samples run in two threads on two CPUs, slices of 100 on the calling thread alone."""
+    assert _kernel._chunks(601) == min(2, _kernel._threads()) and _kernel._chunks(100) == 1
     whole = screw.inverse_dynamics(params, *helix, backend="compiled")
     parts = [
         screw.inverse_dynamics(params, *(x[i : i + 100] for x in helix), backend="compiled") for i in range(0, 601, 100)
@@ -180,13 +180,19 @@ def test_concurrent_calls_from_python_threads(params, helix):
         np.testing.assert_array_equal(r, expected)
 
 
-def test_forked_child_runs_serially(monkeypatch):
-    monkeypatch.setattr(_kernel, "_OWNER_PID", -1)
-    assert _kernel._chunks(10_000) == 0
+def test_a_forked_child_makes_its_own_threads(params, helix, monkeypatch):
+    screw.inverse_dynamics(params, *helix, backend="compiled")
+    pool = _kernel._POOL
+    monkeypatch.setattr(_kernel, "_POOL_PID", -1)  # as if this process were a forked child
+    tau = screw.inverse_dynamics(params, *helix, backend="compiled")
+    if _kernel._threads() > 1:
+        assert _kernel._POOL is not pool and _kernel._POOL_PID > 0
+        pool.shutdown(wait=True)
+    assert_backends_agree(tau, screw.inverse_dynamics(params, *helix, backend="numpy"))
 
 
 def test_reduced_inertia_agrees_with_numpy(params, heavy, rng):
-    eta = random_states(rng, 700)[0]  # threaded
+    eta = random_states(rng, 700)[0]  # threads
     for p in (params, heavy):
         Mc = screw.reduced_inertia(p, eta, backend="compiled", enforce_limits=False)
         Mn = screw.reduced_inertia(p, eta, backend="numpy", enforce_limits=False)
