@@ -6,10 +6,14 @@
 - :mod:`pru_upr.screw.dynamics`: inertia, weight and external wrenches; generalized forces by
   virtual work; serial-chain inverse dynamics.
 - :mod:`pru_upr.screw.pru_upr`: the 2PRU-UPR robot after the paper (eqs. 13-47).
+- :mod:`pru_upr.screw._kernel`: the same solver compiled with numba (``backend="compiled"``,
+  the default ``"auto"`` when numba imports); imported, and compiled or loaded from numba's
+  disk cache, on the first call that uses it.
 - :mod:`pru_upr.screw.urdf_adapter`: a serial robot read from a URDF (through yourdfpy).
 
 This package imports numpy, :mod:`pru_upr.parameters`, :mod:`pru_upr.errors` and
-:mod:`pru_upr.kinematics` only; a test runs it with Pinocchio made unimportable.
+:mod:`pru_upr.kinematics` only (and numba on first use of the compiled backend); a test runs
+it, both backends, with Pinocchio made unimportable.
 """
 
 from pru_upr.screw.algebra import (
@@ -52,6 +56,7 @@ from pru_upr.screw.dynamics import (
     serial_inverse_dynamics,
 )
 from pru_upr.screw.pru_upr import (
+    BACKENDS,
     BODIES,
     ScrewSolution,
     actuator_jacobian,
@@ -64,6 +69,7 @@ from pru_upr.screw.pru_upr import (
 from pru_upr.screw.urdf_adapter import serial_chain_from_urdf
 
 __all__ = [
+    "BACKENDS",
     "BODIES",
     "DELTA",
     "ScrewSolution",
