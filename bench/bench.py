@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import argparse
 import platform
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 
@@ -54,9 +56,22 @@ def main() -> int:
     q, v, a = (np.ascontiguousarray(x) for x in motion)
     t_rnea = best_of(lambda: pin.rnea(model, data, q, v, a), args.repeats, inner=2000)
 
-    t_screw_batch = best_of(lambda: screw.inverse_dynamics(params, eta, ed, edd), args.repeats) / len(eta)
+    # the compiled screw backend's first call in a new process: numba import, then a cache load (or a compile)
+    first = (
+        "import time, pru_upr; from pru_upr import screw; p = pru_upr.Parameters.paper(); t = time.perf_counter(); "
+        "screw.inverse_dynamics(p, [0.15, 0, 0], [0, 0, 0], [0, 0, 0], backend='compiled'); "
+        "print(time.perf_counter() - t)"
+    )
+    t_first = float(subprocess.run([sys.executable, "-c", first], capture_output=True, text=True, check=True).stdout)
+
+    def screw_id(backend: str, *state: np.ndarray) -> Callable[[], object]:
+        return lambda: screw.inverse_dynamics(params, *state, backend=backend)
+
     e1, d1, dd1 = eta[:1], ed[:1], edd[:1]
-    t_screw_one = best_of(lambda: screw.inverse_dynamics(params, e1, d1, dd1), args.repeats, inner=200)
+    t_screw_batch = best_of(screw_id("compiled", eta, ed, edd), args.repeats) / len(eta)
+    t_screw_one = best_of(screw_id("compiled", e1, d1, dd1), args.repeats, inner=200)
+    t_numpy_batch = best_of(screw_id("numpy", eta, ed, edd), args.repeats) / len(eta)
+    t_numpy_one = best_of(screw_id("numpy", e1, d1, dd1), args.repeats, inner=20)
 
     helix = pru_upr.paper_helix()
     hargs = (helix.eta, helix.eta_dot, helix.eta_ddot)
@@ -71,8 +86,10 @@ def main() -> int:
     rows = [
         ("pin.rnea, one call, 12-dof tree", t_rnea, 1.0, None),
         ("screw solver per sample, N = 10,000 (batched)", t_screw_batch, t_screw_batch / t_rnea, 1.0),
+        ("  the same, backend='numpy'", t_numpy_batch, t_numpy_batch / t_rnea, None),
         ("pinocchio closed-loop ID per sample, N = 601", t_pin, t_pin / t_rnea, 15.0),
         ("screw solver latency, N = 1", t_screw_one, t_screw_one / t_rnea, None),
+        ("  the same, backend='numpy'", t_numpy_one, t_numpy_one / t_rnea, None),
     ]
     for name, t, ratio, target in rows:
         tgt = f"<= {target:g}x" if target is not None else ""
@@ -81,6 +98,7 @@ def main() -> int:
           f"{t_screw_one / 200e-6:9.2f}x {'<= 1x':>10}")
     print(f"{'manipulability map 161 x 161 (screw M_eta)':<52} {t_map * 1e3:9.1f} ms {t_map / 1.0:9.2f}x "
           f"{'<= 1x':>10}")
+    print(f"{'compiled screw backend, first call in a new process':<52} {t_first:9.2f} s")
     ok = t_screw_batch <= t_rnea and t_pin <= 15 * t_rnea and t_screw_one <= 200e-6 and t_map <= 1.0
     print("all targets met" if ok else "SOME TARGETS MISSED")
     return 0

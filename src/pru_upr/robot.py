@@ -144,6 +144,7 @@ class Robot:
         eta_ddot: ArrayLike,
         solver: str = "pinocchio",
         wrench: ArrayLike | None = None,
+        backend: str = "auto",
     ) -> Array:
         """Actuator forces tau (N) of a platform motion, shape (3,) or (N, 3) like eta.
 
@@ -155,6 +156,8 @@ class Robot:
                 ``"screw"`` (the paper's screw theory and virtual work, no Pinocchio).
             wrench: Optional load (fx, fy, fz, mx, my, mz) that the environment applies to the
                 platform at the tool point o', in the fixed frame (N, N m); (6,) or (N, 6).
+            backend: For the screw solver: ``"compiled"`` (numba), ``"numpy"``, or ``"auto"``
+                (compiled when numba imports). Both give the same forces to ~1e-13 N.
 
         Returns:
             tau, conjugate to q: ``tau . q_dot`` is the power the actuators deliver.
@@ -168,7 +171,7 @@ class Robot:
         if solver == "screw":
             from pru_upr.screw import inverse_dynamics
 
-            return inverse_dynamics(self.params, eta, eta_dot, eta_ddot, wrench)
+            return inverse_dynamics(self.params, eta, eta_dot, eta_ddot, wrench, backend=backend)
         return self.pinocchio.inverse_dynamics(eta, eta_dot, eta_ddot, wrench).tau
 
     def reactions(
@@ -181,13 +184,13 @@ class Robot:
         """
         return self.pinocchio.reactions(eta, eta_dot, eta_ddot, wrench)
 
-    def reduced_inertia(self, eta: ArrayLike, solver: str = "screw") -> Array:
-        """M_eta (N, 3, 3): the inertia matrix in eta, from either solver."""
+    def reduced_inertia(self, eta: ArrayLike, solver: str = "screw", backend: str = "auto") -> Array:
+        """M_eta (N, 3, 3): the inertia matrix in eta, from either solver (``backend`` as above)."""
         _check_solver(solver)
         if solver == "screw":
             from pru_upr.screw import reduced_inertia
 
-            return reduced_inertia(self.params, eta)
+            return reduced_inertia(self.params, eta, backend=backend)
         return self.pinocchio.reduced_inertia(eta)
 
     def mobility(self, eta: ArrayLike | None = None) -> Any:
