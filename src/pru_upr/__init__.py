@@ -5,6 +5,8 @@ for the paper's), :class:`Robot` (everything computed for one parameter set) and
 :func:`paper_helix` (the paper's reference trajectory, eq. 48).
 """
 
+from typing import Any
+
 from pru_upr.description import package_dirs, packaged_sidecar_path, packaged_urdf_path, write_description
 from pru_upr.errors import (
     ConvergenceError,
@@ -34,7 +36,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> Any:
     """Import the Pinocchio-backed names lazily (PEP 562)."""
     if name in _LAZY:
         import importlib

@@ -121,7 +121,7 @@ def _make_bridge(host: str, web_port: int, zmq_port: int, fixed_web_port: bool) 
         # interface; this replaces it and keeps the rest of the class (handlers, scene tree).
         def __init__(self) -> None:
             self.host = host
-            self.websocket_pool = set()
+            self.websocket_pool: set[Any] = set()  # meshcat's WebSocket handlers
             self.app = self.make_app()
             self.ioloop = tornado.ioloop.IOLoop.current()
             self.tree = SceneTree()

@@ -28,6 +28,7 @@ import itertools
 import logging
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from typing import cast
 
 import coal
 import numpy as np
@@ -199,7 +200,8 @@ class SelfCollision:
             if not isinstance(g.geometry, coal.BVHModelBase):
                 continue
             try:
-                mesh = trimesh.load(g.meshPath, force="mesh")
+                # force="mesh" returns a Trimesh; trimesh.load is annotated as returning any Geometry
+                mesh = cast(trimesh.Trimesh, trimesh.load(g.meshPath, force="mesh"))
             except (OSError, ValueError) as exc:  # pragma: no cover - the loader resolved the path
                 raise DescriptionError(f"cannot read collision mesh {g.meshPath}: {exc}", element=g.name) from exc
             if not mesh.is_convex:

@@ -97,8 +97,9 @@ def compare(robot: Robot, trajectory: Trajectory, repeats: int = 3) -> Compariso
     robot.check_trajectory(trajectory)
     q = robot.inverse_kinematics(trajectory.eta)
     args = (trajectory.eta, trajectory.eta_dot, trajectory.eta_ddot)
+    first = (trajectory.eta[:1], trajectory.eta_dot[:1], trajectory.eta_ddot[:1])
     for solver in SOLVERS:  # warm-up outside the timing
-        robot.inverse_dynamics(*(a[:1] for a in args), solver=solver)
+        robot.inverse_dynamics(*first, solver=solver)
     tau_s, t_s = _timed(lambda: robot.inverse_dynamics(*args, solver="screw"), max(1, repeats))
     tau_p, t_p = _timed(lambda: robot.inverse_dynamics(*args, solver="pinocchio"), max(1, repeats))
     return Comparison(trajectory, q, tau_s, tau_p, t_s, t_p, max(1, repeats))

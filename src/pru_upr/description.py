@@ -200,9 +200,9 @@ def _joints(params: Parameters) -> list[_Joint]:
 
 def _box(name: str, material: str, lo: _Vec3, hi: _Vec3, mesh: str) -> _Visual:
     """A unit-cube mesh stretched to the axis-aligned box [lo, hi]."""
-    centre = tuple(0.5 * (a + b) for a, b in zip(lo, hi, strict=True))
-    size = tuple(b - a for a, b in zip(lo, hi, strict=True))
-    return _Visual(mesh, material, xyz=centre, scale=size, name=name)  # type: ignore[arg-type]
+    cx, cy, cz = (0.5 * (a + b) for a, b in zip(lo, hi, strict=True))
+    sx, sy, sz = (b - a for a, b in zip(lo, hi, strict=True))
+    return _Visual(mesh, material, xyz=(cx, cy, cz), scale=(sx, sy, sz), name=name)
 
 
 def _visuals(params: Parameters) -> dict[str, list[_Visual]]:

@@ -16,6 +16,7 @@ conventions instead (the orientation is ``R = Rx(-alpha) Ry(beta)``).
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,6 +28,8 @@ from pru_upr.errors import ConvergenceError, InputError, SingularityError, Works
 from pru_upr.parameters import Geometry, Limits
 
 Array = NDArray[np.float64]
+#: One workspace condition over a batch: ``(bad_mask, condition, limb, values, limit, description)``.
+WorkspaceCheck = tuple[NDArray[np.bool_], str, int | None, Array, float | tuple[float, float], str]
 
 #: The 12 joints of the URDF tree, in the order of every (N, 12) tree array of this package.
 TREE_JOINT_NAMES: tuple[str, ...] = (
@@ -268,7 +271,7 @@ def reach(geometry: Geometry, eta: Array, tree: bool = True) -> Reach:
 
 def workspace_violations(
     geometry: Geometry, eta: Array, limits: Limits | None
-) -> tuple[Array, list[tuple[Array, str, int | None, Array, Any, str]]]:
+) -> tuple[Array, list[WorkspaceCheck]]:
     """Masks of every workspace condition for a batch (N, 3) of poses.
 
     Returns:
@@ -276,7 +279,8 @@ def workspace_violations(
         ``(bad_mask, condition, limb, values, limit, description)``.
     """
     r = reach(geometry, eta)
-    checks: list[tuple[Array, str, int | None, Array, Any, str]] = []
+    assert r.tree is not None  # reach() fills the tree values by default
+    checks: list[WorkspaceCheck] = []
     half_pi = np.pi / 2
     checks.append((np.abs(eta[:, 1]) >= half_pi, "alpha_range", None, eta[:, 1], half_pi, "|alpha| < pi/2"))
     checks.append((np.abs(eta[:, 2]) >= half_pi, "beta_range", None, eta[:, 2], half_pi, "|beta| < pi/2"))
@@ -348,6 +352,7 @@ def _all_inside(geometry: Geometry, eta: Array, limits: Limits | None, r: Reach)
         return False
     if limits.passive:
         tree = r.tree if r.tree is not None else reach(geometry, eta).tree
+        assert tree is not None  # reach() fills the tree values by default
         for name, (plo, phi) in limits.passive.items():
             val = tree[:, TREE_JOINT_NAMES.index(name)]
             if not bool(np.all((val >= plo) & (val <= phi))):
@@ -420,6 +425,7 @@ def joint_positions(geometry: Geometry, eta: ArrayLike, limits: Limits | None = 
     """
     e, single = as_batch(eta, "eta")
     r = reach(geometry, e)
+    assert r.tree is not None  # reach() fills the tree values by default
     err = first_violation(geometry, e, limits, r)
     if err is not None:
         raise err
@@ -434,15 +440,13 @@ _E = np.eye(3)
 
 def _seed_jacobian(e: Array) -> tuple[J.Jet, J.Jet, J.Jet]:
     """Jets whose da parts are the unit directions e_z, e_alpha, e_beta (N, 3)."""
-    return tuple(  # type: ignore[return-value]
-        J.Jet(e[:, k : k + 1], _E[k][None, :], 0.0, 0.0) for k in range(3)
-    )
+    z, alpha, beta = (J.Jet(e[:, k : k + 1], _E[k][None, :], 0.0, 0.0) for k in range(3))
+    return z, alpha, beta
 
 
 def _seed_jacobian_dot(e: Array, ed: Array) -> tuple[J.Jet, J.Jet, J.Jet]:
-    return tuple(  # type: ignore[return-value]
-        J.Jet(e[:, k : k + 1], ed[:, k : k + 1], _E[k][None, :], 0.0) for k in range(3)
-    )
+    z, alpha, beta = (J.Jet(e[:, k : k + 1], ed[:, k : k + 1], _E[k][None, :], 0.0) for k in range(3))
+    return z, alpha, beta
 
 
 def _stack_part(jets: list[Any], part: str, n: int, width: int) -> Array:
@@ -509,7 +513,7 @@ class JointMotion:
     v: Array
     a: Array
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[Array]:
         return iter((self.q, self.v, self.a))
 
 
@@ -647,12 +651,12 @@ class PoseReport:
         paper_mode: The sign of the paper's assembly mode for this geometry.
     """
 
-    reachable: Array
-    reason: Array
+    reachable: NDArray[np.bool_]
+    reason: NDArray[np.object_]
     q: Array
     actuator_condition: Array
     parallel_condition: Array
-    singular: Array
+    singular: NDArray[np.bool_]
     limit: float
     assembly_mode: Array
     paper_mode: float

@@ -52,7 +52,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -60,6 +60,12 @@ from numpy.typing import ArrayLike, NDArray
 from pru_upr import kinematics as kin
 from pru_upr.errors import InputError, PruUprError, SingularityError, WorkspaceError
 from pru_upr.parameters import Parameters
+
+if TYPE_CHECKING:
+    # Types only: matplotlib is imported when a figure is drawn, Pinocchio when its model is used.
+    from matplotlib.figure import Figure
+
+    from pru_upr.model import ClosedLoopModel
 
 logger = logging.getLogger(__name__)
 
@@ -193,10 +199,10 @@ class DmeMap:
 # --------------------------------------------------------------------------------------------
 # The reduced inertia
 # --------------------------------------------------------------------------------------------
-_PIN_CACHE: list[tuple[Parameters, Any]] = []
+_PIN_CACHE: list[tuple[Parameters, ClosedLoopModel]] = []
 
 
-def _pinocchio_model(params: Parameters) -> Any:
+def _pinocchio_model(params: Parameters) -> ClosedLoopModel:
     """The ClosedLoopModel of ``params``, built once per parameter set (a few kept)."""
     for p, model in _PIN_CACHE:
         if p is params or p == params:
@@ -378,7 +384,7 @@ def _indices(Jd: Array, Je: Array, M_eta: Array) -> dict[str, Array]:
     sigma_3 / sigma_1) and ``degeneracy`` (N,): the smaller over R, T of sigma_2 / sigma_1 of J~.
     """
     n = Jd.shape[0]
-    fin = np.isfinite(Jd).all(axis=(1, 2)) & np.isfinite(M_eta).all(axis=(1, 2))
+    fin: NDArray[np.bool_] = np.all(np.isfinite(Jd), axis=(1, 2)) & np.all(np.isfinite(M_eta), axis=(1, 2))
     Jd0 = np.where(fin[:, None, None], Jd, np.eye(3))
     fin &= np.abs(np.linalg.det(Jd0)) > 0
     Jd_inv = np.linalg.inv(np.where(fin[:, None, None], Jd0, np.eye(3)))
@@ -410,7 +416,7 @@ def _status(ind: dict[str, Array]) -> NDArray[np.object_]:
     return reason
 
 
-def _evaluate(params: Parameters, eta: Array, solver: str) -> dict[str, Array]:
+def _evaluate(params: Parameters, eta: Array, solver: str) -> dict[str, NDArray[Any]]:
     """Masks and indices of a batch (N, 3) of poses; never raises on a bad pose.
 
     Returns a dict of (N, ...) arrays: every :func:`_indices` field (NaN where masked),
@@ -425,7 +431,7 @@ def _evaluate(params: Parameters, eta: Array, solver: str) -> dict[str, Array]:
     reason[singular & actuator] = "singular (actuator)"
     reason[singular & ~actuator] = "singular (parallel)"
     ok = reachable & ~singular
-    nan = {
+    nan: dict[str, NDArray[Any]] = {
         "omega_r": np.full(n, np.nan), "omega_t": np.full(n, np.nan),
         "axes_r": np.full((n, 3, 3), np.nan), "axes_t": np.full((n, 3, 3), np.nan),
         "sigma_r": np.full((n, 3), np.nan), "sigma_t": np.full((n, 3), np.nan),
@@ -450,7 +456,7 @@ def _evaluate(params: Parameters, eta: Array, solver: str) -> dict[str, Array]:
     return nan
 
 
-def _evaluate_chunked(params: Parameters, eta: Array, solver: str) -> dict[str, Array]:
+def _evaluate_chunked(params: Parameters, eta: Array, solver: str) -> dict[str, NDArray[Any]]:
     """:func:`_evaluate` in chunks; the screw solver's chunks run in worker threads.
 
     Everything below is numpy on whole arrays, which releases the GIL, so two threads on two
@@ -462,7 +468,7 @@ def _evaluate_chunked(params: Parameters, eta: Array, solver: str) -> dict[str, 
         return _evaluate(params, eta, solver)
     starts = range(0, n, _CHUNK)
 
-    def run(i: int) -> dict[str, Array]:
+    def run(i: int) -> dict[str, NDArray[Any]]:
         return _evaluate(params, eta[i : i + _CHUNK], solver)
 
     if solver == "screw" and _WORKERS > 1:
@@ -816,7 +822,7 @@ def _row_scale(maps: Sequence[DmeMap], key: str) -> float:
     return float(min(1.0, max(0.1, np.ceil(top * 10.0 - 1e-9) / 10.0)))
 
 
-def plot_dme_maps(maps: Sequence[DmeMap], title: str | None = None) -> Any:
+def plot_dme_maps(maps: Sequence[DmeMap], title: str | None = None) -> Figure:
     """The paper's Figs. 3 and 4 in one figure: rows omega_T and omega_R, one column per height.
 
     Filled contours with labelled contour lines, alpha on the horizontal axis and beta on the
@@ -837,7 +843,7 @@ def plot_dme_maps(maps: Sequence[DmeMap], title: str | None = None) -> Any:
     axes = fig.subplots(2, ncol, sharex=True, sharey=True, squeeze=False)
     letters = "abcdefghijklmnopqrstuvwxyz"
     rows = (("omega_t", r"$\omega_T$", "translation (eq. 55)"), ("omega_r", r"$\omega_R$", "rotation (eq. 54)"))
-    hatch = {"facecolor": "0.82", "edgecolor": "0.55", "hatch": "////", "linewidth": 0.0}
+    hatch: dict[str, Any] = {"facecolor": "0.82", "edgecolor": "0.55", "hatch": "////", "linewidth": 0.0}
     for r, (key, sym, what) in enumerate(rows):
         vmax = _row_scale(maps, key)
         levels = np.linspace(0.0, vmax, 21)
@@ -870,7 +876,7 @@ def plot_dme_maps(maps: Sequence[DmeMap], title: str | None = None) -> Any:
         if cs is not None:
             cb = fig.colorbar(cs, ax=list(axes[r, :]), shrink=0.92, pad=0.01)
             cb.set_label(f"{sym}: {what}")
-            cb.set_ticks(np.round(np.arange(0.0, vmax + 1e-9, 0.1), 10))
+            cb.set_ticks(np.round(np.arange(0.0, vmax + 1e-9, 0.1), 10).tolist())
     first = maps[0]
     fig.suptitle(
         title

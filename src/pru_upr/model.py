@@ -47,6 +47,7 @@ import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -245,7 +246,7 @@ class Simulation:
 # --------------------------------------------------------------------------------------------
 # Helpers
 # --------------------------------------------------------------------------------------------
-def _readonly(*arrays: Array) -> None:
+def _readonly(*arrays: NDArray[Any]) -> None:
     for a in arrays:
         a.setflags(write=False)
 
@@ -1122,7 +1123,12 @@ class _Integrator:
             tool[i] = self.kin_data.oMf[owner._tool].translation
             cpos[i] = np.max(np.abs(owner._residual(Q[i])))
             cvel[i] = np.max(np.abs(owner._constraint_jacobian(Q[i]) @ V[i]))
-        arrays = (T, eta, eta_dot, Q[:, owner._act_q], V[:, owner._act_v], TAU, tool, Q, V, cpos, cvel, ACC)
-        arrays = tuple(np.ascontiguousarray(a) for a in arrays)
-        _readonly(*arrays)
-        return Simulation(*arrays, stop_reason=reason, dt=dt)
+        c = np.ascontiguousarray
+        sim = Simulation(
+            t=c(T), eta=c(eta), eta_dot=c(eta_dot), q=c(Q[:, owner._act_q]), q_dot=c(V[:, owner._act_v]), tau=c(TAU),
+            tool=c(tool), q_tree=c(Q), v_tree=c(V), closure_position=c(cpos), closure_velocity=c(cvel),
+            constraint_acceleration=c(ACC), stop_reason=reason, dt=dt,
+        )  # fmt: skip
+        _readonly(sim.t, sim.eta, sim.eta_dot, sim.q, sim.q_dot, sim.tau, sim.tool, sim.q_tree, sim.v_tree,
+                  sim.closure_position, sim.closure_velocity, sim.constraint_acceleration)  # fmt: skip
+        return sim

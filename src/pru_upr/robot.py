@@ -18,6 +18,10 @@ from pru_upr.errors import InputError
 from pru_upr.parameters import Geometry, Parameters
 
 if TYPE_CHECKING:
+    # Types only: importing these modules at run time would import Pinocchio.
+    from pru_upr.collision import Clearance, SelfCollision
+    from pru_upr.manipulability import DmeMap, Manipulability
+    from pru_upr.model import ClosedLoopModel, Mobility, Reactions, Simulation
     from pru_upr.trajectory import Trajectory
 
 Array = NDArray[np.float64]
@@ -115,20 +119,20 @@ class Robot:
 
     # Description and models -------------------------------------------------------------------
     @cached_property
-    def pinocchio(self) -> Any:
+    def pinocchio(self) -> ClosedLoopModel:
         """The closed-loop Pinocchio model (:class:`pru_upr.model.ClosedLoopModel`), built on first use."""
         from pru_upr.model import ClosedLoopModel
 
         return ClosedLoopModel(self.params)
 
     @cached_property
-    def collisions(self) -> Any:
+    def collisions(self) -> SelfCollision:
         """Self-collision checker (:class:`pru_upr.collision.SelfCollision`, Coal), built on first use."""
         from pru_upr.collision import SelfCollision
 
         return SelfCollision(self.pinocchio)
 
-    def min_distance(self, trajectory: Trajectory | ArrayLike) -> Any:
+    def min_distance(self, trajectory: Trajectory | ArrayLike) -> Clearance:
         """Smallest self-collision distance and the closest pair at each sample (Coal)."""
         return self.collisions.min_distance(trajectory)
 
@@ -176,7 +180,7 @@ class Robot:
 
     def reactions(
         self, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike, wrench: ArrayLike | None = None
-    ) -> Any:
+    ) -> Reactions:
         """Actuator forces and the minimum-norm loop-closure reactions (Pinocchio).
 
         The virtual-work method eliminates the constraint forces, so only the Pinocchio model
@@ -193,15 +197,15 @@ class Robot:
             return reduced_inertia(self.params, eta, backend=backend)
         return self.pinocchio.reduced_inertia(eta)
 
-    def mobility(self, eta: ArrayLike | None = None) -> Any:
+    def mobility(self, eta: ArrayLike | None = None) -> Mobility:
         """Tree dof, constraint rows, rank, mobility and redundant directions of the closures."""
         return self.pinocchio.mobility(eta)
 
-    def simulate(self, eta0: ArrayLike, eta_dot0: ArrayLike | None = None, **kwargs: Any) -> Any:
+    def simulate(self, eta0: ArrayLike, eta_dot0: ArrayLike | None = None, **kwargs: Any) -> Simulation:
         """Forward dynamics with constrained dynamics; see :meth:`pru_upr.model.ClosedLoopModel.simulate`."""
         return self.pinocchio.simulate(eta0, eta_dot0, **kwargs)
 
-    def manipulability(self, eta: ArrayLike, solver: str = "screw") -> Any:
+    def manipulability(self, eta: ArrayLike, solver: str = "screw") -> Manipulability:
         """Dynamic manipulability indices omega_R, omega_T and the ellipsoid axes (section VI)."""
         _check_solver(solver)
         from pru_upr.manipulability import manipulability
@@ -211,7 +215,7 @@ class Robot:
 
     def dme_map(
         self, z: float, alpha: ArrayLike | None = None, beta: ArrayLike | None = None, solver: str = "screw"
-    ) -> Any:
+    ) -> DmeMap:
         """omega_T and omega_R over alpha x beta at height z (the paper's Figs. 3 and 4)."""
         _check_solver(solver)
         from pru_upr.manipulability import dme_map

@@ -72,6 +72,7 @@ import os
 import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -105,7 +106,7 @@ _FORCE_POINT = (_A1, _A1, _A2, _A2, _A3, _A3)
 # body frame origins (internal order): B1, B1, B2, B2, B3, p, A3
 _BODY_ORIGIN = (_B1, _B1, _B2, _B2, _B3, _P, _A3)
 
-_JIT = {"cache": True, "fastmath": False, "error_model": "numpy", "nogil": True}
+_JIT: dict[str, Any] = {"cache": True, "fastmath": False, "error_model": "numpy", "nogil": True}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -662,7 +663,7 @@ def tau_batch(
     has_wrench = wrench is not None
     _run(
         tau_range, n,
-        _frozen(eta), _frozen(eta_dot), _frozen(eta_ddot), _frozen(wrench) if has_wrench else _NO_WRENCH,
+        _frozen(eta), _frozen(eta_dot), _frozen(eta_ddot), _frozen(wrench) if wrench is not None else _NO_WRENCH,
         has_wrench, constants, mass, com, moments, int(nb), lower, upper, bool(has_passive), tau, flags,
     )  # fmt: skip
     return tau, flags

@@ -35,12 +35,14 @@ def inertia_in_fixed_frame(R: ArrayLike, inertia: ArrayLike) -> Array:
     Returns:
         (..., 3, 3) tensors in the fixed frame.
     """
-    return np.einsum("...ij,...jk,...lk->...il", R, inertia, R)
+    Rf = np.asarray(R, dtype=np.float64)
+    return np.einsum("...ij,...jk,...lk->...il", Rf, np.asarray(inertia, dtype=np.float64), Rf)
 
 
 def principal_inertia_in_fixed_frame(R: ArrayLike, moments: ArrayLike) -> Array:
     """``R diag(moments) R^T`` (eq. 38) for principal moments (..., 3) along the body axes."""
-    return np.einsum("...ij,...j,...kj->...ik", R, moments, R)
+    Rf = np.asarray(R, dtype=np.float64)
+    return np.einsum("...ij,...j,...kj->...ik", Rf, np.asarray(moments, dtype=np.float64), Rf)
 
 
 def centroid_motion(twist: ArrayLike, acceleration: ArrayLike, centroid: ArrayLike) -> tuple[Array, Array]:
@@ -75,8 +77,9 @@ def inertia_wrench(
     centroid (:func:`inertia_in_fixed_frame`). The moment is about the centroid.
     """
     m = np.asarray(mass, dtype=np.float64)
-    Iw = np.einsum("...ij,...j->...i", inertia, omega)
-    Iwd = np.einsum("...ij,...j->...i", inertia, omega_dot)
+    In = np.asarray(inertia, dtype=np.float64)
+    Iw = np.einsum("...ij,...j->...i", In, np.asarray(omega, dtype=np.float64))
+    Iwd = np.einsum("...ij,...j->...i", In, np.asarray(omega_dot, dtype=np.float64))
     return np.concatenate([-m[..., None] * np.asarray(a_c), -Iwd - cross(omega, Iw)], axis=-1)
 
 
@@ -115,10 +118,11 @@ def body_wrenches(
     A = np.asarray(acceleration, dtype=np.float64)
     c = np.asarray(centroid, dtype=np.float64)
     m = np.asarray(mass, dtype=np.float64)
+    In = np.asarray(inertia, dtype=np.float64)
     w, wd = V[..., :3], A[..., :3]
     _, a_c = centroid_motion(V, A, c)
-    Iw = np.einsum("...ij,...j->...i", inertia, w)
-    Iwd = np.einsum("...ij,...j->...i", inertia, wd)
+    Iw = np.einsum("...ij,...j->...i", In, w)
+    Iwd = np.einsum("...ij,...j->...i", In, wd)
     f = m[..., None] * (np.asarray(gravity, dtype=np.float64) - a_c)
     mc = -Iwd - cross(w, Iw)
     F = np.concatenate([f, mc + cross(c, f)], axis=-1)
@@ -152,12 +156,13 @@ def kinetic_energy(mass: ArrayLike, inertia: ArrayLike, twist: ArrayLike, centro
     v_c = V[..., 3:] + cross(w, centroid)
     m = np.asarray(mass, dtype=np.float64)
     return 0.5 * (m * np.einsum("...i,...i->...", v_c, v_c)
-                  + np.einsum("...i,...ij,...j->...", w, inertia, w))  # fmt: skip
+                  + np.einsum("...i,...ij,...j->...", w, np.asarray(inertia, dtype=np.float64), w))  # fmt: skip
 
 
 def potential_energy(mass: ArrayLike, centroid: ArrayLike, gravity: ArrayLike) -> Array:
     """Potential energy ``-m g . c`` of each body (J), shape (...,)."""
-    return -np.asarray(mass, dtype=np.float64) * np.einsum("...i,i->...", centroid, np.asarray(gravity, float))
+    c = np.asarray(centroid, dtype=np.float64)
+    return -np.asarray(mass, dtype=np.float64) * np.einsum("...i,i->...", c, np.asarray(gravity, float))
 
 
 def serial_inverse_dynamics(

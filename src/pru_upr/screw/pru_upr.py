@@ -327,10 +327,12 @@ def _inertia_table(params: Parameters) -> tuple[Array, Array, Array, int]:
 def _inertia_table_of(bodies_set: Bodies) -> tuple[Array, Array, Array, int]:
     bodies = [bodies_set.items()[k][1] for k in _INTERNAL]
     count = 6 if bodies[6].is_massless else 7
-    table = tuple(np.array([getattr(b, f) for b in bodies]) for f in ("mass", "com", "moments"))
-    for a in table:
+    mass, com, moments = (
+        np.array([getattr(b, f) for b in bodies], dtype=np.float64) for f in ("mass", "com", "moments")
+    )
+    for a in (mass, com, moments):
         a.setflags(write=False)
-    return (*table, count)
+    return mass, com, moments, count
 
 
 def _body_frames(geo: _Geometry, com: Array) -> tuple[Array, Array]:

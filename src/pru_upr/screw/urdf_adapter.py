@@ -20,12 +20,17 @@ from __future__ import annotations
 import io
 from collections.abc import Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from pru_upr.errors import DescriptionError
 from pru_upr.screw.chain import SerialChain
+
+if TYPE_CHECKING:
+    from yourdfpy import Joint, Link
+    from yourdfpy import Robot as UrdfRobot
 
 Array = NDArray[np.float64]
 
@@ -34,7 +39,7 @@ MOVING_TYPES: tuple[str, ...] = ("revolute", "continuous", "prismatic")
 _UNSUPPORTED_TYPES: tuple[str, ...] = ("floating", "planar")
 
 
-def _load(source: str | Path, path: str | None) -> object:
+def _load(source: str | Path, path: str | None) -> UrdfRobot:
     try:
         import yourdfpy
     except ImportError as exc:  # pragma: no cover - yourdfpy is a dependency
@@ -58,7 +63,7 @@ def _load(source: str | Path, path: str | None) -> object:
         raise DescriptionError(f"cannot parse URDF {path or '<string>'}: {exc}", path=path) from exc
 
 
-def _inertial(link: object) -> tuple[float, Array, Array]:
+def _inertial(link: Link) -> tuple[float, Array, Array]:
     """Mass, centroid (link frame) and inertia about the centroid (link axes) of a URDF link."""
     inertial = getattr(link, "inertial", None)
     if inertial is None or inertial.mass is None:
@@ -75,7 +80,7 @@ def _merge(parts: Iterable[tuple[float, Array, Array]]) -> tuple[float, Array, A
     m = sum(p[0] for p in parts)
     if m <= 0.0:
         return 0.0, np.zeros(3), sum((p[2] for p in parts), np.zeros((3, 3)))
-    c = sum(p[0] * p[1] for p in parts) / m
+    c = sum((p[0] * p[1] for p in parts), np.zeros(3)) / m
     inertia = np.zeros((3, 3))
     for mi, ci, Ii in parts:
         d = ci - c
@@ -103,7 +108,7 @@ def serial_chain_from_urdf(source: str | Path, tip: str | None = None) -> Serial
     links = {lk.name: lk for lk in robot.links}
     joints = list(robot.joints)
     child_joint = {j.child: j for j in joints}
-    children: dict[str, list[object]] = {}
+    children: dict[str, list[Joint]] = {}
     for j in joints:
         if j.type in _UNSUPPORTED_TYPES:
             raise DescriptionError(
@@ -119,8 +124,8 @@ def serial_chain_from_urdf(source: str | Path, tip: str | None = None) -> Serial
         raise DescriptionError(f"a URDF tree has one root link; found {roots}", path=path, available=tuple(roots))
     root = roots[0]
 
-    def chain_to(link: str) -> list[object]:
-        out = []
+    def chain_to(link: str) -> list[Joint]:
+        out: list[Joint] = []
         while link in child_joint:
             j = child_joint[link]
             out.append(j)
