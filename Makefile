@@ -19,6 +19,7 @@ demo: install
 
 lint: install
 	$(BIN)/ruff check src tests bench
+	$(BIN)/mypy src
 
 test: install lint
 	$(BIN)/python -m pytest
