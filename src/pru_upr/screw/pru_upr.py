@@ -394,11 +394,12 @@ def _check_actuator(Jd: Array) -> Array:
     bad = ~(cond <= ACTUATOR_CONDITION_LIMIT)
     if bad.any():
         i = int(np.argmax(bad))
+        c = float(cond[i]) if np.isfinite(cond[i]) else float("inf")  # exactly singular: 0/0 in the estimate
         raise SingularityError(
-            f"sample {i}: J_d has condition number about {cond[i]:.3g} > {ACTUATOR_CONDITION_LIMIT:.3g}; "
+            f"sample {i}: J_d has condition number about {c:.3g} > {ACTUATOR_CONDITION_LIMIT:.3g}; "
             "the actuators cannot hold the platform there",
             kind="actuator",
-            condition_number=float(cond[i]),
+            condition_number=c,
             limit=ACTUATOR_CONDITION_LIMIT,
             index=i,
         )
