@@ -571,8 +571,13 @@ def _session(port: int | None) -> Iterator[tuple[MeshcatServer, Any]]:
 
 
 def _set_view(vis: Any) -> None:
-    """Aim the camera at the robot and hide meshcat's 0.5 m world axes (they look like a part)."""
+    """Aim the camera at the robot; hide meshcat's world axes and grid.
+
+    The 0.5 m axes look like a part of the robot, and the grid showed as a strip at the horizon
+    (the base plate is the floor).
+    """
     vis["/Axes"].set_property("visible", False)
+    vis["/Grid"].set_property("visible", False)
     # meshcat 0.3.2 has no set_cam_pos: move the camera rig to the target, then place the camera
     # in the rig's y-up frame, where fixed-frame (x, y, z) reads (x, z, -y).
     T = np.eye(4)
