@@ -21,6 +21,13 @@ from PIL import Image
 from pru_upr import viewer
 from pru_upr._meshcat_server import MeshcatServer
 from pru_upr.trajectory import paper_helix
+from tolerances import (
+    BROWSER_CHANGED_LEVEL,
+    BROWSER_EMPTY_ORANGE,
+    BROWSER_MIN_CHANGED_FRACTION,
+    BROWSER_MIN_ORANGE,
+    BROWSER_MIN_PATH_PIXELS,
+)
 
 CHROMIUM = Path("/usr/bin/chromium")
 pytestmark = [
@@ -45,15 +52,6 @@ CHROMIUM_ARGS = [
 SCREENSHOTS = Path(__file__).resolve().parent.parent / "artifacts" / "screenshots"
 VIEWPORT = {"width": 960, "height": 720}
 
-#: A pixel "changed" when one channel differs by more than this (0..255) from the empty scene.
-CHANGED_LEVEL = 40
-#: The robot must change at least this fraction of the canvas.
-MIN_CHANGED_FRACTION = 0.03
-#: At least this many orange (platform) pixels; the empty scene must have fewer than EMPTY_ORANGE.
-MIN_ORANGE = 300
-EMPTY_ORANGE = 20
-#: At least this many pixels of the tool path's colour (an unlit 1 px line and the marker).
-MIN_PATH_PIXELS = 8
 #: Seconds to wait for a page to draw the robot.
 DRAW_TIMEOUT = 30.0
 
@@ -112,7 +110,7 @@ class _Page:
         deadline = time.monotonic() + DRAW_TIMEOUT
         while True:
             img = self.canvas()
-            if _orange(img).sum() >= MIN_ORANGE or time.monotonic() > deadline:
+            if _orange(img).sum() >= BROWSER_MIN_ORANGE or time.monotonic() > deadline:
                 return img
             time.sleep(0.25)
 
@@ -148,16 +146,16 @@ def empty_canvas(browser, empty_page) -> np.ndarray:
     page.save("empty_scene.png")
     assert page.errors == []
     page.close()
-    assert _orange(img).sum() < EMPTY_ORANGE
+    assert _orange(img).sum() < BROWSER_EMPTY_ORANGE
     assert _path_pixels(img) == 0
     return img
 
 
 def _assert_robot_drawn(img: np.ndarray, empty: np.ndarray) -> None:
     assert img.shape == empty.shape
-    changed = (np.abs(img.astype(int) - empty.astype(int)).max(axis=-1) > CHANGED_LEVEL).mean()
-    assert changed > MIN_CHANGED_FRACTION, f"only {changed:.1%} of the canvas differs from the empty scene"
-    assert _orange(img).sum() >= MIN_ORANGE, "the platform's orange does not show"
+    changed = (np.abs(img.astype(int) - empty.astype(int)).max(axis=-1) > BROWSER_CHANGED_LEVEL).mean()
+    assert changed > BROWSER_MIN_CHANGED_FRACTION, f"only {changed:.1%} of the canvas differs from the empty scene"
+    assert _orange(img).sum() >= BROWSER_MIN_ORANGE, "the platform's orange does not show"
 
 
 @pytest.fixture(scope="module")
@@ -180,14 +178,14 @@ def test_static_page_draws_the_robot_offline(browser, tmp_path, empty_canvas, ta
     offline = ("file:", "data:", "blob:")
     assert [u for u in page.requests if not u.startswith(offline)] == [], "the page reached for the network"
     _assert_robot_drawn(img, empty_canvas)
-    assert _path_pixels(img) >= MIN_PATH_PIXELS, "the tool path does not show"
+    assert _path_pixels(img) >= BROWSER_MIN_PATH_PIXELS, "the tool path does not show"
     # The animation has run: its final pose differs from its first.
     first = viewer.export_html(helix.slice(0, 1), tmp_path / "first.html", forces={k: v[:1] for k, v in tau.items()})
     page0 = _Page(browser, first.as_uri())
     img0 = page0.wait_for_robot()
     page0.save("static_first_pose.png")
     assert page0.errors == []
-    moved = (np.abs(img.astype(int) - img0.astype(int)).max(axis=-1) > CHANGED_LEVEL).mean()
+    moved = (np.abs(img.astype(int) - img0.astype(int)).max(axis=-1) > BROWSER_CHANGED_LEVEL).mean()
     assert moved > 0.002, "the final pose looks like the first"
     page.close()
     page0.close()
@@ -208,7 +206,7 @@ def test_live_page_draws_and_follows_the_robot(browser, empty_canvas, params, ta
         img1 = page.canvas()
         page.save("live_last_pose.png")
         _assert_robot_drawn(img1, empty_canvas)
-        moved = (np.abs(img1.astype(int) - img0.astype(int)).max(axis=-1) > CHANGED_LEVEL).mean()
+        moved = (np.abs(img1.astype(int) - img0.astype(int)).max(axis=-1) > BROWSER_CHANGED_LEVEL).mean()
         assert moved > 0.002, "the live page did not follow the new pose"
         assert page.errors == []
         page.close()

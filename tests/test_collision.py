@@ -10,11 +10,8 @@ from pru_upr.collision import DESIGNED_CONTACTS, SelfCollision
 from pru_upr.errors import InputError, WorkspaceError
 from pru_upr.model import ClosedLoopModel
 from pru_upr.trajectory import paper_helix
-from tolerances import REF_ETA
+from tolerances import COLLISION_ANALYTIC_DISTANCE, REF_ETA
 
-# Tolerances of this file (kept together; candidates for tests/tolerances.py).
-#: Coal distance of two facing flat pin ends against the closed form (m).
-ANALYTIC_DISTANCE = 1e-9
 #: The packaged limb-3 tube and rod are 0.09 m long (description: stroke3 = 0.09 k).
 PACKAGED_STROKE3 = 0.09
 #: A length for them that the helix (q3 >= 0.112 m) cannot clear: the rod's end reaches B3.
@@ -107,7 +104,7 @@ def test_distance_against_closed_form(sc, rng):
     g = sc.model.geometry
     eta = np.column_stack([rng.uniform(0.11, 0.2, 10), rng.uniform(-0.5, 0.5, 10), rng.uniform(-0.5, 0.5, 10)])
     d = sc.distance_between("cross_1", "cross_2", eta)
-    assert np.abs(d - (g.a1 + g.a2 - 2 * CROSS_PIN)).max() <= ANALYTIC_DISTANCE
+    assert np.abs(d - (g.a1 + g.a2 - 2 * CROSS_PIN)).max() <= COLLISION_ANALYTIC_DISTANCE
     k = sc.pair_names.index(("cross_1", "cross_2"))
     assert np.abs(sc.distances(eta)[:, k] - d).max() <= 1e-15
 

@@ -10,22 +10,15 @@ import pytest
 import pru_upr
 from pru_upr import kinematics as kin
 from pru_upr import manipulability as mm
-
-# Tolerances of this file (kept together; candidates for tests/tolerances.py).
-#: Screw vs Pinocchio reduced inertia, |dM_ij| / sqrt(M_ii M_jj).
-INERTIA_SOLVERS = 1e-10
-#: Reduced inertia from finite differences of body poses vs the solvers (same measure).
-INERTIA_BRUTE_FORCE = 1e-6
-#: Central-difference step for body poses (m, rad).
-POSE_STEP = 1e-5
-#: omega(alpha, beta) - omega(-alpha, beta) for a mirror-symmetric robot.
-SYMMETRY = 1e-9
-#: A deliberately asymmetric robot must break the symmetry by more than this.
-ASYMMETRY_VISIBLE = 1e-3
-#: Indices from the eigenvalues of J~^+T M~^T M~ J~^+ (eq. 53) vs from the SVD.
-INDEX_CROSS_CHECK = 1e-9
-#: |A x| = 1 on a semi-axis x, orthogonality of the semi-axes, normal component (relative).
-AXES = 1e-9
+from tolerances import (
+    MANIP_ASYMMETRY_VISIBLE,
+    MANIP_AXES,
+    MANIP_INDEX_CROSS_CHECK,
+    MANIP_INERTIA_BRUTE_FORCE,
+    MANIP_INERTIA_SOLVERS,
+    MANIP_POSE_STEP,
+    MANIP_SYMMETRY,
+)
 
 SMALL = np.radians(np.linspace(-40.0, 40.0, 21))
 
@@ -76,7 +69,7 @@ def body_frames(params, eta):
     }
 
 
-def kinetic_energy_fd(params, eta, direction, h=POSE_STEP):
+def kinetic_energy_fd(params, eta, direction, h=MANIP_POSE_STEP):
     """T (N,) of the mechanism moving with eta_dot = direction, from poses at eta +- h direction."""
     plus, minus = body_frames(params, eta + h * direction), body_frames(params, eta - h * direction)
     here = body_frames(params, eta)
@@ -130,9 +123,9 @@ def test_reduced_inertia_three_ways(params, rng, which):
     Mf = reduced_inertia_fd(p, eta)
     gap_sp, gap_sf, gap_pf = scaled_gap(Mp, Ms), scaled_gap(Mf, Ms), scaled_gap(Mf, Mp)
     worst = int(np.argmax(gap_sf))
-    assert gap_sp.max() < INERTIA_SOLVERS, f"screw vs pinocchio at eta = {eta[int(np.argmax(gap_sp))]}"
-    assert gap_sf.max() < INERTIA_BRUTE_FORCE, f"screw vs finite differences at eta = {eta[worst]}"
-    assert gap_pf.max() < INERTIA_BRUTE_FORCE
+    assert gap_sp.max() < MANIP_INERTIA_SOLVERS, f"screw vs pinocchio at eta = {eta[int(np.argmax(gap_sp))]}"
+    assert gap_sf.max() < MANIP_INERTIA_BRUTE_FORCE, f"screw vs finite differences at eta = {eta[worst]}"
+    assert gap_pf.max() < MANIP_INERTIA_BRUTE_FORCE
     # a real inertia: symmetric positive definite, and the platform alone bounds M_zz from below
     assert np.abs(Ms - np.swapaxes(Ms, 1, 2)).max() < 1e-12 * np.abs(Ms).max()
     assert np.linalg.eigvalsh(Ms).min() > 0
@@ -167,8 +160,8 @@ def test_indices_in_unit_interval_and_cross_checked(params, rng):
         A = Mt @ np.linalg.pinv(Jt[:, rows], rcond=1e-10)
         lam = np.linalg.eigvalsh(np.swapaxes(A, 1, 2) @ A)  # ascending; lam[:, 0] ~ 0
         assert (np.abs(lam[:, 0]) < 1e-12 * lam[:, 2]).all(), "M~ J~^+ must have rank 2"
-        assert np.abs(np.sqrt(lam[:, 1] / lam[:, 2]) - omega).max() < INDEX_CROSS_CHECK
-        assert np.abs(np.sqrt(lam[:, 2]) - sigma[:, 0]).max() < INDEX_CROSS_CHECK * sigma[:, 0].max()
+        assert np.abs(np.sqrt(lam[:, 1] / lam[:, 2]) - omega).max() < MANIP_INDEX_CROSS_CHECK
+        assert np.abs(np.sqrt(lam[:, 2]) - sigma[:, 0]).max() < MANIP_INDEX_CROSS_CHECK * sigma[:, 0].max()
         assert (sigma[:, 2] < 1e-12 * sigma[:, 0]).all()
     assert (r.rank_defect < 1e-13).all()
 
@@ -190,14 +183,14 @@ def test_ellipsoid_axes(params, rng):
         L = np.linalg.norm(X[:, :, :2], axis=1)
         assert (L[:, 0] >= L[:, 1]).all()
         ratio = L[:, 1] / L[:, 0]
-        assert np.abs(ratio - getattr(r, f"omega_{key}")).max() < AXES
+        assert np.abs(ratio - getattr(r, f"omega_{key}")).max() < MANIP_AXES
         n = normals[key] / np.linalg.norm(normals[key], axis=-1, keepdims=True)
-        assert np.abs(np.einsum("ni,nik->nk", n, X[:, :, :2])).max() < AXES * L.max()
-        assert np.abs(np.einsum("ni,ni->n", X[:, :, 0], X[:, :, 1])).max() < AXES * L.max() ** 2
+        assert np.abs(np.einsum("ni,nik->nk", n, X[:, :, :2])).max() < MANIP_AXES * L.max()
+        assert np.abs(np.einsum("ni,ni->n", X[:, :, 0], X[:, :, 1])).max() < MANIP_AXES * L.max() ** 2
         # the actuator force that gives a semi-axis acceleration has unit norm (eq. 52/53)
         A = r.actuator_inertia @ np.linalg.pinv(Jt[:, rows], rcond=1e-10)
         F = np.einsum("nij,njk->nik", A, X[:, :, :2])
-        assert np.abs(np.linalg.norm(F, axis=1) - 1.0).max() < AXES
+        assert np.abs(np.linalg.norm(F, axis=1) - 1.0).max() < MANIP_AXES
 
 
 def test_indices_do_not_depend_on_the_mass_scale(params, rng):
@@ -227,12 +220,12 @@ def test_symmetric_in_alpha_for_the_paper_geometry(params, rng):
     eta = random_poses(rng, n=40)
     mirror = eta * np.array([1.0, -1.0, 1.0])
     a, b = mm.manipulability(params, eta), mm.manipulability(params, mirror)
-    assert np.abs(a.omega_t - b.omega_t).max() < SYMMETRY
-    assert np.abs(a.omega_r - b.omega_r).max() < SYMMETRY
+    assert np.abs(a.omega_t - b.omega_t).max() < MANIP_SYMMETRY
+    assert np.abs(a.omega_r - b.omega_r).max() < MANIP_SYMMETRY
     # ... and a robot that is not symmetric is not: the check above can fail
     lopsided = dataclasses.replace(params, geometry=dataclasses.replace(g, a2=0.06, l2=0.25))
     c, d = mm.manipulability(lopsided, eta), mm.manipulability(lopsided, mirror)
-    assert np.abs(c.omega_t - d.omega_t).max() > ASYMMETRY_VISIBLE
+    assert np.abs(c.omega_t - d.omega_t).max() > MANIP_ASYMMETRY_VISIBLE
 
 
 def test_single_pose_gives_scalars_and_read_only_arrays(params):
@@ -297,8 +290,8 @@ def test_map_matches_pointwise_indices(params):
     assert abs(m.omega_t[i, j] - r.omega_t) < 1e-13 and abs(m.omega_r[i, j] - r.omega_r) < 1e-13
     assert m.omega_t.min() > 0 and m.omega_t.max() <= 1
     st = mm.dme_statistics(m)
-    assert st.omega_t.alpha_asymmetry < SYMMETRY and st.omega_r.alpha_asymmetry < SYMMETRY
-    assert st.omega_r.beta_asymmetry > ASYMMETRY_VISIBLE  # the paper: asymmetric in beta
+    assert st.omega_t.alpha_asymmetry < MANIP_SYMMETRY and st.omega_r.alpha_asymmetry < MANIP_SYMMETRY
+    assert st.omega_r.beta_asymmetry > MANIP_ASYMMETRY_VISIBLE  # the paper: asymmetric in beta
 
 
 def test_map_survives_a_solver_that_refuses_poses(params, monkeypatch):

@@ -11,23 +11,21 @@ from pru_upr import kinematics as kin
 from pru_upr.errors import ConvergenceError, InputError, SingularityError, WorkspaceError
 from pru_upr.model import MOTION_TOLERANCE, ClosedLoopModel
 from pru_upr.trajectory import paper_helix
-from tolerances import CLOSURE, REF_ETA, REF_T, REF_TAU, TAU_REFERENCE
-
-# Tolerances of this file (kept together; candidates for tests/tolerances.py).
-#: Central finite differences of closure residuals and constraint velocities, relative to scale.
-FD_STEP = 1e-6
-FD_MATCH = 1e-7
-#: Tree configuration recovered from q against the closed form (rad, m).
-CONFIGURATION_MATCH = 1e-10
-#: Pinocchio's platform and tool placements against the closed-form kinematics (m, rotation).
-POSE_MATCH = 1e-12
-#: Power balance tau . q_dot = dE/dt along the helix (W), dE/dt by central differences.
-POWER_STEP = 1e-5
-POWER_MATCH = 1e-7
-#: Load virtual work, reduced kinetic energy, min-norm orthogonality (relative).
-RELATIVE = 1e-10
-#: Residual of the weld reaction solve (N, N m).
-REACTION_RESIDUAL = 1e-9
+from tolerances import (
+    CLOSURE,
+    MODEL_CONFIGURATION_MATCH,
+    MODEL_FD_MATCH,
+    MODEL_FD_STEP,
+    MODEL_POSE_MATCH,
+    MODEL_POWER_MATCH,
+    MODEL_POWER_STEP,
+    MODEL_REACTION_RESIDUAL,
+    MODEL_RELATIVE,
+    REF_ETA,
+    REF_T,
+    REF_TAU,
+    TAU_REFERENCE,
+)
 
 
 @pytest.fixture(scope="module")
@@ -65,13 +63,13 @@ def test_tree_configuration_places_platform_and_tool(cl, rng):
     fid = {n: cl.model.getFrameId(n) for n in ("platform", "tool", "end_1", "end_2", "platform_a1", "piston_3")}
     for k in range(len(eta)):
         pin.framesForwardKinematics(cl.model, d, q[k])
-        assert np.abs(d.oMf[fid["platform"]].translation - p[k]).max() <= POSE_MATCH, eta[k]
-        assert np.abs(d.oMf[fid["platform"]].rotation - R[k]).max() <= POSE_MATCH, eta[k]
-        assert np.abs(d.oMf[fid["tool"]].translation - tool[k]).max() <= POSE_MATCH, eta[k]
-        assert np.abs(d.oMf[fid["end_1"]].translation - A[k, 0]).max() <= POSE_MATCH, eta[k]
-        assert np.abs(d.oMf[fid["end_2"]].translation - A[k, 1]).max() <= POSE_MATCH, eta[k]
-        assert np.abs(d.oMf[fid["piston_3"]].translation - A[k, 2]).max() <= POSE_MATCH, eta[k]
-        assert np.abs(d.oMf[fid["end_1"]].rotation - R[k]).max() <= POSE_MATCH, eta[k]
+        assert np.abs(d.oMf[fid["platform"]].translation - p[k]).max() <= MODEL_POSE_MATCH, eta[k]
+        assert np.abs(d.oMf[fid["platform"]].rotation - R[k]).max() <= MODEL_POSE_MATCH, eta[k]
+        assert np.abs(d.oMf[fid["tool"]].translation - tool[k]).max() <= MODEL_POSE_MATCH, eta[k]
+        assert np.abs(d.oMf[fid["end_1"]].translation - A[k, 0]).max() <= MODEL_POSE_MATCH, eta[k]
+        assert np.abs(d.oMf[fid["end_2"]].translation - A[k, 1]).max() <= MODEL_POSE_MATCH, eta[k]
+        assert np.abs(d.oMf[fid["piston_3"]].translation - A[k, 2]).max() <= MODEL_POSE_MATCH, eta[k]
+        assert np.abs(d.oMf[fid["end_1"]].rotation - R[k]).max() <= MODEL_POSE_MATCH, eta[k]
 
 
 def test_closure_residual_zero_on_the_manifold_only(cl, helix):
@@ -94,9 +92,9 @@ def test_closure_jacobian_exact(cl, rng):
     fd = np.empty_like(J)
     for j in range(12):
         dq = np.zeros(12)
-        dq[j] = FD_STEP
-        fd[:, j] = (cl.closure_residual(q0 + dq) - cl.closure_residual(q0 - dq)) / (2 * FD_STEP)
-    assert np.abs(J - fd).max() <= FD_MATCH * max(1.0, np.abs(J).max())
+        dq[j] = MODEL_FD_STEP
+        fd[:, j] = (cl.closure_residual(q0 + dq) - cl.closure_residual(q0 - dq)) / (2 * MODEL_FD_STEP)
+    assert np.abs(J - fd).max() <= MODEL_FD_MATCH * max(1.0, np.abs(J).max())
     qc = cl.tree_configuration(REF_ETA)
     assert np.abs(cl.closure_jacobian(qc) + cl.constraint_jacobian(qc)).max() <= 1e-12
 
@@ -108,7 +106,7 @@ def test_configuration_from_actuators_default_guess(cl, rng):
     q_act = kin.inverse_kinematics(cl.geometry, eta)
     out = cl.configuration_from_actuators(q_act)
     assert out.shape == (16, 12)
-    assert np.abs(out - q_tree).max() <= CONFIGURATION_MATCH
+    assert np.abs(out - q_tree).max() <= MODEL_CONFIGURATION_MATCH
     assert np.abs(cl.closure_residual(out)).max() <= CLOSURE
     assert np.array_equal(out[:, list(cl.actuation.idx_q)], q_act)  # actuated joints held
 
@@ -121,9 +119,9 @@ def test_configuration_from_perturbed_guesses(cl, rng, scale):
     guess = q_tree + rng.normal(scale=scale, size=q_tree.shape)
     out = cl.configuration_from_actuators(q_act, guess=guess)
     assert np.abs(cl.closure_residual(out)).max() <= CLOSURE
-    assert np.abs(out - q_tree).max() <= CONFIGURATION_MATCH, np.abs(out - q_tree).max(axis=1)
+    assert np.abs(out - q_tree).max() <= MODEL_CONFIGURATION_MATCH, np.abs(out - q_tree).max(axis=1)
     single = cl.configuration_from_actuators(q_act[0], guess=guess[0])
-    assert single.shape == (12,) and np.allclose(single, out[0], atol=CONFIGURATION_MATCH)
+    assert single.shape == (12,) and np.allclose(single, out[0], atol=MODEL_CONFIGURATION_MATCH)
 
 
 def test_configuration_from_far_guesses_still_closes(cl, rng):
@@ -169,9 +167,9 @@ def test_constraint_drift_is_the_derivative_of_the_constraint_velocity(cl, rng):
     def phi(t):
         return cl.constraint_jacobian(q + t * v + 0.5 * t * t * a) @ (v + t * a)
 
-    fd = (phi(FD_STEP) - phi(-FD_STEP)) / (2 * FD_STEP)
+    fd = (phi(MODEL_FD_STEP) - phi(-MODEL_FD_STEP)) / (2 * MODEL_FD_STEP)
     exact = cl.constraint_jacobian(q) @ a + cl.constraint_drift(q, v)
-    assert np.abs(exact - fd).max() <= FD_MATCH * max(1.0, np.abs(exact).max())
+    assert np.abs(exact - fd).max() <= MODEL_FD_MATCH * max(1.0, np.abs(exact).max())
 
 
 def test_motion_check_can_fail(cl):
@@ -235,8 +233,8 @@ def test_power_balance_along_helix(cl, helix):
         h = paper_helix(tt)
         return cl.kinetic_energy(h.eta, h.eta_dot) + cl.potential_energy(h.eta)
 
-    dE = (energy(t + POWER_STEP) - energy(t - POWER_STEP)) / (2 * POWER_STEP)
-    assert np.abs(tau_qdot - dE).max() <= POWER_MATCH, np.abs(tau_qdot - dE).max()
+    dE = (energy(t + MODEL_POWER_STEP) - energy(t - MODEL_POWER_STEP)) / (2 * MODEL_POWER_STEP)
+    assert np.abs(tau_qdot - dE).max() <= MODEL_POWER_MATCH, np.abs(tau_qdot - dE).max()
     assert np.abs(tau_qdot).max() > 1.0  # the check is not vacuous
 
 
@@ -254,7 +252,7 @@ def test_external_wrench_virtual_work(cl, rng):
     v_tool = v_o + np.cross(omega, cl.geometry.H * R[..., 2])
     load_power = np.einsum("ni,ni->n", w[:, :3], v_tool) + np.einsum("ni,ni->n", w[:, 3:], omega)
     gap = np.einsum("ni,ni->n", d_tau, q_dot) + load_power
-    assert np.abs(gap).max() <= RELATIVE * np.abs(load_power).max()
+    assert np.abs(gap).max() <= MODEL_RELATIVE * np.abs(load_power).max()
     # a downward push on the tool at rest is carried like extra weight: same sign as gravity's share
     push = cl.inverse_dynamics(REF_ETA, zero[0], zero[0], wrench=[0, 0, -100.0, 0, 0, 0]).tau
     still = cl.inverse_dynamics(REF_ETA, zero[0], zero[0]).tau
@@ -278,16 +276,16 @@ def test_reactions(cl, rng):
     w = rng.normal(scale=20.0, size=(7, 6))
     r = cl.reactions(eta, rates, acc, wrench=w)
     assert r.wrenches.shape == (7, 2, 6) and r.rotations.shape == (7, 2, 3, 3)
-    assert r.residual.max() <= REACTION_RESIDUAL
+    assert r.residual.max() <= MODEL_REACTION_RESIDUAL
     assert np.abs(r.tau - cl.inverse_dynamics(eta, rates, acc, wrench=w).tau).max() <= 1e-12
     scale = np.abs(r.wrenches).max()
     assert scale > 10.0
     for k in range(7):
         mob = cl.mobility(eta[k])
         # minimum norm: no component along the undetermined internal wrenches
-        assert np.abs(mob.redundant_wrenches @ r.wrenches[k].ravel()).max() <= RELATIVE * scale
+        assert np.abs(mob.redundant_wrenches @ r.wrenches[k].ravel()).max() <= MODEL_RELATIVE * scale
         # frictionless U joints on massless ends: no moment about end_i's y axis (the u_ib axis)
-        assert np.abs(r.wrenches[k, :, 4]).max() <= RELATIVE * scale
+        assert np.abs(r.wrenches[k, :, 4]).max() <= MODEL_RELATIVE * scale
     assert np.allclose(np.einsum("nkij,nkil->nkjl", r.rotations, r.rotations), np.eye(3), atol=1e-12)
 
 
@@ -299,7 +297,7 @@ def test_reduced_inertia_and_energy(cl, rng):
     assert np.all(np.linalg.eigvalsh(M) > 0)
     rates = rng.normal(size=(10, 3))
     T = 0.5 * np.einsum("ni,nij,nj->n", rates, M, rates)
-    assert np.abs(T - cl.kinetic_energy(eta, rates)).max() <= RELATIVE * T.max()
+    assert np.abs(T - cl.kinetic_energy(eta, rates)).max() <= MODEL_RELATIVE * T.max()
     # potential energy: total mass times g times the height of the centre of mass
     d = cl.model.createData()
     q = cl.tree_configuration(eta)

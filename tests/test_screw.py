@@ -23,22 +23,6 @@ from pru_upr.screw import algebra as A
 from pru_upr.screw import pru_upr as S
 from pru_upr.trajectory import paper_helix
 
-# --- tolerances of this file (the shared ones come from tolerances.py) -------------------------
-#: Identities of the screw algebra on O(1) random data.
-ALGEBRA = 1e-12
-#: Screw solver against the exact jets of pru_upr.kinematics (rates, accelerations, J_d).
-JETS = 1e-11
-#: Left inverse of a limb Jacobian times the Jacobian, against the identity.
-LEFT_INVERSE = 1e-12
-#: Power balance tau . q_dot = dE/dt, relative to the largest power along the motion.
-POWER = 1e-6
-#: Time step of the 4th-order central differences of the energy (s).
-ENERGY_STEP = 1e-3
-#: Virtual-work statics against finite differences, relative.
-STATICS = 1e-7
-#: Two ways to the same floating-point quantity (reduced inertia, symmetry).
-SAME = 1e-10
-
 
 # --- helpers ------------------------------------------------------------------------------------
 def helix(t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -121,40 +105,40 @@ def reference_state():
 # =================================================================================================
 def test_cross_matches_numpy_on_both_layouts(rng):
     a, b = rng.normal(size=(5, 4, 3)), rng.normal(size=(5, 4, 3))
-    np.testing.assert_allclose(A.cross(a, b), np.cross(a, b), atol=ALGEBRA)
-    np.testing.assert_allclose(A.cross(a.T, b.T, axis=0), np.cross(a, b).T, atol=ALGEBRA)
-    np.testing.assert_allclose(A.skew(a) @ b[..., None], np.cross(a, b)[..., None], atol=ALGEBRA)
+    np.testing.assert_allclose(A.cross(a, b), np.cross(a, b), atol=T.SCREW_ALGEBRA)
+    np.testing.assert_allclose(A.cross(a.T, b.T, axis=0), np.cross(a, b).T, atol=T.SCREW_ALGEBRA)
+    np.testing.assert_allclose(A.skew(a) @ b[..., None], np.cross(a, b)[..., None], atol=T.SCREW_ALGEBRA)
 
 
 def test_reciprocal_product_is_symmetric_klein_form(rng):
     a, b = random_screws(rng, 50), random_screws(rng, 50)
     ab = A.reciprocal_product(a, b)
-    np.testing.assert_allclose(ab, A.reciprocal_product(b, a), atol=ALGEBRA)
-    np.testing.assert_allclose(ab, np.einsum("ni,ij,nj->n", a, A.DELTA, b), atol=ALGEBRA)
+    np.testing.assert_allclose(ab, A.reciprocal_product(b, a), atol=T.SCREW_ALGEBRA)
+    np.testing.assert_allclose(ab, np.einsum("ni,ij,nj->n", a, A.DELTA, b), atol=T.SCREW_ALGEBRA)
     np.testing.assert_allclose(A.DELTA @ A.DELTA, np.eye(6), atol=0)
     # the samples-last layout gives the same numbers
-    np.testing.assert_allclose(A.reciprocal_product(a.T, b.T, axis=0), ab, atol=ALGEBRA)
+    np.testing.assert_allclose(A.reciprocal_product(a.T, b.T, axis=0), ab, atol=T.SCREW_ALGEBRA)
 
 
 def test_lie_bracket_antisymmetric_jacobi_and_ad(rng):
     a, b, c = random_screws(rng, 30), random_screws(rng, 30), random_screws(rng, 30)
     br = A.twist_bracket
-    np.testing.assert_allclose(br(a, b), -br(b, a), atol=ALGEBRA)
+    np.testing.assert_allclose(br(a, b), -br(b, a), atol=T.SCREW_ALGEBRA)
     jacobi = br(a, br(b, c)) + br(b, br(c, a)) + br(c, br(a, b))
-    np.testing.assert_allclose(jacobi, 0.0, atol=ALGEBRA)
-    np.testing.assert_allclose(np.einsum("nij,nj->ni", A.ad(a), b), br(a, b), atol=ALGEBRA)
-    np.testing.assert_allclose(br(a.T, b.T, axis=0), br(a, b).T, atol=ALGEBRA)
+    np.testing.assert_allclose(jacobi, 0.0, atol=T.SCREW_ALGEBRA)
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", A.ad(a), b), br(a, b), atol=T.SCREW_ALGEBRA)
+    np.testing.assert_allclose(br(a.T, b.T, axis=0), br(a, b).T, atol=T.SCREW_ALGEBRA)
     # the bracket of twists is the commutator of their 4x4 matrices (eq. 6)
     for k in range(3):
         Ha, Hb = hat(a[k]), hat(b[k])
-        np.testing.assert_allclose(hat(br(a[k], b[k])), Ha @ Hb - Hb @ Ha, atol=ALGEBRA)
+        np.testing.assert_allclose(hat(br(a[k], b[k])), Ha @ Hb - Hb @ Ha, atol=T.SCREW_ALGEBRA)
 
 
 def test_power_is_invariant_under_the_bracket(rng):
     """F . [V, S] + (d/dt F) . S = 0: the Klein form is ad-invariant (wrench co-adjoint)."""
     V, F, Sx = random_screws(rng, 40), random_screws(rng, 40), random_screws(rng, 40)
     lhs = A.reciprocal_product(F, A.twist_bracket(V, Sx)) + A.reciprocal_product(A.wrench_bracket(V, F), Sx)
-    np.testing.assert_allclose(lhs, 0.0, atol=ALGEBRA)
+    np.testing.assert_allclose(lhs, 0.0, atol=T.SCREW_ALGEBRA)
 
 
 def test_wrench_bracket_is_the_rate_of_a_carried_force(rng):
@@ -164,24 +148,24 @@ def test_wrench_bracket_is_the_rate_of_a_carried_force(rng):
     w, v = V[:3], V[3:]
     fd, rd = np.cross(w, f), v + np.cross(w, r)  # velocity of the body point at r
     expected = np.concatenate([fd, np.cross(rd, f) + np.cross(r, fd)])
-    np.testing.assert_allclose(A.wrench_bracket(V, np.concatenate([f, np.cross(r, f)])), expected, atol=ALGEBRA)
+    np.testing.assert_allclose(A.wrench_bracket(V, np.concatenate([f, np.cross(r, f)])), expected, atol=T.SCREW_ALGEBRA)
 
 
 def test_transport_consistency(rng):
     V, F = random_screws(rng, 20), random_screws(rng, 20)
     r1, r2 = rng.normal(size=(20, 3)), rng.normal(size=(20, 3))
     twice = A.transport_twist(A.transport_twist(V, r1), r2)
-    np.testing.assert_allclose(twice, A.transport_twist(V, r1 + r2), atol=ALGEBRA)
-    np.testing.assert_allclose(A.transport_twist(A.transport_twist(V, r1), -r1), V, atol=ALGEBRA)
+    np.testing.assert_allclose(twice, A.transport_twist(V, r1 + r2), atol=T.SCREW_ALGEBRA)
+    np.testing.assert_allclose(A.transport_twist(A.transport_twist(V, r1), -r1), V, atol=T.SCREW_ALGEBRA)
     # velocity of a point: v_P = v_O + omega x (P - O) (eq. 5 corrected), and the power is the
     # same at every reference point
     np.testing.assert_allclose(
-        A.transport_twist(V, r1)[:, 3:], V[:, 3:] + np.cross(V[:, :3], r1), atol=ALGEBRA
+        A.transport_twist(V, r1)[:, 3:], V[:, 3:] + np.cross(V[:, :3], r1), atol=T.SCREW_ALGEBRA
     )
     np.testing.assert_allclose(
         A.reciprocal_product(A.transport_wrench(F, r1), A.transport_twist(V, r1)),
         A.reciprocal_product(F, V),
-        atol=ALGEBRA,
+        atol=T.SCREW_ALGEBRA,
     )
 
 
@@ -190,9 +174,9 @@ def test_pitch(rng):
     s /= np.linalg.norm(s, axis=1, keepdims=True)
     r, h = rng.normal(size=(10, 3)), rng.normal(size=10)
     line = A.line_screw(s, r)
-    np.testing.assert_allclose(A.pitch(line), 0.0, atol=ALGEBRA)
+    np.testing.assert_allclose(A.pitch(line), 0.0, atol=T.SCREW_ALGEBRA)
     helical = line + np.concatenate([0 * s, h[:, None] * s], axis=1)
-    np.testing.assert_allclose(A.pitch(helical), h, atol=ALGEBRA)
+    np.testing.assert_allclose(A.pitch(helical), h, atol=T.SCREW_ALGEBRA)
     assert np.isinf(A.pitch(np.array([0, 0, 0, 0, 1.0, 0])))
     with pytest.raises(InputError):
         A.pitch(np.zeros(6))
@@ -226,7 +210,7 @@ def test_adjoint_is_a_lie_algebra_homomorphism(rng):
     Tm = A.exp_twist(random_screws(rng), 0.9)
     a, b = random_screws(rng), random_screws(rng)
     Ad = A.adjoint(Tm)
-    np.testing.assert_allclose(Ad @ a, A.adjoint_apply(Tm, a), atol=ALGEBRA)
+    np.testing.assert_allclose(Ad @ a, A.adjoint_apply(Tm, a), atol=T.SCREW_ALGEBRA)
     np.testing.assert_allclose(Ad @ A.twist_bracket(a, b), A.twist_bracket(Ad @ a, Ad @ b), atol=1e-11)
     np.testing.assert_allclose(
         A.exp_twist(Ad @ a, 0.4), Tm @ A.exp_twist(a, 0.4) @ A.inverse_pose(Tm), atol=1e-12
@@ -312,7 +296,7 @@ def test_dual_basis_is_a_left_inverse_and_platform_twist_is_consistent(params, r
     eta, ed, edd = random_states(rng, 200)
     sol = S.solve(params, eta, ed, edd, enforce_limits=False)
     LJ = np.einsum("nlki,nlij->nlkj", sol.limb_left_inverses, sol.limb_jacobians)
-    np.testing.assert_allclose(LJ, np.broadcast_to(np.eye(4), LJ.shape), atol=LEFT_INVERSE)
+    np.testing.assert_allclose(LJ, np.broadcast_to(np.eye(4), LJ.shape), atol=T.SCREW_LEFT_INVERSE)
     # J_i theta_dot_i reproduces the platform twist through every limb (eq. 17)
     rates = sol.joint_rates.reshape(-1, 3, 4)
     Vp = np.einsum("nlij,nlj->nli", sol.limb_jacobians, rates)
@@ -329,8 +313,8 @@ def test_joint_motion_matches_exact_jets(params, rng):
     eta, ed, edd = random_states(rng, 300)
     sol = S.solve(params, eta, ed, edd, enforce_limits=False)
     jm = K.joint_motion(params.geometry, eta, ed, edd)
-    np.testing.assert_allclose(sol.joint_rates, jm.v, atol=JETS)
-    np.testing.assert_allclose(sol.joint_accelerations, jm.a, atol=JETS)
+    np.testing.assert_allclose(sol.joint_rates, jm.v, atol=T.SCREW_JETS)
+    np.testing.assert_allclose(sol.joint_accelerations, jm.a, atol=T.SCREW_JETS)
     np.testing.assert_allclose(sol.q, K.inverse_kinematics(params.geometry, eta), atol=1e-15)
 
 
@@ -341,7 +325,7 @@ def test_actuator_jacobian_equals_finite_differences_of_eq8(params, rng):
     h = T.FD_STEP
     fd = np.stack([(paper_eq8(params, eta + h * e) - paper_eq8(params, eta - h * e)) / (2 * h) for e in np.eye(3)], -1)
     np.testing.assert_allclose(Jd, fd, rtol=0, atol=T.FD_MATCH * np.abs(fd).max())
-    np.testing.assert_allclose(Jd, K.actuator_jacobian(params.geometry, eta), atol=JETS)
+    np.testing.assert_allclose(Jd, K.actuator_jacobian(params.geometry, eta), atol=T.SCREW_JETS)
     np.testing.assert_allclose(paper_eq8(params, eta), K.inverse_kinematics(params.geometry, eta), atol=1e-14)
 
 
@@ -412,10 +396,10 @@ def test_power_balance_along_the_helix(params):
     eta, ed, edd = helix(t)
     sol = S.solve(params, eta, ed, edd)
     power = np.einsum("ni,ni->n", sol.tau, sol.q_dot)
-    h = ENERGY_STEP
+    h = T.SCREW_ENERGY_STEP
     dE = (-_energy(params, t + 2 * h) + 8 * _energy(params, t + h) - 8 * _energy(params, t - h)
           + _energy(params, t - 2 * h)) / (12 * h)  # fmt: skip
-    np.testing.assert_allclose(power, dE, rtol=0, atol=POWER * np.abs(power).max())
+    np.testing.assert_allclose(power, dE, rtol=0, atol=T.SCREW_POWER * np.abs(power).max())
     assert np.abs(power).max() > 1.0  # the check has something to check
 
 
@@ -445,9 +429,9 @@ def test_power_balance_with_a_load_and_a_heavy_piston(params, rng):
         Tk, U = screw.mechanical_energy(heavy, e, edt)
         return (Tk + U).sum(axis=1)
 
-    h = ENERGY_STEP
+    h = T.SCREW_ENERGY_STEP
     dE = (-energy(t + 2 * h) + 8 * energy(t + h) - 8 * energy(t - h) + energy(t - 2 * h)) / (12 * h)
-    np.testing.assert_allclose(power, dE, rtol=0, atol=POWER * np.abs(power).max())
+    np.testing.assert_allclose(power, dE, rtol=0, atol=T.SCREW_POWER * np.abs(power).max())
 
 
 def test_statics_are_the_gradient_of_potential_energy(params, rng):
@@ -461,7 +445,7 @@ def test_statics_are_the_gradient_of_potential_energy(params, rng):
         return screw.mechanical_energy(params, e, zero)[1].sum(axis=1)
 
     grad = np.stack([(U(eta + h * e) - U(eta - h * e)) / (2 * h) for e in np.eye(3)], -1)
-    np.testing.assert_allclose(sol.tau_eta, grad, rtol=0, atol=STATICS * np.abs(grad).max())
+    np.testing.assert_allclose(sol.tau_eta, grad, rtol=0, atol=T.SCREW_STATICS * np.abs(grad).max())
     np.testing.assert_allclose(np.einsum("nji,nj->ni", sol.actuator_jacobian, sol.tau), sol.tau_eta, atol=1e-9)
 
 
@@ -478,7 +462,7 @@ def test_external_wrench_statics(params, rng):
     J_tool = np.stack([(K.tool_point(g, eta + h * e) - K.tool_point(g, eta - h * e)) / (2 * h) for e in np.eye(3)], -1)
     J_w = K.twist_jacobian(eta)[:, :3]
     expected = -(np.einsum("nij,i->nj", J_tool, f) + np.einsum("nij,i->nj", J_w, m))
-    np.testing.assert_allclose(tau_eta, expected, rtol=0, atol=STATICS * np.abs(expected).max())
+    np.testing.assert_allclose(tau_eta, expected, rtol=0, atol=T.SCREW_STATICS * np.abs(expected).max())
 
 
 def test_reduced_inertia(params, rng):
@@ -489,8 +473,8 @@ def test_reduced_inertia(params, rng):
     M = screw.reduced_inertia(params, eta)
     weightless = dataclasses.replace(params, gravity=(0.0, 0.0, 0.0))
     cols = [S.solve(weightless, eta, np.zeros(3), e).tau_eta for e in np.eye(3)]
-    np.testing.assert_allclose(M, np.stack(cols, -1), rtol=0, atol=SAME * np.abs(M).max())
-    np.testing.assert_allclose(M, np.swapaxes(M, -1, -2), atol=SAME * np.abs(M).max())
+    np.testing.assert_allclose(M, np.stack(cols, -1), rtol=0, atol=T.SCREW_SAME * np.abs(M).max())
+    np.testing.assert_allclose(M, np.swapaxes(M, -1, -2), atol=T.SCREW_SAME * np.abs(M).max())
     assert np.all(np.linalg.eigvalsh(M) > 0)
     Tk = screw.mechanical_energy(params, eta, ed)[0].sum(axis=1)
     np.testing.assert_allclose(2 * Tk, np.einsum("ni,nij,nj->n", ed, M, ed), rtol=1e-12)
@@ -504,7 +488,7 @@ def test_mirror_symmetry_of_limbs_1_and_2(params, rng):
     ed = np.column_stack([rng.normal(size=n) * 0.1, np.zeros(n), rng.normal(size=n)])
     edd = np.column_stack([rng.normal(size=n), np.zeros(n), rng.normal(size=n)])
     tau = screw.inverse_dynamics(params, eta, ed, edd)
-    np.testing.assert_allclose(tau[:, 0], tau[:, 1], rtol=SAME, atol=SAME)
+    np.testing.assert_allclose(tau[:, 0], tau[:, 1], rtol=T.SCREW_SAME, atol=T.SCREW_SAME)
 
 
 def test_shapes_broadcasting_and_read_only_inputs(params, reference_state):

@@ -31,14 +31,6 @@ from pru_upr.trajectory import paper_helix
 pytest.importorskip("numba")
 from pru_upr.screw import _kernel  # after the skip: needs numba
 
-# --- tolerances of this file ------------------------------------------------------------------
-#: Compiled against numpy tau, absolute (N).
-BACKENDS_ABS = 1e-11
-#: Compiled against numpy tau, relative to the largest |tau| of the batch.
-BACKENDS_REL = 1e-13
-#: The same for M_eta, relative to its largest entry.
-INERTIA_REL = 1e-13
-
 
 # --- helpers ------------------------------------------------------------------------------------
 def random_states(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -56,8 +48,8 @@ def both(params: Parameters, *args, **kwargs) -> tuple[np.ndarray, np.ndarray]:
 def assert_backends_agree(compiled: np.ndarray, numpy_tau: np.ndarray) -> None:
     assert compiled.shape == numpy_tau.shape
     err = np.abs(compiled - numpy_tau).max()
-    assert err <= BACKENDS_ABS, err
-    assert err <= BACKENDS_REL * np.abs(numpy_tau).max(), err / np.abs(numpy_tau).max()
+    assert err <= T.KERNEL_BACKENDS_ABS, err
+    assert err <= T.KERNEL_BACKENDS_REL * np.abs(numpy_tau).max(), err / np.abs(numpy_tau).max()
 
 
 def same_error(call, exc_type):
@@ -196,7 +188,7 @@ def test_reduced_inertia_agrees_with_numpy(params, heavy, rng):
     for p in (params, heavy):
         Mc = screw.reduced_inertia(p, eta, backend="compiled", enforce_limits=False)
         Mn = screw.reduced_inertia(p, eta, backend="numpy", enforce_limits=False)
-        np.testing.assert_allclose(Mc, Mn, rtol=0, atol=INERTIA_REL * np.abs(Mn).max())
+        np.testing.assert_allclose(Mc, Mn, rtol=0, atol=T.KERNEL_INERTIA_REL * np.abs(Mn).max())
         one = screw.reduced_inertia(p, eta[5], backend="compiled")
         assert one.shape == (3, 3)
         np.testing.assert_array_equal(one, Mc[5])

@@ -19,13 +19,10 @@ from pru_upr.screw import algebra as A
 from pru_upr.screw import chain as C
 from pru_upr.screw import dynamics as D
 from pru_upr.screw.urdf_adapter import serial_chain_from_urdf
+from tolerances import SERIAL_FD, SERIAL_PINOCCHIO
 
 pin = pytest.importorskip("pinocchio")
 
-#: Screw package against Pinocchio (Jacobians, poses, torques), absolute.
-PINOCCHIO = 1e-10
-#: Analytic rates against central finite differences of the product of exponentials.
-FD = 1e-7
 SAMPLES = 25
 
 
@@ -72,11 +69,11 @@ def _compare_with_pinocchio(chain: C.SerialChain, model, data, rng, gravity=(0.0
     model.gravity.linear = np.asarray(gravity)
     for k in range(SAMPLES):
         msg = f"q = {q[k]!r}"
-        np.testing.assert_allclose(J[k], _pin_jacobian(model, data, q[k]), atol=PINOCCHIO, err_msg=msg)
-        np.testing.assert_allclose(tau[k], pin.rnea(model, data, q[k], v[k], a[k]), atol=PINOCCHIO, err_msg=msg)
+        np.testing.assert_allclose(J[k], _pin_jacobian(model, data, q[k]), atol=SERIAL_PINOCCHIO, err_msg=msg)
+        np.testing.assert_allclose(tau[k], pin.rnea(model, data, q[k], v[k], a[k]), atol=SERIAL_PINOCCHIO, err_msg=msg)
         pin.forwardKinematics(model, data, q[k])
         for i in range(chain.dof):
-            np.testing.assert_allclose(poses[k, i], data.oMi[i + 1].homogeneous, atol=PINOCCHIO, err_msg=msg)
+            np.testing.assert_allclose(poses[k, i], data.oMi[i + 1].homogeneous, atol=SERIAL_PINOCCHIO, err_msg=msg)
 
 
 def test_ur5_adapter_reads_the_inertias(ur5, ur5_pin):
@@ -133,10 +130,10 @@ def test_chain_rates_are_time_derivatives(ur5, rng):
     for k in range(ur5.dof):
         dT = (Tp[k] - Tm[k]) / (2 * h)
         twist_hat = dT @ A.inverse_pose(T[k])
-        np.testing.assert_allclose(twist_hat[:3, 3], V[k, 3:], atol=FD)
-        np.testing.assert_allclose(A.skew(V[k, :3]), twist_hat[:3, :3], atol=FD)
-    np.testing.assert_allclose((Sp - Sm) / (2 * h), C.screw_derivatives(S, v), atol=FD)
-    np.testing.assert_allclose((Vp - Vm) / (2 * h), C.chain_accelerations(S, v, a), atol=FD)
+        np.testing.assert_allclose(twist_hat[:3, 3], V[k, 3:], atol=SERIAL_FD)
+        np.testing.assert_allclose(A.skew(V[k, :3]), twist_hat[:3, :3], atol=SERIAL_FD)
+    np.testing.assert_allclose((Sp - Sm) / (2 * h), C.screw_derivatives(S, v), atol=SERIAL_FD)
+    np.testing.assert_allclose((Vp - Vm) / (2 * h), C.chain_accelerations(S, v, a), atol=SERIAL_FD)
 
 
 # --- a harder robot: fixed children with mass, rotated inertial frames, a prismatic joint ------

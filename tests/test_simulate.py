@@ -8,22 +8,16 @@ from pru_upr import kinematics as kin
 from pru_upr.errors import InputError, WorkspaceError
 from pru_upr.model import ClosedLoopModel, eta_dot_from_twist, eta_from_platform
 from pru_upr.trajectory import paper_helix
-from tolerances import REF_ETA
-
-# Tolerances of this file (kept together; candidates for tests/tolerances.py).
-#: Feed-forward of the helix's inverse-dynamics forces, no feedback: tool-point error (m).
-ROUND_TRIP_TOOL = 1e-5
-#: Closure drift during a simulation (m, rad; m/s, rad/s).
-DRIFT_POSITION = 1e-9
-DRIFT_VELOCITY = 1e-7
-#: |J_c a + gamma| of the accelerations the proximal solver returns (m/s^2, rad/s^2).
-CONSTRAINT_ACCELERATION = 1e-6
-#: Energy change over a free fall, relative to the potential energy released.
-ENERGY_DRIFT = 1e-4
-#: constraintDynamics on the simulation tree against the inverse-dynamics acceleration.
-FD_ID_MATCH = 1e-10
-#: Simulation tree against the URDF tree on the closed manifold (relative).
-EQUIVALENT = 1e-12
+from tolerances import (
+    REF_ETA,
+    SIM_CONSTRAINT_ACCELERATION,
+    SIM_DRIFT_POSITION,
+    SIM_DRIFT_VELOCITY,
+    SIM_ENERGY_DRIFT,
+    SIM_EQUIVALENT,
+    SIM_FD_ID_MATCH,
+    SIM_ROUND_TRIP_TOOL,
+)
 
 
 @pytest.fixture(scope="module")
@@ -50,19 +44,19 @@ def test_round_trip_follows_the_helix(cl, round_trip):
     assert s.stop_reason == "" and s.t.shape == (601,) and s.t[-1] == pytest.approx(0.6)
     ref = paper_helix(s.t)
     err = np.linalg.norm(s.tool - kin.tool_point(cl.geometry, ref.eta), axis=1)
-    assert err.max() <= ROUND_TRIP_TOOL, err.max()
+    assert err.max() <= SIM_ROUND_TRIP_TOOL, err.max()
     # the tool point is also where the recovered eta says it is (to the closure drift)
-    assert np.abs(kin.tool_point(cl.geometry, s.eta) - s.tool).max() <= DRIFT_POSITION
-    assert np.abs(s.q - kin.inverse_kinematics(cl.geometry, ref.eta)).max() <= ROUND_TRIP_TOOL
+    assert np.abs(kin.tool_point(cl.geometry, s.eta) - s.tool).max() <= SIM_DRIFT_POSITION
+    assert np.abs(s.q - kin.inverse_kinematics(cl.geometry, ref.eta)).max() <= SIM_ROUND_TRIP_TOOL
     assert np.abs(s.tau[300] - helix_forces(cl)(0.3)).max() <= 1e-9
 
 
 def test_round_trip_keeps_the_closures(round_trip):
     s = round_trip
-    assert s.closure_position.max() <= DRIFT_POSITION
-    assert s.closure_velocity.max() <= DRIFT_VELOCITY
+    assert s.closure_position.max() <= SIM_DRIFT_POSITION
+    assert s.closure_velocity.max() <= SIM_DRIFT_VELOCITY
     assert s.constraint_acceleration.shape == (600,)
-    assert s.constraint_acceleration.max() <= CONSTRAINT_ACCELERATION
+    assert s.constraint_acceleration.max() <= SIM_CONSTRAINT_ACCELERATION
 
 
 def test_free_fall_conserves_energy(cl):
@@ -72,10 +66,10 @@ def test_free_fall_conserves_energy(cl):
     assert released > 1.0  # it falls
     assert s.t[-1] > 0.05
     drift = np.abs(T + V - (T[0] + V[0])).max()
-    assert drift <= ENERGY_DRIFT * released, (drift, released, s.stop_reason)
+    assert drift <= SIM_ENERGY_DRIFT * released, (drift, released, s.stop_reason)
     if s.t[-1] < 0.3 - 1e-9:
         assert "outside the workspace" in s.stop_reason  # stopped at a limit, not by a failure
-    assert s.closure_position.max() <= DRIFT_POSITION
+    assert s.closure_position.max() <= SIM_DRIFT_POSITION
 
 
 def test_static_hold_with_inverse_dynamics_forces(cl):
@@ -130,10 +124,10 @@ def test_massless_bodies_and_the_exact_remedy(cl):
     G = np.zeros((12, 3))
     G[cl.idx_v] = kin.tree_jacobian(cl.geometry, h.eta[0])
     sym = [np.triu(M) + np.triu(M, 1).T for M in (M0, M1)]
-    assert np.abs(G.T @ (sym[1] - sym[0]) @ G).max() <= EQUIVALENT * np.abs(G.T @ sym[0] @ G).max()
+    assert np.abs(G.T @ (sym[1] - sym[0]) @ G).max() <= SIM_EQUIVALENT * np.abs(G.T @ sym[0] @ G).max()
     f0 = pin.rnea(cl.model, cl.model.createData(), q, v, a)
     f1 = pin.rnea(sim, sim.createData(), q, v, a)
-    assert np.abs(G.T @ (f1 - f0)).max() <= EQUIVALENT * np.abs(G.T @ f0).max()
+    assert np.abs(G.T @ (f1 - f0)).max() <= SIM_EQUIVALENT * np.abs(G.T @ f0).max()
     # forward dynamics with the inverse-dynamics forces returns the motion's acceleration
     tau_tree = np.zeros(12)
     tau_tree[list(cl.actuation.idx_v)] = cl.inverse_dynamics(h.eta, h.eta_dot, h.eta_ddot).tau[0]
@@ -152,7 +146,7 @@ def test_massless_bodies_and_the_exact_remedy(cl):
         prox = pin.ProximalSettings(1e-14, 1e-5, 20)
         results.append(pin.constraintDynamics(model, data, q, v, tau_tree, cms, cds, prox))
     assert not np.isfinite(results[0]).all()  # the URDF tree: singular KKT
-    assert np.abs(results[1] - a).max() <= FD_ID_MATCH
+    assert np.abs(results[1] - a).max() <= SIM_FD_ID_MATCH
 
 
 def test_simulation_stops_at_a_limit(cl):

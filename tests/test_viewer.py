@@ -27,11 +27,8 @@ from pru_upr import kinematics, viewer
 from pru_upr._meshcat_server import HOST, MeshcatServer
 from pru_upr.errors import DescriptionError, InputError, ViewerError, WorkspaceError
 from pru_upr.trajectory import Trajectory, paper_helix
+from tolerances import VIEWER_POSE_MATCH, VIEWER_QUAT_MATCH
 
-#: Poses from Pinocchio's forward kinematics against the closed form (m, and rotation entries).
-POSE_MATCH = 1e-12
-#: Quaternions against meshcat's own conversion, and rotations rebuilt from them.
-QUAT_MATCH = 1e-12
 #: Seconds a process gets to exit after a signal, and the server after its parent.
 EXIT_TIMEOUT = 15.0
 #: Seconds the viewer subprocess gets to print its URL (imports Pinocchio, starts a server).
@@ -81,9 +78,9 @@ def test_quaternions_match_meshcat_including_half_turns(rng):
     theirs = np.stack([mtf.quaternion_from_matrix(np.pad(r, (0, 1)) + np.diag([0, 0, 0, 1.0])) for r in R])
     theirs = theirs[:, [1, 2, 3, 0]]
     sign = np.sign(np.sum(ours * theirs, axis=1, keepdims=True))
-    np.testing.assert_allclose(ours, sign * theirs, atol=QUAT_MATCH * 10)
+    np.testing.assert_allclose(ours, sign * theirs, atol=VIEWER_QUAT_MATCH * 10)
     rebuilt = np.stack([mtf.quaternion_matrix(q[[3, 0, 1, 2]])[:3, :3] for q in ours])
-    np.testing.assert_allclose(rebuilt, R, atol=QUAT_MATCH * 10)
+    np.testing.assert_allclose(rebuilt, R, atol=VIEWER_QUAT_MATCH * 10)
 
 
 def test_schedule_picks_the_nearest_sample_and_ends_on_the_last():
@@ -119,10 +116,10 @@ def test_platform_and_tool_follow_the_closed_form(scene, helix, params):
     eta = helix.eta[scene.samples]
     p, R = kinematics.platform_pose(eta)
     frame = _track(scene, "platform_frame")
-    np.testing.assert_allclose(frame.position, p, atol=POSE_MATCH)
-    np.testing.assert_allclose(frame.rotation, R, atol=POSE_MATCH)
+    np.testing.assert_allclose(frame.position, p, atol=VIEWER_POSE_MATCH)
+    np.testing.assert_allclose(frame.rotation, R, atol=VIEWER_POSE_MATCH)
     marker = _track(scene, "tool_marker")
-    np.testing.assert_allclose(marker.position, kinematics.tool_point(params.geometry, eta), atol=POSE_MATCH)
+    np.testing.assert_allclose(marker.position, kinematics.tool_point(params.geometry, eta), atol=VIEWER_POSE_MATCH)
     # The drawn path is the closed-form tool path of every sample.
     (path_obj,) = [o for name, o in scene.objects if name.endswith("tool_path")]
     drawn = np.asarray(path_obj.geometry.position).T
@@ -139,8 +136,8 @@ def test_tree_configuration_closes_both_loops(scene, helix, params):
         for end, plat in (("end_1", "platform_a1"), ("end_2", "platform_a2")):
             a = data.oMf[scene.model.getFrameId(end)]
             b = data.oMf[scene.model.getFrameId(plat)]
-            np.testing.assert_allclose(a.translation, b.translation, atol=POSE_MATCH)
-            np.testing.assert_allclose(a.rotation, b.rotation, atol=POSE_MATCH)
+            np.testing.assert_allclose(a.translation, b.translation, atol=VIEWER_POSE_MATCH)
+            np.testing.assert_allclose(a.rotation, b.rotation, atol=VIEWER_POSE_MATCH)
 
 
 def test_every_visual_is_posed_with_its_mesh_scale(scene):
@@ -196,7 +193,7 @@ def test_force_arrows_sit_on_the_actuators_and_scale_with_force(scene, helix, ta
 def test_ellipsoid_sits_at_the_platform_centre(scene, helix):
     ell = _track(scene, "ellipsoid")
     p, _ = kinematics.platform_pose(helix.eta[scene.samples])
-    np.testing.assert_allclose(ell.position, p, atol=POSE_MATCH)
+    np.testing.assert_allclose(ell.position, p, atol=VIEWER_POSE_MATCH)
     np.testing.assert_allclose(np.sort(ell.scale, axis=1), np.tile([viewer.MIN_SEMI_AXIS, 0.03, 0.05], (len(p), 1)))
 
 
