@@ -557,6 +557,8 @@ def test_screw_package_never_imports_pinocchio():
         tau = screw.inverse_dynamics(p, *state, backend="numpy")
         M = screw.reduced_inertia(p, [0.15, 0.0, 0.0], backend="numpy")
         assert np.all(np.isfinite(tau)) and np.all(np.isfinite(M))
+        r = screw.reactions(p, *state)  # weld reactions from the same screws
+        assert np.all(np.isfinite(r.wrenches)) and r.residual < 1e-9 and np.allclose(r.tau, tau, rtol=1e-12)
         try:  # the compiled backend too, threaded (N >= 512) and not, when numba is installed
             import numba  # noqa: F401
         except ImportError:

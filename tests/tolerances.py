@@ -139,3 +139,11 @@ BROWSER_MIN_ORANGE = 300
 BROWSER_EMPTY_ORANGE = 20
 #: At least this many pixels of the tool path's colour: an unlit 1 px line and the marker (pixels).
 BROWSER_MIN_PATH_PIXELS = 8
+
+# --- weld reactions from screw theory (test_screw_reactions.py) ---------------------------------
+#: Screw against Pinocchio minimum-norm weld wrenches and tree joint forces, absolute (N, N m).
+REACTION_AGREEMENT = 1e-9
+#: Residual max |J_c^T lambda - (f - S^T tau)| of the screw reactions, absolute (N, N m).
+REACTION_RESIDUAL = 1e-10
+#: Screw-built weld constraint Jacobian against Pinocchio's, entries (m, dimensionless).
+CONSTRAINT_JACOBIAN_MATCH = 1e-12

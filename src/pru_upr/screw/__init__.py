@@ -6,6 +6,8 @@
 - :mod:`pru_upr.screw.dynamics`: inertia, weight and external wrenches; generalized forces by
   virtual work; serial-chain inverse dynamics.
 - :mod:`pru_upr.screw.pru_upr`: the 2PRU-UPR robot after the paper (eqs. 13-47).
+- :mod:`pru_upr.screw.reactions`: the minimum-norm weld reactions of the 2PRU-UPR from the
+  same joint screws and body wrenches (the tree cut at the two welds, as in Pinocchio).
 - :mod:`pru_upr.screw._kernel`: the same solver compiled with numba (``backend="compiled"``,
   the default ``"auto"`` when numba imports); imported, and compiled or loaded from numba's
   disk cache, on the first call that uses it.
@@ -66,12 +68,14 @@ from pru_upr.screw.pru_upr import (
     reduced_inertia,
     solve,
 )
+from pru_upr.screw.reactions import ScrewReactions, reactions
 from pru_upr.screw.urdf_adapter import serial_chain_from_urdf
 
 __all__ = [
     "BACKENDS",
     "BODIES",
     "DELTA",
+    "ScrewReactions",
     "ScrewSolution",
     "SerialChain",
     "actuator_jacobian",
@@ -100,6 +104,7 @@ __all__ = [
     "potential_energy",
     "principal_inertia_in_fixed_frame",
     "product_of_exponentials",
+    "reactions",
     "reciprocal_product",
     "reduced_inertia",
     "screw_derivatives",
