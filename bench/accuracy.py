@@ -32,6 +32,9 @@ def main() -> int:
           f"max error {np.abs(tau_ref - REF_TAU).max():.2g} N")
     ts, tp = robot.inverse_dynamics(*args, solver="screw"), robot.inverse_dynamics(*args, solver="pinocchio")
     print(f"screw vs pinocchio, 601 helix samples: {np.abs(ts - tp).max():.2g} N")
+    rs, rp = robot.reactions(*args, solver="screw"), robot.reactions(*args, solver="pinocchio")
+    print(f"weld reactions screw vs pinocchio, 601 helix samples: {np.abs(rs.wrenches - rp.wrenches).max():.2g} "
+          f"(N and N m; largest {np.abs(rp.wrenches).max():.4g})")
     w = rng.normal(scale=[50, 50, 200, 5, 5, 5], size=(601, 6))
     d = robot.inverse_dynamics(*args, solver="screw", wrench=w) - robot.inverse_dynamics(*args, wrench=w)
     print(f"the same with a random load at the tool point: {np.abs(d).max():.2g} N")

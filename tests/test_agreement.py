@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 import pru_upr
 from pru_upr.trajectory import Trajectory
-from tolerances import POWER_BALANCE, REF_T, REF_TAU, SOLVER_AGREEMENT, TAU_REFERENCE
+from tolerances import POWER_BALANCE, REACTION_AGREEMENT, REF_T, REF_TAU, SOLVER_AGREEMENT, TAU_REFERENCE
 
 
 @pytest.mark.parametrize("solver", ["screw", "pinocchio"])
@@ -97,6 +97,15 @@ def test_power_balance_along_the_helix(robot):
     dE = (energy(1.0) - energy(-1.0)) / 2e-6
     power = np.einsum("ni,ni->n", tau, qd)
     assert np.abs(power - dE).max() < POWER_BALANCE * np.abs(power).max()
+
+
+def test_reactions_from_both_solvers(robot):
+    h = pru_upr.paper_helix(samples=21)
+    args = (h.eta, h.eta_dot, h.eta_ddot)
+    rs, rp = robot.reactions(*args, solver="screw"), robot.reactions(*args, solver="pinocchio")
+    assert rs.wrenches.shape == rp.wrenches.shape == (21, 2, 6)
+    assert np.abs(rs.wrenches - rp.wrenches).max() < REACTION_AGREEMENT
+    assert np.abs(rs.tau - rp.tau).max() < SOLVER_AGREEMENT
 
 
 def test_solver_name_is_checked(robot):

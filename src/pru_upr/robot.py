@@ -22,6 +22,7 @@ if TYPE_CHECKING:
     from pru_upr.collision import Clearance, SelfCollision
     from pru_upr.manipulability import DmeMap, Manipulability
     from pru_upr.model import ClosedLoopModel, Mobility, Reactions, Simulation
+    from pru_upr.screw.reactions import ScrewReactions
     from pru_upr.trajectory import Trajectory
 
 Array = NDArray[np.float64]
@@ -179,13 +180,27 @@ class Robot:
         return self.pinocchio.inverse_dynamics(eta, eta_dot, eta_ddot, wrench).tau
 
     def reactions(
-        self, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike, wrench: ArrayLike | None = None
-    ) -> Reactions:
-        """Actuator forces and the minimum-norm loop-closure reactions (Pinocchio).
+        self,
+        eta: ArrayLike,
+        eta_dot: ArrayLike,
+        eta_ddot: ArrayLike,
+        wrench: ArrayLike | None = None,
+        solver: str = "pinocchio",
+    ) -> Reactions | ScrewReactions:
+        """Actuator forces and the minimum-norm loop-closure reactions.
 
-        The virtual-work method eliminates the constraint forces, so only the Pinocchio model
-        yields them; see :meth:`pru_upr.model.ClosedLoopModel.reactions`.
+        ``solver="pinocchio"``: :meth:`pru_upr.model.ClosedLoopModel.reactions`;
+        ``solver="screw"``: :func:`pru_upr.screw.reactions` (joint screws and body wrenches, no
+        Pinocchio). Both return tau, ``wrenches`` (N, 2, 6): the wrench (force, moment) the
+        platform applies to end_i at A_i, in the axes of end_i, the weld ``rotations`` and the
+        ``residual`` of the solve; they agree to about 1e-12 N. The three internal wrenches a rigid
+        model leaves undetermined (see :meth:`mobility`) are the minimum-norm ones.
         """
+        _check_solver(solver)
+        if solver == "screw":
+            from pru_upr.screw import reactions
+
+            return reactions(self.params, eta, eta_dot, eta_ddot, wrench)
         return self.pinocchio.reactions(eta, eta_dot, eta_ddot, wrench)
 
     def reduced_inertia(self, eta: ArrayLike, solver: str = "screw", backend: str = "auto") -> Array:
