@@ -26,7 +26,12 @@ def _text(nb) -> str:
 
 EXPECTED = {
     "01_kinematics_and_workspace.ipynb": ["q = [0.30944199 0.28587229 0.13923135] m", "WorkspaceError", "<iframe"],
-    "02_dynamics_two_solvers.ipynb": ["max |delta|", "rank of J_c              9", "tool-point error"],
+    "02_dynamics_two_solvers.ipynb": [
+        "max |delta|",
+        "rank of J_c              9",
+        "screw theory minus Pinocchio",
+        "tool-point error",
+    ],
     "03_dynamic_manipulability.ipynb": ["omega_T =", "relative difference", "<iframe"],
 }
 
