@@ -87,3 +87,13 @@ def test_view_export_with_the_dme_ellipse(tmp_path):
     assert main(["view", "--samples", "31", "--no-forces", "--dme", "translation", "--export", str(dme)]) == 0
     # the ellipse adds one animated object: a mesh and 31 keyframes of its pose
     assert len(dme.read_bytes()) > len(plain.read_bytes()) + 1000
+
+
+def test_exported_page_names_the_overlay_colours(tmp_path):
+    out = tmp_path / "v.html"
+    assert main(["view", "--samples", "31", "--dme", "translation", "--export", str(out)]) == 0
+    text = out.read_text()
+    key = text[text.index('<div id="pru-upr-legend"') :][:2000]
+    for label, colour in (("screw actuator forces", "e7298a"), ("pinocchio actuator forces", "17becf")):
+        assert label in key and f"background:#{colour}" in key
+    assert "tool-point path" in key and "manipulability ellipsoid" in key

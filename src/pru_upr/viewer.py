@@ -169,6 +169,7 @@ class _Scene:
         tracks: Poses of the robot's visuals and of the overlays at each frame.
         force_scale: Arrow length per unit force (m/N), 0 without forces.
         title: Title of the HTML page.
+        legend: (label, 0xRRGGBB colour) of each overlay, for the page's key.
     """
 
     model: Any
@@ -179,6 +180,7 @@ class _Scene:
     tracks: tuple[_Track, ...]
     force_scale: float
     title: str
+    legend: tuple[tuple[str, int], ...] = ()
 
 
 def _robot_models(params: Parameters) -> tuple[Any, Any]:
@@ -520,6 +522,37 @@ def _build_scene(
         tracks=tuple(tracks),
         force_scale=float(force_scale),
         title=f"pru-upr: {n} samples over {t[-1] - t[0]:.4g} s",
+        legend=_legend(force_sets, float(force_scale), axes is not None),
+    )
+
+
+def _legend(force_sets: Mapping[str, Array], force_scale: float, ellipsoid: bool) -> tuple[tuple[str, int], ...]:
+    """The key of the overlays: one entry per force set, the tool path and the ellipsoid."""
+    entries = [
+        (
+            f"{name} actuator forces (arrow {1e3 * force_scale * 100:.2g} mm per 100 N)",
+            FORCE_COLORS.get(name, PALETTE[s % len(PALETTE)]),
+        )
+        for s, name in enumerate(force_sets)
+    ]
+    entries.append(("tool-point path o'", PATH_COLOR))
+    if ellipsoid:
+        entries.append(("manipulability ellipsoid", ELLIPSOID_COLOR))
+    return tuple(entries)
+
+
+def legend_html(legend: tuple[tuple[str, int], ...], title: str) -> str:
+    """A small fixed key (HTML) naming the overlay colours, for the top-left corner of a page."""
+    rows = "".join(
+        f'<div><span style="display:inline-block;width:14px;height:10px;margin-right:6px;'
+        f'background:#{color:06x}"></span>{html.escape(label)}</div>'
+        for label, color in legend
+    )
+    return (
+        '<div id="pru-upr-legend" style="position:fixed;top:8px;left:8px;z-index:10;padding:6px 10px;'
+        "background:rgba(255,255,255,0.85);border-radius:4px;font:12px sans-serif;color:#222;"
+        f'pointer-events:none"><div style="font-weight:bold;margin-bottom:2px">{html.escape(title)}</div>'
+        f"{rows}</div>"
     )
 
 
@@ -787,7 +820,8 @@ def scene_html(
             repetitions = math.inf if loop else 1
             vis.set_animation(_animation(vis, scene, float(fps)), play=True, repetitions=repetitions)
         page = vis.static_html()
-    return page.replace("<title>MeshCat</title>", f"<title>{html.escape(scene.title)}</title>", 1)
+    page = page.replace("<title>MeshCat</title>", f"<title>{html.escape(scene.title)}</title>", 1)
+    return page.replace("<body>", "<body>" + legend_html(scene.legend, scene.title), 1)
 
 
 def export_html(
