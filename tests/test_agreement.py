@@ -7,7 +7,15 @@ from hypothesis import strategies as st
 
 import pru_upr
 from pru_upr.trajectory import Trajectory
-from tolerances import POWER_BALANCE, REACTION_AGREEMENT, REF_T, REF_TAU, SOLVER_AGREEMENT, TAU_REFERENCE
+from tolerances import (
+    LOAD_VIRTUAL_POWER,
+    POWER_BALANCE,
+    REACTION_AGREEMENT,
+    REF_T,
+    REF_TAU,
+    SOLVER_AGREEMENT,
+    TAU_REFERENCE,
+)
 
 
 @pytest.mark.parametrize("solver", ["screw", "pinocchio"])
@@ -46,7 +54,7 @@ def test_external_wrench_at_the_tool(robot, rng):
         o = robot.tool_point(eta)
         p, _ = pru_upr.kinematics.platform_pose(eta)
         v_tool = tw[3:] + np.cross(tw[:3], o - p)
-        assert tau_w @ qd == pytest.approx(-(f[:3] @ v_tool + f[3:] @ tw[:3]), abs=1e-9)
+        assert tau_w @ qd == pytest.approx(-(f[:3] @ v_tool + f[3:] @ tw[:3]), abs=LOAD_VIRTUAL_POWER)
 
 
 def _smooth(e0, e1, amp, freq, duration=0.4, n=41):

@@ -1,17 +1,17 @@
 import numpy as np
 
 from pru_upr.cli import main
-from tolerances import REF_ETA, REF_Q
+from tolerances import IK_REFERENCE, REF_ETA, REF_Q, SOLVER_AGREEMENT, TAU_REFERENCE
 
 
 def test_ik_and_fk(capsys):
     assert main(["ik", " ".join(map(str, REF_ETA))]) == 0
     out = capsys.readouterr().out
     q = np.array([float(x) for x in out.split("=")[1].split()[:3]])
-    assert np.abs(q - REF_Q).max() < 1e-9
+    assert np.abs(q - REF_Q).max() < IK_REFERENCE
     assert main(["fk", " ".join(map(str, REF_Q))]) == 0
     eta = np.array([float(x) for x in capsys.readouterr().out.split("=")[1].split()[:3]])
-    assert np.abs(eta - REF_ETA).max() < 1e-9
+    assert np.abs(eta - REF_ETA).max() < IK_REFERENCE
 
 
 def test_bad_input_is_one_line_and_status_2(capsys):
@@ -43,8 +43,8 @@ def test_compare_writes_the_three_files(tmp_path, capsys):
     assert "max |delta|" in text and "tau3" in text
     data = np.loadtxt(out / "compare.csv", delimiter=",", skiprows=1)
     assert data.shape == (61, 16)
-    assert np.abs(data[:, 7:10] - data[:, 10:13]).max() < 1e-9
-    assert np.abs(data[:, 13:16]).max() < 1e-9
+    assert np.abs(data[:, 7:10] - data[:, 10:13]).max() < SOLVER_AGREEMENT
+    assert np.abs(data[:, 13:16]).max() < SOLVER_AGREEMENT
     png = (out / "forces.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
     html = (out / "compare.html").read_text()
@@ -63,7 +63,7 @@ def test_inverse_dynamics_command(tmp_path, capsys):
         assert main(["inverse-dynamics", "--input", str(path), "--solver", solver, "--output", str(out)]) == 0
         results[solver] = np.loadtxt(out, delimiter=",", skiprows=1)
     assert results["screw"].shape == (31, 4)
-    assert np.abs(results["screw"] - results["pinocchio"]).max() < 1e-9
+    assert np.abs(results["screw"] - results["pinocchio"]).max() < SOLVER_AGREEMENT
     # a sample out of the workspace is reported by its line in the file
     lines = path.read_text().splitlines()
     fields = lines[5].split(",")
@@ -117,7 +117,7 @@ def test_inverse_dynamics_of_the_paper_helix(capsys):
     assert "601 samples, solver pinocchio" in out
     row = next(line for line in out.splitlines() if line.strip().startswith("0.300"))
     tau = np.array([float(x) for x in row.split()[1:]])
-    assert np.abs(tau - np.array([-206.0428356, -180.3019386, 65.4382875])).max() < 1e-6
+    assert np.abs(tau - np.array([-206.0428356, -180.3019386, 65.4382875])).max() < TAU_REFERENCE
 
 
 def test_unwritable_outputs_are_one_line_errors(tmp_path, capsys):

@@ -10,7 +10,7 @@ from pru_upr.collision import DESIGNED_CONTACTS, SelfCollision
 from pru_upr.errors import InputError, WorkspaceError
 from pru_upr.model import ClosedLoopModel
 from pru_upr.trajectory import paper_helix
-from tolerances import COLLISION_ANALYTIC_DISTANCE, REF_ETA
+from tolerances import COLLISION_ANALYTIC_DISTANCE, COLLISION_SAME_DISTANCE, REF_ETA
 
 #: The packaged limb-3 tube and rod are 0.09 m long (description: stroke3 = 0.09 k).
 PACKAGED_STROKE3 = 0.09
@@ -106,7 +106,7 @@ def test_distance_against_closed_form(sc, rng):
     d = sc.distance_between("cross_1", "cross_2", eta)
     assert np.abs(d - (g.a1 + g.a2 - 2 * CROSS_PIN)).max() <= COLLISION_ANALYTIC_DISTANCE
     k = sc.pair_names.index(("cross_1", "cross_2"))
-    assert np.abs(sc.distances(eta)[:, k] - d).max() <= 1e-15
+    assert np.abs(sc.distances(eta)[:, k] - d).max() <= COLLISION_SAME_DISTANCE
 
 
 # The paper helix --------------------------------------------------------------------------------

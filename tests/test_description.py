@@ -13,7 +13,16 @@ import pru_upr
 from pru_upr import _meshes, description, kinematics
 from pru_upr.errors import DescriptionError, InputError, ParameterError
 from pru_upr.loader import load_pinocchio, load_yourdfpy, parse_sidecar, validate_urdf
-from tolerances import CLOSURE, FK_AGREEMENT, IK_REFERENCE, INERTIA_MATCH, REF_ETA, REF_Q
+from tolerances import (
+    CLOSURE,
+    DESCRIPTION_JOINT_POSITIONS,
+    FK_AGREEMENT,
+    IK_REFERENCE,
+    INERTIA_MATCH,
+    INERTIA_TRIANGLE_SLACK,
+    REF_ETA,
+    REF_Q,
+)
 
 #: Random configurations compared between the two parsers.
 N_RANDOM = 25
@@ -201,7 +210,9 @@ def test_pinocchio_and_yourdfpy_agree(loaded, rng):
 def test_reference_joint_values(params):
     ours = tree_values(params.geometry, REF_ETA)
     np.testing.assert_allclose(ours[[0, 4, 10]], REF_Q, atol=IK_REFERENCE)
-    np.testing.assert_allclose(kinematics.joint_positions(params.geometry, REF_ETA), ours, atol=1e-13)
+    np.testing.assert_allclose(
+        kinematics.joint_positions(params.geometry, REF_ETA), ours, atol=DESCRIPTION_JOINT_POSITIONS
+    )
 
 
 def test_closure_and_tool_at_reference(loaded, params):
@@ -254,7 +265,7 @@ def test_user_parameter_set_gets_its_own_urdf(tmp_path, rng):
     assert len(yd.scene.geometry) > 0
     for eta in random_etas(rng, 5):
         q = kinematics.joint_positions(mine.geometry, eta)
-        np.testing.assert_allclose(q, tree_values(mine.geometry, eta), atol=1e-13)
+        np.testing.assert_allclose(q, tree_values(mine.geometry, eta), atol=DESCRIPTION_JOINT_POSITIONS)
         for model in (from_file.model, in_memory.model):
             assert max(closure_residuals(model, q)) < CLOSURE, eta
         # the paper's URDF does not close at the user's joint values
@@ -287,7 +298,7 @@ def test_inertias_match_params_and_are_physical(loaded, params):
             continue
         assert np.all(moments > 0), model.names[i]
         m = np.sort(moments)
-        assert m[0] + m[1] >= m[2] * (1 - 1e-12), model.names[i]
+        assert m[0] + m[1] >= m[2] * (1 - INERTIA_TRIANGLE_SLACK), model.names[i]
         assert np.all(np.linalg.eigvalsh(inertia.matrix()) > 0), model.names[i]
 
 

@@ -5,7 +5,26 @@ from hypothesis import strategies as st
 
 import pru_upr
 from pru_upr import kinematics as kin
-from tolerances import FD_MATCH, FD_STEP, FK_ROUND_TRIP, IK_REFERENCE, REF_ETA, REF_Q, REF_T
+from tolerances import (
+    FD_MATCH,
+    FD_STEP,
+    FK_ROUND_TRIP,
+    IK_REFERENCE,
+    KIN_FK_Q_CONVERGENCE,
+    KIN_FK_Q_ROUND_TRIP,
+    KIN_HELIX_Q1_MAX,
+    KIN_HELIX_TOOL_POINT,
+    KIN_JOINT_ACCELERATION,
+    KIN_JOINT_VELOCITY,
+    KIN_PAPER_EQ8,
+    KIN_RIGID_LINK_RATES,
+    KIN_TOOL_ROUND_TRIP,
+    KIN_TREE_REBUILD,
+    KIN_TWIST_FD,
+    REF_ETA,
+    REF_Q,
+    REF_T,
+)
 
 
 def rx(t):
@@ -43,7 +62,7 @@ def test_ik_matches_paper_eq8(params, rng):
     q1 = np.sqrt(l1**2 - (z - a1 * np.sin(a)) ** 2) + a1 * np.cos(a) + z * np.tan(a)
     q2 = np.sqrt(l1**2 - (z + a1 * np.sin(a)) ** 2) + a1 * np.cos(a) - z * np.tan(a)
     q3 = np.sqrt((z / np.cos(a) - a3 * np.sin(b)) ** 2 + (a3 * np.cos(b) - b3) ** 2)
-    assert np.abs(kin.inverse_kinematics(g, eta) - np.column_stack([q1, q2, q3])).max() < 1e-14
+    assert np.abs(kin.inverse_kinematics(g, eta) - np.column_stack([q1, q2, q3])).max() < KIN_PAPER_EQ8
 
 
 def test_tree_joints_rebuild_the_geometry(params):
@@ -57,29 +76,29 @@ def test_tree_joints_rebuild_the_geometry(params):
     ez = np.array([0, 0, 1.0])
     # limb 1
     B1 = np.array([0, q1, 0])
-    assert np.allclose(B1 + g.l1 * rx(th1) @ ez, A[0], atol=1e-14)
-    assert np.allclose(rx(th1) @ rx(u1a) @ ry(u1b), R, atol=1e-14)
+    assert np.allclose(B1 + g.l1 * rx(th1) @ ez, A[0], atol=KIN_TREE_REBUILD)
+    assert np.allclose(rx(th1) @ rx(u1a) @ ry(u1b), R, atol=KIN_TREE_REBUILD)
     # limb 2: slider frame turned by pi about z
     R2 = rz(np.pi)
     B2 = R2 @ np.array([0, q2, 0])
-    assert np.allclose(B2 + g.l2 * R2 @ rx(th2) @ ez, A[1], atol=1e-14)
-    assert np.allclose(R2 @ rx(th2) @ rx(u2a) @ ry(u2b), R @ rz(np.pi), atol=1e-14)
+    assert np.allclose(B2 + g.l2 * R2 @ rx(th2) @ ez, A[1], atol=KIN_TREE_REBUILD)
+    assert np.allclose(R2 @ rx(th2) @ rx(u2a) @ ry(u2b), R @ rz(np.pi), atol=KIN_TREE_REBUILD)
     # limb 3
     Rc = rx(u3a) @ ry(u3b)
-    assert np.allclose(np.array([g.b3, 0, 0]) + q3 * Rc @ ez, A[2], atol=1e-14)
-    assert np.allclose(Rc @ ry(pj), R, atol=1e-14)
-    assert np.allclose(A[2] - g.a3 * R[:, 0], p, atol=1e-14)
+    assert np.allclose(np.array([g.b3, 0, 0]) + q3 * Rc @ ez, A[2], atol=KIN_TREE_REBUILD)
+    assert np.allclose(Rc @ ry(pj), R, atol=KIN_TREE_REBUILD)
+    assert np.allclose(A[2] - g.a3 * R[:, 0], p, atol=KIN_TREE_REBUILD)
 
 
 def test_tool_point_round_trip(params, rng):
     g = params.geometry
     eta = np.column_stack([rng.uniform(0.09, 0.2, 40), rng.uniform(-0.5, 0.5, 40), rng.uniform(-0.5, 0.5, 40)])
-    assert np.abs(kin.tool_to_eta(g, kin.tool_point(g, eta)) - eta).max() < 1e-14
+    assert np.abs(kin.tool_to_eta(g, kin.tool_point(g, eta)) - eta).max() < KIN_TOOL_ROUND_TRIP
     helix = pru_upr.paper_helix()
     o = kin.tool_point(g, helix.eta)
     t = helix.t
     helix_points = np.column_stack([0.015 * np.cos(np.pi * t), 0.015 * np.sin(np.pi * t), 0.15 + 0.03 * np.pi * t])
-    assert np.abs(o - helix_points).max() < 1e-15
+    assert np.abs(o - helix_points).max() < KIN_HELIX_TOOL_POINT
 
 
 POSES = [np.array(REF_ETA), np.array([0.11, -0.3, 0.25]), np.array([0.18, 0.2, -0.35])]
@@ -113,8 +132,8 @@ def test_twist_jacobian_is_the_platform_motion(params, eta):
     W = (R1 - R0) / (2 * h) @ R.T
     w = np.array([W[2, 1], W[0, 2], W[1, 0]])
     tw = kin.platform_twist(eta, ed)
-    assert np.abs(tw[:3] - w).max() < 1e-8
-    assert np.abs(tw[3:] - v).max() < 1e-8
+    assert np.abs(tw[:3] - w).max() < KIN_TWIST_FD
+    assert np.abs(tw[3:] - v).max() < KIN_TWIST_FD
     # and each anchor velocity is consistent with the actuator rates (J_d) through rigid-body motion
     qd = kin.actuator_jacobian(g, eta) @ ed
     A = kin.anchors(g, eta)
@@ -123,10 +142,10 @@ def test_twist_jacobian_is_the_platform_motion(params, eta):
     vA = tw[3:] + np.cross(tw[:3], A - p)
     vB = np.array([[0, qd[0], 0], [0, -qd[1], 0], [0, 0, 0]])
     # rigid links 1 and 2: (A - B) . (vA - vB) = 0 ; limb 3: q3_dot = d . vA
-    assert abs((A[0] - B[0]) @ (vA[0] - vB[0])) < 1e-14
-    assert abs((A[1] - B[1]) @ (vA[1] - vB[1])) < 1e-14
+    assert abs((A[0] - B[0]) @ (vA[0] - vB[0])) < KIN_RIGID_LINK_RATES
+    assert abs((A[1] - B[1]) @ (vA[1] - vB[1])) < KIN_RIGID_LINK_RATES
     d3 = (A[2] - B[2]) / np.linalg.norm(A[2] - B[2])
-    assert abs(d3 @ vA[2] - qd[2]) < 1e-14
+    assert abs(d3 @ vA[2] - qd[2]) < KIN_RIGID_LINK_RATES
 
 
 def test_joint_motion_is_g_times_rates(params, rng):
@@ -135,9 +154,9 @@ def test_joint_motion_is_g_times_rates(params, rng):
     m = kin.joint_motion(g, helix.eta, helix.eta_dot, helix.eta_ddot)
     G = kin.tree_jacobian(g, helix.eta)
     Gd = kin.tree_jacobian_dot(g, helix.eta, helix.eta_dot)
-    assert np.abs(m.v - np.einsum("nij,nj->ni", G, helix.eta_dot)).max() < 1e-13
+    assert np.abs(m.v - np.einsum("nij,nj->ni", G, helix.eta_dot)).max() < KIN_JOINT_VELOCITY
     expected_a = np.einsum("nij,nj->ni", G, helix.eta_ddot) + np.einsum("nij,nj->ni", Gd, helix.eta_dot)
-    assert np.abs(m.a - expected_a).max() < 1e-12
+    assert np.abs(m.a - expected_a).max() < KIN_JOINT_ACCELERATION
 
 
 def test_batch_equals_single(params):
@@ -170,7 +189,7 @@ def test_fk_inverts_ik(robot, z, alpha, beta):
     q = robot.inverse_kinematics(eta)
     back = robot.forward_kinematics(q)
     # FK converges to 1e-12 m in q; near a singularity that is worth ||J_d^-1|| times more in eta
-    tol = max(FK_ROUND_TRIP, 2e-12 * np.linalg.norm(np.linalg.inv(robot.actuator_jacobian(eta)), 2))
+    tol = max(FK_ROUND_TRIP, KIN_FK_Q_CONVERGENCE * np.linalg.norm(np.linalg.inv(robot.actuator_jacobian(eta)), 2))
     assert np.abs(back - eta).max() < tol, f"eta={eta}, fk={back}"
 
 
@@ -181,7 +200,7 @@ def test_fk_stays_on_the_paper_assembly_mode(robot, params):
     assert rep.reachable and rep.assembly_mode == -rep.paper_mode
     q = robot.inverse_kinematics(other)
     back = robot.forward_kinematics(q)
-    assert np.abs(robot.inverse_kinematics(back) - q).max() < 1e-12
+    assert np.abs(robot.inverse_kinematics(back) - q).max() < KIN_FK_Q_ROUND_TRIP
     assert kin.assembly_mode(params.geometry, back) == rep.paper_mode
     assert abs(back[2] - other[2]) > 1e-3
     with pytest.raises(pru_upr.ConvergenceError, match="assembly mode"):
@@ -198,7 +217,7 @@ def test_default_limits_admit_the_helix(robot):
     helix = pru_upr.paper_helix()
     rep = robot.check(helix.eta)
     assert rep.reachable.all() and not rep.singular.any()
-    assert robot.inverse_kinematics(helix.eta)[:, 0].max() == pytest.approx(0.31155, abs=1e-4)
+    assert robot.inverse_kinematics(helix.eta)[:, 0].max() == pytest.approx(0.31155, abs=KIN_HELIX_Q1_MAX)
 
 
 # --- bad input -------------------------------------------------------------------------------

@@ -13,11 +13,20 @@ from pru_upr import manipulability as mm
 from tolerances import (
     MANIP_ASYMMETRY_VISIBLE,
     MANIP_AXES,
+    MANIP_CHUNKED,
+    MANIP_CSV_ROUND_TRIP,
     MANIP_INDEX_CROSS_CHECK,
+    MANIP_INDEX_SOLVERS,
     MANIP_INERTIA_BRUTE_FORCE,
     MANIP_INERTIA_SOLVERS,
+    MANIP_INERTIA_SYMMETRY,
+    MANIP_MAP_POINTWISE,
+    MANIP_MASS_SCALE,
     MANIP_POSE_STEP,
+    MANIP_RANK_DEFECT,
+    MANIP_RANK_TWO,
     MANIP_SYMMETRY,
+    MANIP_UNIT_BOUND,
 )
 
 SMALL = np.radians(np.linspace(-40.0, 40.0, 21))
@@ -127,7 +136,7 @@ def test_reduced_inertia_three_ways(params, rng, which):
     assert gap_sf.max() < MANIP_INERTIA_BRUTE_FORCE, f"screw vs finite differences at eta = {eta[worst]}"
     assert gap_pf.max() < MANIP_INERTIA_BRUTE_FORCE
     # a real inertia: symmetric positive definite, and the platform alone bounds M_zz from below
-    assert np.abs(Ms - np.swapaxes(Ms, 1, 2)).max() < 1e-12 * np.abs(Ms).max()
+    assert np.abs(Ms - np.swapaxes(Ms, 1, 2)).max() < MANIP_INERTIA_SYMMETRY * np.abs(Ms).max()
     assert np.linalg.eigvalsh(Ms).min() > 0
     assert (Ms[:, 0, 0] > p.bodies.platform.mass).all()
 
@@ -151,7 +160,7 @@ def test_indices_in_unit_interval_and_cross_checked(params, rng):
     r = mm.manipulability(params, eta)
     for omega in (r.omega_r, r.omega_t):
         assert omega.shape == (60,)
-        assert (omega > 0).all() and (omega <= 1 + 1e-15).all()
+        assert (omega > 0).all() and (omega <= 1 + MANIP_UNIT_BOUND).all()
     # independently: nonzero eigenvalues of J~^+T M~^T M~ J~^+ (eq. 53) with numpy's pinv
     Jd = kin.actuator_jacobian(params.geometry, eta)
     Jt = kin.twist_jacobian(eta) @ np.linalg.inv(Jd)
@@ -159,11 +168,11 @@ def test_indices_in_unit_interval_and_cross_checked(params, rng):
     for rows, omega, sigma in ((slice(0, 3), r.omega_r, r.sigma_r), (slice(3, 6), r.omega_t, r.sigma_t)):
         A = Mt @ np.linalg.pinv(Jt[:, rows], rcond=1e-10)
         lam = np.linalg.eigvalsh(np.swapaxes(A, 1, 2) @ A)  # ascending; lam[:, 0] ~ 0
-        assert (np.abs(lam[:, 0]) < 1e-12 * lam[:, 2]).all(), "M~ J~^+ must have rank 2"
+        assert (np.abs(lam[:, 0]) < MANIP_RANK_TWO * lam[:, 2]).all(), "M~ J~^+ must have rank 2"
         assert np.abs(np.sqrt(lam[:, 1] / lam[:, 2]) - omega).max() < MANIP_INDEX_CROSS_CHECK
         assert np.abs(np.sqrt(lam[:, 2]) - sigma[:, 0]).max() < MANIP_INDEX_CROSS_CHECK * sigma[:, 0].max()
-        assert (sigma[:, 2] < 1e-12 * sigma[:, 0]).all()
-    assert (r.rank_defect < 1e-13).all()
+        assert (sigma[:, 2] < MANIP_RANK_TWO * sigma[:, 0]).all()
+    assert (r.rank_defect < MANIP_RANK_DEFECT).all()
 
 
 def test_ellipsoid_axes(params, rng):
@@ -199,19 +208,19 @@ def test_indices_do_not_depend_on_the_mass_scale(params, rng):
     a = mm.manipulability(params, eta, m_eta=M)
     b = mm.manipulability(params, eta, m_eta=3.0 * M)
     assert a.solver == "given"
-    assert np.abs(a.omega_t - b.omega_t).max() < 1e-12
-    assert np.abs(a.omega_r - b.omega_r).max() < 1e-12
+    assert np.abs(a.omega_t - b.omega_t).max() < MANIP_MASS_SCALE
+    assert np.abs(a.omega_r - b.omega_r).max() < MANIP_MASS_SCALE
     # the ellipses X X^T (free of the singular vectors' signs) shrink by the mass factor squared
     for key in ("axes_t", "axes_r"):
         Ea, Eb = (np.einsum("nik,njk->nij", getattr(x, key), getattr(x, key)) for x in (a, b))
-        assert np.abs(9.0 * Eb - Ea).max() < 1e-12 * np.abs(Ea).max()
+        assert np.abs(9.0 * Eb - Ea).max() < MANIP_MASS_SCALE * np.abs(Ea).max()
 
 
 def test_solvers_give_the_same_indices(params, rng):
     eta = random_poses(rng, n=20)
     s, p = mm.manipulability(params, eta, "screw"), mm.manipulability(params, eta, "pinocchio")
-    assert np.abs(s.omega_t - p.omega_t).max() < 1e-9
-    assert np.abs(s.omega_r - p.omega_r).max() < 1e-9
+    assert np.abs(s.omega_t - p.omega_t).max() < MANIP_INDEX_SOLVERS
+    assert np.abs(s.omega_r - p.omega_r).max() < MANIP_INDEX_SOLVERS
 
 
 def test_symmetric_in_alpha_for_the_paper_geometry(params, rng):
@@ -287,7 +296,10 @@ def test_map_matches_pointwise_indices(params):
     m = mm.dme_map(params, 0.14, SMALL, SMALL)
     i, j = 3, 17
     r = mm.manipulability(params, [0.14, SMALL[i], SMALL[j]])
-    assert abs(m.omega_t[i, j] - r.omega_t) < 1e-13 and abs(m.omega_r[i, j] - r.omega_r) < 1e-13
+    assert (
+        abs(m.omega_t[i, j] - r.omega_t) < MANIP_MAP_POINTWISE
+        and abs(m.omega_r[i, j] - r.omega_r) < MANIP_MAP_POINTWISE
+    )
     assert m.omega_t.min() > 0 and m.omega_t.max() <= 1
     st = mm.dme_statistics(m)
     assert st.omega_t.alpha_asymmetry < MANIP_SYMMETRY and st.omega_r.alpha_asymmetry < MANIP_SYMMETRY
@@ -316,7 +328,7 @@ def test_chunked_threads_match_one_batch(params, monkeypatch):
     monkeypatch.setattr(mm, "_CHUNK", 97)
     many = mm.dme_map(params, 0.18, ang, ang)
     assert np.array_equal(one.mask, many.mask) and np.array_equal(one.reason, many.reason)
-    assert np.abs(one.omega_r - many.omega_r).max() < 1e-14
+    assert np.abs(one.omega_r - many.omega_r).max() < MANIP_CHUNKED
 
 
 def test_map_input_errors(params):
@@ -361,7 +373,7 @@ def test_csv_and_png_are_written(small_maps, tmp_path):
     # the CSV holds the map's numbers
     k = 21 * 21 + 5 * 21 + 9  # z = 0.22, alpha index 5, beta index 9
     assert float(rows[k]["alpha_deg"]) == pytest.approx(np.degrees(SMALL[5]))
-    assert float(rows[k]["omega_r"]) == pytest.approx(float(m.omega_r[5, 9]), rel=1e-11)
+    assert float(rows[k]["omega_r"]) == pytest.approx(float(m.omega_r[5, 9]), rel=MANIP_CSV_ROUND_TRIP)
 
     img = matplotlib.image.imread(out.figure)
     h, w = img.shape[:2]

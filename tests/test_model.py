@@ -13,14 +13,24 @@ from pru_upr.model import MOTION_TOLERANCE, ClosedLoopModel
 from pru_upr.trajectory import paper_helix
 from tolerances import (
     CLOSURE,
+    IK_REFERENCE,
+    MODEL_BATCH_SINGLE,
+    MODEL_CLOSURE_JACOBIAN_SIGN,
     MODEL_CONFIGURATION_MATCH,
     MODEL_FD_MATCH,
     MODEL_FD_STEP,
+    MODEL_INERTIA_SYMMETRY,
+    MODEL_NULL_SINGULAR_VALUE,
+    MODEL_NULL_SPACE,
     MODEL_POSE_MATCH,
+    MODEL_POTENTIAL_ENERGY,
     MODEL_POWER_MATCH,
     MODEL_POWER_STEP,
     MODEL_REACTION_RESIDUAL,
+    MODEL_REACTION_TAU,
     MODEL_RELATIVE,
+    MODEL_ROTATION_ORTHONORMAL,
+    MODEL_TREE_VELOCITY_FD,
     REF_ETA,
     REF_T,
     REF_TAU,
@@ -96,7 +106,7 @@ def test_closure_jacobian_exact(cl, rng):
         fd[:, j] = (cl.closure_residual(q0 + dq) - cl.closure_residual(q0 - dq)) / (2 * MODEL_FD_STEP)
     assert np.abs(J - fd).max() <= MODEL_FD_MATCH * max(1.0, np.abs(J).max())
     qc = cl.tree_configuration(REF_ETA)
-    assert np.abs(cl.closure_jacobian(qc) + cl.constraint_jacobian(qc)).max() <= 1e-12
+    assert np.abs(cl.closure_jacobian(qc) + cl.constraint_jacobian(qc)).max() <= MODEL_CLOSURE_JACOBIAN_SIGN
 
 
 # Constrained forward kinematics ----------------------------------------------------------------
@@ -156,7 +166,7 @@ def test_motion_satisfies_closures(cl, helix):
     h = 1e-6
     qp = cl.tree_configuration(paper_helix(helix.t[1:-1] + h).eta)
     qm = cl.tree_configuration(paper_helix(helix.t[1:-1] - h).eta)
-    assert np.abs((qp - qm) / (2 * h) - m.v[1:-1]).max() <= 1e-6
+    assert np.abs((qp - qm) / (2 * h) - m.v[1:-1]).max() <= MODEL_TREE_VELOCITY_FD
 
 
 def test_constraint_drift_is_the_derivative_of_the_constraint_velocity(cl, rng):
@@ -186,11 +196,11 @@ def test_mobility(cl, eta):
     mob = cl.mobility(eta)
     assert (mob.tree_dof, mob.constraint_rows, mob.rank, mob.mobility, mob.redundant) == (12, 12, 9, 3, 3)
     s = mob.singular_values
-    assert s[8] > 1e-2 * s[0] and s[9] < 1e-12 * s[0]  # a clear gap around the threshold
+    assert s[8] > 1e-2 * s[0] and s[9] < MODEL_NULL_SINGULAR_VALUE * s[0]  # a clear gap around the threshold
     e = cl.home_pose() if eta is None else np.asarray(eta)
     Jc = cl.constraint_jacobian(cl.tree_configuration(e))
-    assert np.abs(Jc @ mob.motion_basis).max() <= 1e-12
-    assert np.abs(mob.redundant_wrenches @ Jc).max() <= 1e-12
+    assert np.abs(Jc @ mob.motion_basis).max() <= MODEL_NULL_SPACE
+    assert np.abs(mob.redundant_wrenches @ Jc).max() <= MODEL_NULL_SPACE
     # the closed-form tree Jacobian spans the same 3D space of closure-respecting motions
     G = np.zeros((12, 3))
     G[cl.idx_v] = kin.tree_jacobian(cl.geometry, e)
@@ -209,7 +219,7 @@ def test_mobility_takes_one_pose(cl):
 # Inverse dynamics -------------------------------------------------------------------------------
 def test_reference_forces(cl):
     h = paper_helix([REF_T])
-    assert np.allclose(h.eta[0], REF_ETA, atol=1e-9)
+    assert np.allclose(h.eta[0], REF_ETA, atol=IK_REFERENCE)
     tau = cl.inverse_dynamics(h.eta[0], h.eta_dot[0], h.eta_ddot[0]).tau
     assert tau.shape == (3,)
     assert np.abs(tau - np.array(REF_TAU)).max() <= TAU_REFERENCE, tau
@@ -220,7 +230,7 @@ def test_batch_matches_single(cl, helix):
     assert batch.tau.shape == (601, 3) and batch.tree_forces.shape == (601, 12) and batch.power.shape == (601,)
     k = 300
     single = cl.inverse_dynamics(helix.eta[k], helix.eta_dot[k], helix.eta_ddot[k])
-    assert np.abs(batch.tau[k] - single.tau).max() <= 1e-12
+    assert np.abs(batch.tau[k] - single.tau).max() <= MODEL_BATCH_SINGLE
     assert np.abs(batch.tau[k] - np.array(REF_TAU)).max() <= TAU_REFERENCE
 
 
@@ -277,7 +287,7 @@ def test_reactions(cl, rng):
     r = cl.reactions(eta, rates, acc, wrench=w)
     assert r.wrenches.shape == (7, 2, 6) and r.rotations.shape == (7, 2, 3, 3)
     assert r.residual.max() <= MODEL_REACTION_RESIDUAL
-    assert np.abs(r.tau - cl.inverse_dynamics(eta, rates, acc, wrench=w).tau).max() <= 1e-12
+    assert np.abs(r.tau - cl.inverse_dynamics(eta, rates, acc, wrench=w).tau).max() <= MODEL_REACTION_TAU
     scale = np.abs(r.wrenches).max()
     assert scale > 10.0
     for k in range(7):
@@ -286,14 +296,16 @@ def test_reactions(cl, rng):
         assert np.abs(mob.redundant_wrenches @ r.wrenches[k].ravel()).max() <= MODEL_RELATIVE * scale
         # frictionless U joints on massless ends: no moment about end_i's y axis (the u_ib axis)
         assert np.abs(r.wrenches[k, :, 4]).max() <= MODEL_RELATIVE * scale
-    assert np.allclose(np.einsum("nkij,nkil->nkjl", r.rotations, r.rotations), np.eye(3), atol=1e-12)
+    assert np.allclose(
+        np.einsum("nkij,nkil->nkjl", r.rotations, r.rotations), np.eye(3), atol=MODEL_ROTATION_ORTHONORMAL
+    )
 
 
 def test_reduced_inertia_and_energy(cl, rng):
     eta = random_poses(rng, 10)
     M = cl.reduced_inertia(eta)
     assert M.shape == (10, 3, 3)
-    assert np.abs(M - np.swapaxes(M, 1, 2)).max() <= 1e-14
+    assert np.abs(M - np.swapaxes(M, 1, 2)).max() <= MODEL_INERTIA_SYMMETRY
     assert np.all(np.linalg.eigvalsh(M) > 0)
     rates = rng.normal(size=(10, 3))
     T = 0.5 * np.einsum("ni,nij,nj->n", rates, M, rates)
@@ -303,7 +315,7 @@ def test_reduced_inertia_and_energy(cl, rng):
     q = cl.tree_configuration(eta)
     mass = sum(i.mass for i in cl.model.inertias)
     V = np.array([mass * 9.81 * pin.centerOfMass(cl.model, d, qk)[2] for qk in q])
-    assert np.abs(V - cl.potential_energy(eta)).max() <= 1e-12 * np.abs(V).max()
+    assert np.abs(V - cl.potential_energy(eta)).max() <= MODEL_POTENTIAL_ENERGY * np.abs(V).max()
     assert cl.reduced_inertia(eta[0]).shape == (3, 3)
 
 

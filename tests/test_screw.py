@@ -189,21 +189,23 @@ def test_exp_matches_matrix_exponential_and_composes(rng, scale):
         Sx = random_screws(rng)
         Sx[:3] *= scale
         th = rng.uniform(-2, 2)
-        np.testing.assert_allclose(A.exp_twist(Sx, th), expm(hat(Sx) * th), atol=1e-12)
+        np.testing.assert_allclose(A.exp_twist(Sx, th), expm(hat(Sx) * th), atol=T.SCREW_ALGEBRA)
         # exp(S a) exp(S b) = exp(S (a + b)), and many small steps compose to the whole
         a, b = rng.uniform(-1, 1, 2)
         np.testing.assert_allclose(
-            A.exp_twist(Sx, a) @ A.exp_twist(Sx, b), A.exp_twist(Sx, a + b), atol=1e-12
+            A.exp_twist(Sx, a) @ A.exp_twist(Sx, b), A.exp_twist(Sx, a + b), atol=T.SCREW_ALGEBRA
         )
         step = A.exp_twist(Sx, th / 64)
-        np.testing.assert_allclose(np.linalg.matrix_power(step, 64), A.exp_twist(Sx, th), atol=1e-11)
-        np.testing.assert_allclose(A.exp_twist(Sx, th) @ A.inverse_pose(A.exp_twist(Sx, th)), np.eye(4), atol=1e-12)
+        np.testing.assert_allclose(np.linalg.matrix_power(step, 64), A.exp_twist(Sx, th), atol=T.SCREW_ALGEBRA_COMPOSED)
+        np.testing.assert_allclose(
+            A.exp_twist(Sx, th) @ A.inverse_pose(A.exp_twist(Sx, th)), np.eye(4), atol=T.SCREW_ALGEBRA
+        )
 
 
 def test_exp_derivative_is_the_space_twist(rng):
     Sx, th, h = random_screws(rng), 0.7, 1e-6
     dT = (A.exp_twist(Sx, th + h) - A.exp_twist(Sx, th - h)) / (2 * h)
-    np.testing.assert_allclose(dT @ A.inverse_pose(A.exp_twist(Sx, th)), hat(Sx), atol=1e-8)
+    np.testing.assert_allclose(dT @ A.inverse_pose(A.exp_twist(Sx, th)), hat(Sx), atol=T.SCREW_EXP_FD)
 
 
 def test_adjoint_is_a_lie_algebra_homomorphism(rng):
@@ -211,9 +213,11 @@ def test_adjoint_is_a_lie_algebra_homomorphism(rng):
     a, b = random_screws(rng), random_screws(rng)
     Ad = A.adjoint(Tm)
     np.testing.assert_allclose(Ad @ a, A.adjoint_apply(Tm, a), atol=T.SCREW_ALGEBRA)
-    np.testing.assert_allclose(Ad @ A.twist_bracket(a, b), A.twist_bracket(Ad @ a, Ad @ b), atol=1e-11)
     np.testing.assert_allclose(
-        A.exp_twist(Ad @ a, 0.4), Tm @ A.exp_twist(a, 0.4) @ A.inverse_pose(Tm), atol=1e-12
+        Ad @ A.twist_bracket(a, b), A.twist_bracket(Ad @ a, Ad @ b), atol=T.SCREW_ALGEBRA_COMPOSED
+    )
+    np.testing.assert_allclose(
+        A.exp_twist(Ad @ a, 0.4), Tm @ A.exp_twist(a, 0.4) @ A.inverse_pose(Tm), atol=T.SCREW_ALGEBRA
     )
 
 
@@ -241,14 +245,14 @@ def test_helix_helper_matches_trajectory_module():
     t = np.linspace(0, 0.6, 61)
     tr = paper_helix(t)
     for mine, theirs in zip(helix(t), (tr.eta, tr.eta_dot, tr.eta_ddot), strict=True):
-        np.testing.assert_allclose(mine, theirs, atol=1e-12)
+        np.testing.assert_allclose(mine, theirs, atol=T.SCREW_HELIX_HELPER)
     # and the helper's derivatives are derivatives
     h = 1e-5
     e_p, ed_p, _ = helix(t + h)
     e_m, ed_m, _ = helix(t - h)
     _, ed, edd = helix(t)
-    np.testing.assert_allclose((e_p - e_m) / (2 * h), ed, atol=1e-8)
-    np.testing.assert_allclose((ed_p - ed_m) / (2 * h), edd, atol=1e-7)
+    np.testing.assert_allclose((e_p - e_m) / (2 * h), ed, atol=T.SCREW_HELIX_FD_RATE)
+    np.testing.assert_allclose((ed_p - ed_m) / (2 * h), edd, atol=T.SCREW_HELIX_FD_ACCELERATION)
 
 
 def test_limb_1_screws_are_eq13(params, rng):
@@ -268,7 +272,7 @@ def test_limb_1_screws_are_eq13(params, rng):
         axis=-1,
     )
     J = S.solve(params, eta, np.zeros(3), np.zeros(3)).limb_jacobians
-    np.testing.assert_allclose(J[:, 0], eq13, atol=1e-14)
+    np.testing.assert_allclose(J[:, 0], eq13, atol=T.SCREW_EQ13)
 
 
 def test_limb_screws_are_lines_through_the_joint_centres(params, rng):
@@ -285,11 +289,13 @@ def test_limb_screws_are_lines_through_the_joint_centres(params, rng):
             Sk = Jl[:, limb, k]
             if centres[limb][k] is None:
                 np.testing.assert_allclose(Sk[:, :3], 0.0, atol=0)
-                np.testing.assert_allclose(np.linalg.norm(Sk[:, 3:], axis=1), 1.0, atol=1e-14)
+                np.testing.assert_allclose(np.linalg.norm(Sk[:, 3:], axis=1), 1.0, atol=T.SCREW_JOINT_LINES)
             else:
-                np.testing.assert_allclose(A.pitch(Sk), 0.0, atol=1e-14)
+                np.testing.assert_allclose(A.pitch(Sk), 0.0, atol=T.SCREW_JOINT_LINES)
                 # the velocity the screw gives its own joint centre is zero
-                np.testing.assert_allclose(A.transport_twist(Sk, centres[limb][k])[:, 3:], 0.0, atol=1e-14)
+                np.testing.assert_allclose(
+                    A.transport_twist(Sk, centres[limb][k])[:, 3:], 0.0, atol=T.SCREW_JOINT_LINES
+                )
 
 
 def test_dual_basis_is_a_left_inverse_and_platform_twist_is_consistent(params, rng):
@@ -300,11 +306,11 @@ def test_dual_basis_is_a_left_inverse_and_platform_twist_is_consistent(params, r
     # J_i theta_dot_i reproduces the platform twist through every limb (eq. 17)
     rates = sol.joint_rates.reshape(-1, 3, 4)
     Vp = np.einsum("nlij,nlj->nli", sol.limb_jacobians, rates)
-    np.testing.assert_allclose(Vp, np.broadcast_to(sol.platform_twist[:, None], Vp.shape), atol=1e-13)
+    np.testing.assert_allclose(Vp, np.broadcast_to(sol.platform_twist[:, None], Vp.shape), atol=T.SCREW_LIMB_TWISTS)
     # and that twist is the kinematics' platform twist carried from o to O
     p, _ = K.platform_pose(eta)
     np.testing.assert_allclose(
-        A.transport_twist(sol.platform_twist, p), K.platform_twist(eta, ed), atol=1e-14
+        A.transport_twist(sol.platform_twist, p), K.platform_twist(eta, ed), atol=T.SCREW_PLATFORM_TWIST
     )
 
 
@@ -315,7 +321,7 @@ def test_joint_motion_matches_exact_jets(params, rng):
     jm = K.joint_motion(params.geometry, eta, ed, edd)
     np.testing.assert_allclose(sol.joint_rates, jm.v, atol=T.SCREW_JETS)
     np.testing.assert_allclose(sol.joint_accelerations, jm.a, atol=T.SCREW_JETS)
-    np.testing.assert_allclose(sol.q, K.inverse_kinematics(params.geometry, eta), atol=1e-15)
+    np.testing.assert_allclose(sol.q, K.inverse_kinematics(params.geometry, eta), atol=T.SCREW_IK)
 
 
 def test_actuator_jacobian_equals_finite_differences_of_eq8(params, rng):
@@ -326,7 +332,7 @@ def test_actuator_jacobian_equals_finite_differences_of_eq8(params, rng):
     fd = np.stack([(paper_eq8(params, eta + h * e) - paper_eq8(params, eta - h * e)) / (2 * h) for e in np.eye(3)], -1)
     np.testing.assert_allclose(Jd, fd, rtol=0, atol=T.FD_MATCH * np.abs(fd).max())
     np.testing.assert_allclose(Jd, K.actuator_jacobian(params.geometry, eta), atol=T.SCREW_JETS)
-    np.testing.assert_allclose(paper_eq8(params, eta), K.inverse_kinematics(params.geometry, eta), atol=1e-14)
+    np.testing.assert_allclose(paper_eq8(params, eta), K.inverse_kinematics(params.geometry, eta), atol=T.KIN_PAPER_EQ8)
 
 
 def test_actuation_wrenches_are_reciprocal_to_the_passive_joints(params, rng):
@@ -339,15 +345,19 @@ def test_actuation_wrenches_are_reciprocal_to_the_passive_joints(params, rng):
     for limb in range(3):
         for k in range(4):
             if k != actuated[limb]:
-                np.testing.assert_allclose(rp[:, limb, k], 0.0, atol=1e-15, err_msg=f"limb {limb + 1} joint {k}")
+                np.testing.assert_allclose(
+                    rp[:, limb, k], 0.0, atol=T.SCREW_RECIPROCAL, err_msg=f"limb {limb + 1} joint {k}"
+                )
             else:
                 assert np.all(np.abs(rp[:, limb, k]) > 0.1)
     # q_dot_i = $_i Delta V_p / ($_i Delta S_q) (eq. 21)
     ed = rng.normal(size=(20, 3))
     sol = S.solve(params, eta, ed, np.zeros(3))
     qd = A.reciprocal_product(W, sol.platform_twist[:, None]) / rp[:, [0, 1, 2], actuated]
-    np.testing.assert_allclose(qd, sol.q_dot, atol=1e-14)
-    np.testing.assert_allclose(sol.q_dot, np.einsum("nij,nj->ni", sol.actuator_jacobian, ed), atol=1e-14)
+    np.testing.assert_allclose(qd, sol.q_dot, atol=T.SCREW_ACTUATOR_RATES)
+    np.testing.assert_allclose(
+        sol.q_dot, np.einsum("nij,nj->ni", sol.actuator_jacobian, ed), atol=T.SCREW_ACTUATOR_RATES
+    )
 
 
 def test_influence_coefficients_and_centroid_partial_screws(params, rng):
@@ -356,32 +366,36 @@ def test_influence_coefficients_and_centroid_partial_screws(params, rng):
     sol = S.solve(params, eta, ed, np.zeros(3))
     qd = sol.q_dot
     rates = np.einsum("nlkj,nj->nlk", sol.influence, qd).reshape(-1, 12)
-    np.testing.assert_allclose(rates, sol.joint_rates, atol=1e-13)
+    np.testing.assert_allclose(rates, sol.joint_rates, atol=T.SCREW_INFLUENCE)
     Vc = np.einsum("nbij,nj->nbi", sol.centroid_partial_screws, qd)
     tw = sol.body_twists
-    np.testing.assert_allclose(Vc[..., :3], tw[..., :3], atol=1e-13)
-    np.testing.assert_allclose(Vc[..., 3:], tw[..., 3:] + np.cross(tw[..., :3], sol.centroids), atol=1e-13)
+    np.testing.assert_allclose(Vc[..., :3], tw[..., :3], atol=T.SCREW_INFLUENCE)
+    np.testing.assert_allclose(Vc[..., 3:], tw[..., 3:] + np.cross(tw[..., :3], sol.centroids), atol=T.SCREW_INFLUENCE)
 
 
 def test_body_frames_and_centroids(params):
     """Body frames of MECHANISM section 3 at the reference pose."""
     eta = np.array(T.REF_ETA)
     Rb, c = screw.body_poses(params, eta)
-    np.testing.assert_allclose(Rb @ np.swapaxes(Rb, -1, -2), np.broadcast_to(np.eye(3), Rb.shape), atol=1e-15)
-    np.testing.assert_allclose(np.linalg.det(Rb), 1.0, atol=1e-15)
+    np.testing.assert_allclose(
+        Rb @ np.swapaxes(Rb, -1, -2), np.broadcast_to(np.eye(3), Rb.shape), atol=T.SCREW_BODY_FRAMES
+    )
+    np.testing.assert_allclose(np.linalg.det(Rb), 1.0, atol=T.SCREW_BODY_FRAMES)
     A_pts = K.anchors(params.geometry, eta)
     B_pts = K.base_points(params.geometry, K.inverse_kinematics(params.geometry, eta))
     p, R = K.platform_pose(eta)
     names = list(screw.BODIES)
     np.testing.assert_allclose(Rb[names.index("slider_1")], np.eye(3), atol=0)
-    np.testing.assert_allclose(Rb[names.index("slider_2")], np.diag([-1.0, -1.0, 1.0]), atol=1e-16)
+    np.testing.assert_allclose(Rb[names.index("slider_2")], np.diag([-1.0, -1.0, 1.0]), atol=T.SCREW_BODY_FRAME_TURNED)
     d1 = (A_pts[0] - B_pts[0]) / params.geometry.l1
-    np.testing.assert_allclose(Rb[names.index("link_1")][:, 2], d1, atol=1e-15)
-    np.testing.assert_allclose(Rb[names.index("cylinder_3")][:, 1], R[:, 1], atol=1e-15)
+    np.testing.assert_allclose(Rb[names.index("link_1")][:, 2], d1, atol=T.SCREW_BODY_FRAMES)
+    np.testing.assert_allclose(Rb[names.index("cylinder_3")][:, 1], R[:, 1], atol=T.SCREW_BODY_FRAMES)
     np.testing.assert_allclose(Rb[names.index("platform")], R, atol=0)
     for name, origin in (("link_2", B_pts[1]), ("piston_3", A_pts[2]), ("platform", p)):
         body = getattr(params.bodies, name)
-        np.testing.assert_allclose(c[names.index(name)], origin + Rb[names.index(name)] @ body.com, atol=1e-15)
+        np.testing.assert_allclose(
+            c[names.index(name)], origin + Rb[names.index(name)] @ body.com, atol=T.SCREW_BODY_FRAMES
+        )
 
 
 def _energy(params: Parameters, t: np.ndarray) -> np.ndarray:
@@ -446,7 +460,9 @@ def test_statics_are_the_gradient_of_potential_energy(params, rng):
 
     grad = np.stack([(U(eta + h * e) - U(eta - h * e)) / (2 * h) for e in np.eye(3)], -1)
     np.testing.assert_allclose(sol.tau_eta, grad, rtol=0, atol=T.SCREW_STATICS * np.abs(grad).max())
-    np.testing.assert_allclose(np.einsum("nji,nj->ni", sol.actuator_jacobian, sol.tau), sol.tau_eta, atol=1e-9)
+    np.testing.assert_allclose(
+        np.einsum("nji,nj->ni", sol.actuator_jacobian, sol.tau), sol.tau_eta, atol=T.SCREW_ACTUATOR_STATICS
+    )
 
 
 def test_external_wrench_statics(params, rng):
@@ -477,7 +493,7 @@ def test_reduced_inertia(params, rng):
     np.testing.assert_allclose(M, np.swapaxes(M, -1, -2), atol=T.SCREW_SAME * np.abs(M).max())
     assert np.all(np.linalg.eigvalsh(M) > 0)
     Tk = screw.mechanical_energy(params, eta, ed)[0].sum(axis=1)
-    np.testing.assert_allclose(2 * Tk, np.einsum("ni,nij,nj->n", ed, M, ed), rtol=1e-12)
+    np.testing.assert_allclose(2 * Tk, np.einsum("ni,nij,nj->n", ed, M, ed), rtol=T.SCREW_KINETIC_ENERGY)
     np.testing.assert_allclose(screw.reduced_inertia(params, eta[0]), M[0], atol=0)
 
 

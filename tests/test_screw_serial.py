@@ -19,7 +19,7 @@ from pru_upr.screw import algebra as A
 from pru_upr.screw import chain as C
 from pru_upr.screw import dynamics as D
 from pru_upr.screw.urdf_adapter import serial_chain_from_urdf
-from tolerances import SERIAL_FD, SERIAL_PINOCCHIO
+from tolerances import SERIAL_FD, SERIAL_INERTIA_READ, SERIAL_MERGED_MASS, SERIAL_PINOCCHIO, SERIAL_VIRTUAL_WORK
 
 pin = pytest.importorskip("pinocchio")
 
@@ -81,9 +81,9 @@ def test_ur5_adapter_reads_the_inertias(ur5, ur5_pin):
     assert ur5.joint_names == tuple(model.names)[1:]
     for i in range(ur5.dof):
         inertia = model.inertias[i + 1]
-        np.testing.assert_allclose(ur5.masses[i], inertia.mass, atol=1e-14)
-        np.testing.assert_allclose(ur5.coms[i], inertia.lever, atol=1e-14)
-        np.testing.assert_allclose(ur5.inertias[i], inertia.inertia, atol=1e-14)
+        np.testing.assert_allclose(ur5.masses[i], inertia.mass, atol=SERIAL_INERTIA_READ)
+        np.testing.assert_allclose(ur5.coms[i], inertia.lever, atol=SERIAL_INERTIA_READ)
+        np.testing.assert_allclose(ur5.inertias[i], inertia.inertia, atol=SERIAL_INERTIA_READ)
 
 
 def test_ur5_jacobian_poses_and_rnea_match_pinocchio(ur5, ur5_pin, rng):
@@ -110,7 +110,7 @@ def test_virtual_work_shortcut_equals_partial_screw_form(ur5, rng):
     n = ur5.dof
     partial = np.einsum("nkj,bk->nbjk", S, np.tril(np.ones((n, n))))  # body b moves with joints k <= b
     np.testing.assert_allclose(
-        D.generalized_forces(F, partial), D.serial_inverse_dynamics(ur5, q, v, a), atol=1e-11
+        D.generalized_forces(F, partial), D.serial_inverse_dynamics(ur5, q, v, a), atol=SERIAL_VIRTUAL_WORK
     )
 
 
@@ -187,7 +187,7 @@ def test_welded_children_rotated_inertials_and_prismatic_joint(ur5_path, rng):
     chain = serial_chain_from_urdf(text)
     model = pin.buildModelFromXML(text)
     # the payload and its tip are merged into wrist_3's body
-    assert chain.masses[-1] == pytest.approx(0.1879 + 1.3 + 0.4, abs=1e-14)
+    assert chain.masses[-1] == pytest.approx(0.1879 + 1.3 + 0.4, abs=SERIAL_MERGED_MASS)
     _compare_with_pinocchio(chain, model, model.createData(), rng, gravity=(0.3, -0.2, -9.7))
 
 

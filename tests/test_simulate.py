@@ -15,8 +15,16 @@ from tolerances import (
     SIM_DRIFT_VELOCITY,
     SIM_ENERGY_DRIFT,
     SIM_EQUIVALENT,
+    SIM_ETA_DOT_FROM_TWIST,
+    SIM_ETA_FROM_PLATFORM,
     SIM_FD_ID_MATCH,
+    SIM_FEEDBACK_SETTLED,
+    SIM_INITIAL_POSE,
+    SIM_RECORDED_TAU,
     SIM_ROUND_TRIP_TOOL,
+    SIM_SINGULAR_EIGENVALUE,
+    SIM_STATIC_HOLD_POSITION,
+    SIM_STATIC_HOLD_VELOCITY,
 )
 
 
@@ -48,7 +56,7 @@ def test_round_trip_follows_the_helix(cl, round_trip):
     # the tool point is also where the recovered eta says it is (to the closure drift)
     assert np.abs(kin.tool_point(cl.geometry, s.eta) - s.tool).max() <= SIM_DRIFT_POSITION
     assert np.abs(s.q - kin.inverse_kinematics(cl.geometry, ref.eta)).max() <= SIM_ROUND_TRIP_TOOL
-    assert np.abs(s.tau[300] - helix_forces(cl)(0.3)).max() <= 1e-9
+    assert np.abs(s.tau[300] - helix_forces(cl)(0.3)).max() <= SIM_RECORDED_TAU
 
 
 def test_round_trip_keeps_the_closures(round_trip):
@@ -76,8 +84,8 @@ def test_static_hold_with_inverse_dynamics_forces(cl):
     """The gravity forces of a pose hold it: the pose does not move."""
     tau = cl.inverse_dynamics(REF_ETA, np.zeros(3), np.zeros(3)).tau
     s = cl.simulate(REF_ETA, duration=0.05, tau=tau)
-    assert np.abs(s.eta - np.array(REF_ETA)).max() <= 1e-9
-    assert np.abs(s.eta_dot).max() <= 1e-8
+    assert np.abs(s.eta - np.array(REF_ETA)).max() <= SIM_STATIC_HOLD_POSITION
+    assert np.abs(s.eta_dot).max() <= SIM_STATIC_HOLD_VELOCITY
 
 
 def test_feedback_controller_recovers_a_pose(cl):
@@ -95,18 +103,18 @@ def test_feedback_controller_recovers_a_pose(cl):
 
     s = cl.simulate(target, (0.05, -0.3, 0.4), duration=0.4, controller=controller)
     assert len(calls) >= 4 * 400
-    assert np.abs(s.eta[-1] - target).max() <= 1e-4
+    assert np.abs(s.eta[-1] - target).max() <= SIM_FEEDBACK_SETTLED
     assert np.abs(s.eta - target).max() > 1e-3  # it did move away first
-    assert np.abs(s.eta[0] - target).max() <= 1e-12 and np.allclose(s.eta_dot[0], (0.05, -0.3, 0.4))
+    assert np.abs(s.eta[0] - target).max() <= SIM_INITIAL_POSE and np.allclose(s.eta_dot[0], (0.05, -0.3, 0.4))
 
 
 def test_eta_recovery_from_platform_pose(rng):
     eta = np.column_stack([rng.uniform(0.1, 0.2, 50), rng.uniform(-1.2, 1.2, 50), rng.uniform(-1.2, 1.2, 50)])
     p, R = kin.platform_pose(eta)
-    assert np.abs(eta_from_platform(R, p) - eta).max() <= 1e-14
+    assert np.abs(eta_from_platform(R, p) - eta).max() <= SIM_ETA_FROM_PLATFORM
     rates = rng.normal(size=(50, 3))
     tw = kin.platform_twist(eta, rates)
-    assert np.abs(eta_dot_from_twist(eta, tw[:, :3], tw[:, 3:]) - rates).max() <= 1e-13
+    assert np.abs(eta_dot_from_twist(eta, tw[:, :3], tw[:, 3:]) - rates).max() <= SIM_ETA_DOT_FROM_TWIST
 
 
 def test_massless_bodies_and_the_exact_remedy(cl):
@@ -119,7 +127,7 @@ def test_massless_bodies_and_the_exact_remedy(cl):
     sim = cl.simulation_model()
     M0 = pin.crba(cl.model, cl.model.createData(), q)
     M1 = pin.crba(sim, sim.createData(), q)
-    assert np.linalg.eigvalsh(np.triu(M0) + np.triu(M0, 1).T)[0] <= 1e-15
+    assert np.linalg.eigvalsh(np.triu(M0) + np.triu(M0, 1).T)[0] <= SIM_SINGULAR_EIGENVALUE
     assert np.linalg.eigvalsh(np.triu(M1) + np.triu(M1, 1).T)[0] > 1e-4
     G = np.zeros((12, 3))
     G[cl.idx_v] = kin.tree_jacobian(cl.geometry, h.eta[0])

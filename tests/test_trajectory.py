@@ -4,9 +4,10 @@ import pytest
 import pru_upr
 from pru_upr import _jets as J
 from pru_upr.trajectory import Trajectory, paper_helix, quintic, tool_path, tool_path_from_function
+from tolerances import FD_MATCH, FD_STEP, TRAJ_CLOSED_FORM_ACCELERATION, TRAJ_CLOSED_FORM_POSITION, TRAJ_TOOL_PATH
 
 
-def _fd_check(make, t, h=1e-6, tol=1e-7):
+def _fd_check(make, t, h=FD_STEP, tol=FD_MATCH):
     tr = make(t)
     plus, minus = make(t + h), make(t - h)
     vel = (plus.eta - minus.eta) / (2 * h)
@@ -32,7 +33,7 @@ def test_helix_equations_48():
     a = np.arctan(0.015 * np.sin(np.pi * t) / (0.15 + 0.03 * np.pi * t))
     b = np.arcsin(0.015 * np.cos(np.pi * t) / 0.049)
     z = 0.15 + 0.03 * np.pi * t - 0.049 * np.cos(a) * np.cos(b)
-    assert np.abs(tr.eta - np.column_stack([z, a, b])).max() < 1e-15
+    assert np.abs(tr.eta - np.column_stack([z, a, b])).max() < TRAJ_CLOSED_FORM_POSITION
 
 
 def test_tool_path_reproduces_the_helix(params):
@@ -44,7 +45,7 @@ def test_tool_path_reproduces_the_helix(params):
     tr = tool_path(params.geometry, t, pos, vel, acc)
     ref = paper_helix(t)
     for name in ("eta", "eta_dot", "eta_ddot"):
-        assert np.abs(getattr(tr, name) - getattr(ref, name)).max() < 1e-12
+        assert np.abs(getattr(tr, name) - getattr(ref, name)).max() < TRAJ_TOOL_PATH
 
     def circle(tj):
         return 0.01 * J.cos(2 * tj), 0.01 * J.sin(2 * tj), 0.16 + 0.0 * tj
@@ -83,7 +84,10 @@ def test_quintic_matches_its_formula():
     e0, e1 = np.array([0.12, 0.0, 0.0]), np.array([0.16, 0.2, -0.1])
     tr = quintic(e0, e1, 0.5, samples=11)
     eta, _, edd = _q(e0, e1, 0.5, tr.t)
-    assert np.abs(tr.eta - eta).max() < 1e-15 and np.abs(tr.eta_ddot - edd).max() < 1e-12
+    assert (
+        np.abs(tr.eta - eta).max() < TRAJ_CLOSED_FORM_POSITION
+        and np.abs(tr.eta_ddot - edd).max() < TRAJ_CLOSED_FORM_ACCELERATION
+    )
 
 
 def test_validation():

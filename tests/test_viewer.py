@@ -27,7 +27,16 @@ from pru_upr import kinematics, viewer
 from pru_upr._meshcat_server import HOST, MeshcatServer
 from pru_upr.errors import DescriptionError, InputError, ViewerError, WorkspaceError
 from pru_upr.trajectory import Trajectory, paper_helix
-from tolerances import VIEWER_POSE_MATCH, VIEWER_QUAT_MATCH
+from tolerances import (
+    VIEWER_ARROW_GEOMETRY,
+    VIEWER_ELLIPSOID_FRAMES,
+    VIEWER_ELLIPSOID_RANK_2,
+    VIEWER_FLOAT32_PATH,
+    VIEWER_FRAME_INTERVAL,
+    VIEWER_POSE_MATCH,
+    VIEWER_QUAT_MATCH,
+    VIEWER_VISUAL_TRANSFORM,
+)
 
 #: Seconds a process gets to exit after a signal, and the server after its parent.
 EXIT_TIMEOUT = 15.0
@@ -87,7 +96,7 @@ def test_schedule_picks_the_nearest_sample_and_ends_on_the_last():
     t = np.cumsum(np.r_[0.0, np.random.default_rng(1).uniform(0.001, 0.02, 300)])
     for speed, fps in [(1.0, 30.0), (0.25, 60.0), (3.0, 24.0)]:
         times, samples = viewer._schedule(t, speed, fps)
-        np.testing.assert_allclose(np.diff(times)[:-1], 1 / fps, rtol=1e-9)
+        np.testing.assert_allclose(np.diff(times)[:-1], 1 / fps, rtol=VIEWER_FRAME_INTERVAL)
         assert times[-1] == pytest.approx((t[-1] - t[0]) / speed)
         assert samples[-1] == t.size - 1
         target = t[0] + speed * times[:-1]
@@ -101,11 +110,11 @@ def test_ellipsoid_frames_reproduce_the_ellipsoid(rng):
     A = rng.normal(size=(50, 3, 3))
     A[:5, :, 2] = 0.0  # rank 2, as a dynamic manipulability ellipsoid is
     U, s = viewer._ellipsoid_frames(A)
-    np.testing.assert_allclose(np.linalg.det(U), 1.0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(U), 1.0, atol=VIEWER_ELLIPSOID_FRAMES)
     # The ellipsoid {A x : |x| <= 1} has shape matrix A A^T = U S^2 U^T.
     rebuilt = U @ (s[:, :, None] ** 2 * np.swapaxes(U, 1, 2))
-    np.testing.assert_allclose(rebuilt[5:], (A @ np.swapaxes(A, 1, 2))[5:], atol=1e-12)
-    np.testing.assert_allclose(rebuilt[:5], (A @ np.swapaxes(A, 1, 2))[:5], atol=1e-11)
+    np.testing.assert_allclose(rebuilt[5:], (A @ np.swapaxes(A, 1, 2))[5:], atol=VIEWER_ELLIPSOID_FRAMES)
+    np.testing.assert_allclose(rebuilt[:5], (A @ np.swapaxes(A, 1, 2))[:5], atol=VIEWER_ELLIPSOID_RANK_2)
     assert (s[:5, 2] == viewer.MIN_SEMI_AXIS).all()
 
 
@@ -123,7 +132,9 @@ def test_platform_and_tool_follow_the_closed_form(scene, helix, params):
     # The drawn path is the closed-form tool path of every sample.
     (path_obj,) = [o for name, o in scene.objects if name.endswith("tool_path")]
     drawn = np.asarray(path_obj.geometry.position).T
-    np.testing.assert_allclose(drawn, kinematics.tool_point(params.geometry, helix.eta), atol=1e-7)  # float32
+    np.testing.assert_allclose(  # float32
+        drawn, kinematics.tool_point(params.geometry, helix.eta), atol=VIEWER_FLOAT32_PATH
+    )
 
 
 def test_tree_configuration_closes_both_loops(scene, helix, params):
@@ -147,11 +158,11 @@ def test_every_visual_is_posed_with_its_mesh_scale(scene):
         tr = _track(scene, f"visuals/{g.name}")
         np.testing.assert_array_equal(tr.scale, np.tile(g.meshScale, (scene.samples.size, 1)))
         gram = tr.rotation @ np.swapaxes(tr.rotation, 1, 2)
-        np.testing.assert_allclose(gram, np.broadcast_to(np.eye(3), gram.shape), atol=1e-12)
+        np.testing.assert_allclose(gram, np.broadcast_to(np.eye(3), gram.shape), atol=VIEWER_VISUAL_TRANSFORM)
     slider = _track(scene, "visuals/slider_1_0")
     # The live transform carries the scale; three.js splits it back into scale and rotation.
     M = slider.matrices
-    np.testing.assert_allclose(np.linalg.norm(M[:, :3, :3], axis=1), slider.scale, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(M[:, :3, :3], axis=1), slider.scale, atol=VIEWER_VISUAL_TRANSFORM)
 
 
 def test_force_arrows_sit_on_the_actuators_and_scale_with_force(scene, helix, tau, params):
@@ -177,14 +188,16 @@ def test_force_arrows_sit_on_the_actuators_and_scale_with_force(scene, helix, ta
             expected = np.maximum(np.abs(fk[:, i]) * scene.force_scale, viewer.MIN_ARROW_LENGTH)
             np.testing.assert_allclose(length, expected)
             direction = shaft.rotation[:, :, 1]  # the arrow's y axis
-            np.testing.assert_allclose(direction, np.sign(fk[:, i])[:, None] * axes[i], atol=1e-12)
+            np.testing.assert_allclose(direction, np.sign(fk[:, i])[:, None] * axes[i], atol=VIEWER_ARROW_GEOMETRY)
             start = shaft.position - 0.5 * length[:, None] * direction
             # Side by side: the start is off the anchor by +-ARROW_SPACING/2, across the axis.
             offset = start - anchors[i]
-            np.testing.assert_allclose(np.linalg.norm(offset, axis=1), viewer.ARROW_SPACING / 2, atol=1e-12)
-            np.testing.assert_allclose(np.sum(offset * axes[i], axis=1), 0.0, atol=1e-12)
+            np.testing.assert_allclose(
+                np.linalg.norm(offset, axis=1), viewer.ARROW_SPACING / 2, atol=VIEWER_ARROW_GEOMETRY
+            )
+            np.testing.assert_allclose(np.sum(offset * axes[i], axis=1), 0.0, atol=VIEWER_ARROW_GEOMETRY)
             tip = head.position - 0.5 * viewer.ARROW_HEAD_LENGTH * direction
-            np.testing.assert_allclose(tip, start + length[:, None] * direction, atol=1e-12)
+            np.testing.assert_allclose(tip, start + length[:, None] * direction, atol=VIEWER_ARROW_GEOMETRY)
     screw = _track(scene, "forces/screw/actuator_1/shaft").position
     pino = _track(scene, "forces/pinocchio/actuator_1/shaft").position
     assert np.abs(screw[:, 0] - pino[:, 0]).min() > 0.9 * viewer.ARROW_SPACING  # not on top of each other
@@ -287,7 +300,7 @@ def test_static_page_holds_robot_overlays_and_animation(helix, tau, params):
     assert len(position["keys"]) == times.size
     # The last key is the last sample's platform centre.
     p_last, _ = kinematics.platform_pose(helix.eta[-1])
-    np.testing.assert_allclose(position["keys"][-1]["value"], p_last, atol=1e-12)
+    np.testing.assert_allclose(position["keys"][-1]["value"], p_last, atol=VIEWER_POSE_MATCH)
     assert position["keys"][-1]["time"] / clip["fps"] == pytest.approx(helix.duration)
     # The arrows change length: their shafts carry a scale track, the constant-scale meshes do not.
     shaft = clips[f"/meshcat/{viewer.ROOT}/forces/screw/actuator_1/shaft"]

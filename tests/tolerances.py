@@ -37,6 +37,44 @@ CLOSURE = 1e-12
 INERTIA_MATCH = 1e-12
 #: Power balance tau . q_dot = dE/dt, relative to the largest power along the motion.
 POWER_BALANCE = 1e-6
+#: Actuator power of a static platform load against the load's own virtual power, absolute (W).
+LOAD_VIRTUAL_POWER = 1e-9
+#: Triangle inequality m0 + m1 >= m2 of principal moments: rounding slack, relative to m2.
+INERTIA_TRIANGLE_SLACK = 1e-12
+#: Tree joint values of kinematics.joint_positions against the description's tree_values (rad, m).
+DESCRIPTION_JOINT_POSITIONS = 1e-13
+
+# --- closed-form kinematics (test_kinematics.py) -----------------------------------------------
+#: Inverse kinematics against the paper's eq. (8) written out, absolute (m).
+KIN_PAPER_EQ8 = 1e-14
+#: Anchors and platform axes rebuilt by hand from the tree's joint values (m, rotation entries).
+KIN_TREE_REBUILD = 1e-14
+#: Round trip eta -> tool point -> eta, absolute (m, rad).
+KIN_TOOL_ROUND_TRIP = 1e-14
+#: Tool point along the paper helix against the helix written out, absolute (m).
+KIN_HELIX_TOOL_POINT = 1e-15
+#: Platform twist against central differences (h = 1e-6) of the platform pose (rad/s, m/s).
+KIN_TWIST_FD = 1e-8
+#: Rigid-link velocity closures (A - B) . (vA - vB) = 0 and q3_dot = d . vA, absolute (m^2/s, m/s).
+KIN_RIGID_LINK_RATES = 1e-14
+#: Tree joint velocities of joint_motion against G eta_dot, absolute (rad/s, m/s).
+KIN_JOINT_VELOCITY = 1e-13
+#: Tree joint accelerations of joint_motion against G eta_ddot + G_dot eta_dot (rad/s^2, m/s^2).
+KIN_JOINT_ACCELERATION = 1e-12
+#: Convergence of FK in q, times ||J_d^-1||_2 the bound on the eta round trip near singularities (m).
+KIN_FK_Q_CONVERGENCE = 2e-12
+#: q = ik(fk(q)) on the paper's assembly mode beyond the limb-3 singularity, absolute (m).
+KIN_FK_Q_ROUND_TRIP = 1e-12
+#: Largest q1 along the paper helix against 0.31155 m (printed to 5 digits), absolute (m).
+KIN_HELIX_Q1_MAX = 1e-4
+
+# --- trajectories (test_trajectory.py) ----------------------------------------------------------
+#: A trajectory's eta against its formula written out (helix eq. 48, quintic), absolute (m, rad).
+TRAJ_CLOSED_FORM_POSITION = 1e-15
+#: A quintic's eta_ddot against its formula written out, absolute (m/s^2, rad/s^2).
+TRAJ_CLOSED_FORM_ACCELERATION = 1e-12
+#: tool_path of the helix's tool points against paper_helix: eta and its rates (SI, absolute).
+TRAJ_TOOL_PATH = 1e-12
 
 # --- closed-loop Pinocchio model (test_model.py) -----------------------------------------------
 #: Step of the central finite differences of closure residuals and constraint velocities (rad, m).
@@ -55,6 +93,24 @@ MODEL_POWER_MATCH = 1e-7
 MODEL_RELATIVE = 1e-10
 #: Residual of the weld reaction solve, absolute (N, N m).
 MODEL_REACTION_RESIDUAL = 1e-9
+#: Closure Jacobian against minus the weld constraint Jacobian at a closed configuration (absolute).
+MODEL_CLOSURE_JACOBIAN_SIGN = 1e-12
+#: Tree velocities of motion() against central differences (h = 1e-6 s) along the helix (rad/s, m/s).
+MODEL_TREE_VELOCITY_FD = 1e-6
+#: Singular values of J_c beyond its rank 9, relative to the largest (numerically zero).
+MODEL_NULL_SINGULAR_VALUE = 1e-12
+#: J_c times the mobility's motion basis, and its redundant wrenches times J_c, absolute.
+MODEL_NULL_SPACE = 1e-12
+#: Inverse dynamics of one sample of a batch against the same sample alone, absolute (N).
+MODEL_BATCH_SINGLE = 1e-12
+#: Actuator forces of reactions() against those of inverse_dynamics(), absolute (N).
+MODEL_REACTION_TAU = 1e-12
+#: Weld frame rotations R^T R against the identity, absolute (rotation entries).
+MODEL_ROTATION_ORTHONORMAL = 1e-12
+#: Asymmetry |M - M^T| of Pinocchio's reduced inertia, absolute (kg, kg m, kg m^2).
+MODEL_INERTIA_SYMMETRY = 1e-14
+#: potential_energy against total mass * g * centre-of-mass height, relative to the largest (J).
+MODEL_POTENTIAL_ENERGY = 1e-12
 
 # --- forward dynamics of the closed chain (test_simulate.py) -----------------------------------
 #: Feed-forward of the helix's inverse-dynamics forces, no feedback: tool-point and q error (m).
@@ -71,10 +127,60 @@ SIM_ENERGY_DRIFT = 1e-4
 SIM_FD_ID_MATCH = 1e-10
 #: Simulation tree against the URDF tree on the closed manifold, relative to scale.
 SIM_EQUIVALENT = 1e-12
+#: Forces a simulation records at t = 0.3 s against the feed-forward it was given, absolute (N).
+SIM_RECORDED_TAU = 1e-9
+#: Static hold by the gravity forces: eta against the pose held, absolute (m, rad).
+SIM_STATIC_HOLD_POSITION = 1e-9
+#: Static hold by the gravity forces: eta_dot against zero, absolute (m/s, rad/s).
+SIM_STATIC_HOLD_VELOCITY = 1e-8
+#: PD controller: the final eta against its target after 0.4 s, absolute (m, rad).
+SIM_FEEDBACK_SETTLED = 1e-4
+#: First recorded eta of a simulation against its initial pose, absolute (m, rad).
+SIM_INITIAL_POSE = 1e-12
+#: eta recovered from the platform pose against eta, absolute (m, rad).
+SIM_ETA_FROM_PLATFORM = 1e-14
+#: eta_dot recovered from the platform twist against eta_dot, absolute (m/s, rad/s).
+SIM_ETA_DOT_FROM_TWIST = 1e-13
+#: Smallest eigenvalue of the URDF tree's singular mass matrix: numerically zero (kg, kg m^2).
+SIM_SINGULAR_EIGENVALUE = 1e-15
 
 # --- screw-theory solver (test_screw.py) --------------------------------------------------------
 #: Identities of the screw algebra on O(1) random data, absolute.
 SCREW_ALGEBRA = 1e-12
+#: Screw-algebra identities that compose many products (64 exp steps, adjoint of a bracket), absolute.
+SCREW_ALGEBRA_COMPOSED = 1e-11
+#: Central difference (h = 1e-6) of exp_twist times its inverse against hat(S), absolute.
+SCREW_EXP_FD = 1e-8
+#: This file's hand-derived helix and its derivatives against pru_upr.trajectory's (SI, absolute).
+SCREW_HELIX_HELPER = 1e-12
+#: That helper's eta_dot against central differences (h = 1e-5 s) of its eta (m/s, rad/s).
+SCREW_HELIX_FD_RATE = 1e-8
+#: That helper's eta_ddot against central differences (h = 1e-5 s) of its eta_dot (m/s^2, rad/s^2).
+SCREW_HELIX_FD_ACCELERATION = 1e-7
+#: Limb 1's twist system against eq. (13) as printed, absolute (dimensionless, m).
+SCREW_EQ13 = 1e-14
+#: Joint screws as lines: unit prismatic directions, zero pitch, no velocity at the joint centre.
+SCREW_JOINT_LINES = 1e-14
+#: J_i theta_dot_i through every limb against the platform twist (eq. 17), absolute (rad/s, m/s).
+SCREW_LIMB_TWISTS = 1e-13
+#: Solver's platform twist carried from o to O against the kinematics' one, absolute (rad/s, m/s).
+SCREW_PLATFORM_TWIST = 1e-14
+#: Solver's q against pru_upr.kinematics.inverse_kinematics, absolute (m).
+SCREW_IK = 1e-15
+#: Reciprocal product of an actuation wrench with the limb's passive joint screws (W per unit rate).
+SCREW_RECIPROCAL = 1e-15
+#: Actuator rates from eq. (21) and from J_d eta_dot against the solver's q_dot, absolute (m/s).
+SCREW_ACTUATOR_RATES = 1e-14
+#: Influence coefficients (eq. 25) and centroid partial screws (eq. 28) against the rates they give.
+SCREW_INFLUENCE = 1e-13
+#: Body frames at the reference pose: orthonormal, det 1, axes and centroids (rotation entries, m).
+SCREW_BODY_FRAMES = 1e-15
+#: Slider 2's frame against diag(-1, -1, 1), the rounding of a turn by pi (rotation entries).
+SCREW_BODY_FRAME_TURNED = 1e-16
+#: J_d^T tau against tau_eta (virtual work through the actuators), absolute (N, N m).
+SCREW_ACTUATOR_STATICS = 1e-9
+#: 2 T against eta_dot^T M_eta eta_dot, relative.
+SCREW_KINETIC_ENERGY = 1e-12
 #: Screw solver against the exact jets of pru_upr.kinematics: rates, accelerations, J_d (SI, absolute).
 SCREW_JETS = 1e-11
 #: Left inverse of a limb Jacobian times the Jacobian against the identity, absolute.
@@ -101,10 +207,18 @@ KERNEL_INERTIA_REL = 1e-13
 SERIAL_PINOCCHIO = 1e-10
 #: Twists and their rates against central differences of the PoE poses, absolute (rad/s, m/s, .../s^2).
 SERIAL_FD = 1e-7
+#: UR5 adapter's masses, centres of mass and inertias against Pinocchio's, absolute (kg, m, kg m^2).
+SERIAL_INERTIA_READ = 1e-14
+#: Virtual-work shortcut against eq. (47) with body Jacobians as partial screws, absolute (N m).
+SERIAL_VIRTUAL_WORK = 1e-11
+#: Mass of a body with welded children merged in against the sum of their masses, absolute (kg).
+SERIAL_MERGED_MASS = 1e-14
 
 # --- self-collision (test_collision.py) ---------------------------------------------------------
 #: Coal distance of two facing flat pin ends against the closed form, absolute (m).
 COLLISION_ANALYTIC_DISTANCE = 1e-9
+#: One pair's distance from distances() against distance_between(), absolute (m).
+COLLISION_SAME_DISTANCE = 1e-15
 
 # --- dynamic manipulability (test_manipulability.py) --------------------------------------------
 #: Screw vs Pinocchio reduced inertia, |dM_ij| / sqrt(M_ii M_jj) (dimensionless).
@@ -121,12 +235,42 @@ MANIP_ASYMMETRY_VISIBLE = 1e-3
 MANIP_INDEX_CROSS_CHECK = 1e-9
 #: |A x| = 1 on a semi-axis x, orthogonality of the semi-axes, normal component (relative).
 MANIP_AXES = 1e-9
+#: Asymmetry |M - M^T| of the screw reduced inertia, relative to its largest entry.
+MANIP_INERTIA_SYMMETRY = 1e-12
+#: Rounding above 1 allowed to an index omega in (0, 1] (dimensionless).
+MANIP_UNIT_BOUND = 1e-15
+#: Smallest eigenvalue or singular value of a rank-2 product, relative to the largest.
+MANIP_RANK_TWO = 1e-12
+#: The rank_defect the indices report at reachable poses (dimensionless).
+MANIP_RANK_DEFECT = 1e-13
+#: Indices (absolute) and ellipses X X^T (relative to the largest entry) under a scaled M_eta.
+MANIP_MASS_SCALE = 1e-12
+#: Screw against Pinocchio indices omega_t and omega_r, absolute (dimensionless).
+MANIP_INDEX_SOLVERS = 1e-9
+#: A DME map's indices against manipulability() at the same pose, absolute (dimensionless).
+MANIP_MAP_POINTWISE = 1e-13
+#: A DME map computed in threaded chunks against one batch, absolute (dimensionless).
+MANIP_CHUNKED = 1e-14
+#: omega_r read back from the maps' CSV against the map, relative.
+MANIP_CSV_ROUND_TRIP = 1e-11
 
 # --- viewer scene (test_viewer.py) ---------------------------------------------------------------
 #: Poses from Pinocchio's forward kinematics against the closed form (m, and rotation entries).
 VIEWER_POSE_MATCH = 1e-12
 #: Quaternions against meshcat's own conversion, and rotations rebuilt from them (unit quaternion).
 VIEWER_QUAT_MATCH = 1e-12
+#: Animation frame interval against 1 / fps, relative.
+VIEWER_FRAME_INTERVAL = 1e-9
+#: Ellipsoid frames: det U = 1 and U S^2 U^T = A A^T for a full-rank A, absolute.
+VIEWER_ELLIPSOID_FRAMES = 1e-12
+#: U S^2 U^T = A A^T for a rank-2 A, absolute.
+VIEWER_ELLIPSOID_RANK_2 = 1e-11
+#: The drawn tool path (float32 vertices) against the closed-form tool point (m).
+VIEWER_FLOAT32_PATH = 1e-7
+#: Visuals' rotations orthonormal, and the live matrices' column norms equal to the mesh scale.
+VIEWER_VISUAL_TRANSFORM = 1e-12
+#: Force arrows: direction along the actuator, side offset, tip at the shaft's end (m, direction entries).
+VIEWER_ARROW_GEOMETRY = 1e-12
 
 # --- viewer in a real browser: pixel thresholds (test_browser.py) -------------------------------
 #: A pixel "changed" when one channel differs by more than this from the empty scene (0..255).
