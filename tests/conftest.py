@@ -1,7 +1,16 @@
+import os
+
 import numpy as np
 import pytest
+from hypothesis import settings
 
 import pru_upr
+
+# CI runs the property tests on hypothesis's fixed example sequence, so a landing never depends
+# on a random draw; a developer's run (no CI variable) explores new examples each time.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 
 @pytest.fixture(scope="session")
