@@ -539,7 +539,7 @@ def test_errors(params, reference_state):
     bad[:, :, 0] = np.eye(3)
     bad[:, :, 1] = [[1, 0, 0], [0, 1, 0], [1, 1, 0]]
     with pytest.raises(SingularityError) as info:
-        S._check_actuator(bad)
+        S._check_actuator(bad, np.array([[0.13, 0.0, 0.0], [0.13, 0.1, 0.0]]))
     assert info.value.index == 1 and info.value.kind == "actuator"
 
 

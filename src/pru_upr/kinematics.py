@@ -724,21 +724,32 @@ def check(
     return rep
 
 
+def actuator_singularity(eta: Array, cond: Array, limit: float = SINGULAR_CONDITION) -> SingularityError | None:
+    """The error for the first sample whose J_d condition number (N,) exceeds ``limit``, or None.
+
+    A NaN estimate (an exactly singular J_d, 0/0) counts as singular and is reported as infinite.
+    """
+    bad = ~(cond <= limit)
+    if not bad.any():
+        return None
+    i = int(np.argmax(bad))
+    c = float(cond[i]) if np.isfinite(cond[i]) else float("inf")
+    return SingularityError(
+        f"sample {i} eta = {np.array2string(eta[i], precision=6)}: J_d has condition number "
+        f"{c:.3g} > {limit:.3g}; the actuators cannot hold the platform there",
+        kind="actuator",
+        condition_number=c,
+        limit=limit,
+        index=i,
+    )
+
+
 def require_regular(geometry: Geometry, eta: Array, limit: float = SINGULAR_CONDITION) -> Array:
     """Return J_d (N, 3, 3), raising SingularityError at the first sample where it is singular."""
     Jd = actuator_jacobian(geometry, eta)
-    cond = np.linalg.cond(Jd)
-    bad = ~(cond <= limit)
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise SingularityError(
-            f"sample {i} eta = {np.array2string(eta[i], precision=6)}: J_d has condition number "
-            f"{cond[i]:.3g} > {limit:.3g}; the actuators cannot hold the platform there",
-            kind="actuator",
-            condition_number=float(cond[i]),
-            limit=limit,
-            index=i,
-        )
+    err = actuator_singularity(eta, np.linalg.cond(Jd), limit)
+    if err is not None:
+        raise err
     return Jd
 
 
@@ -774,7 +785,7 @@ def _initial_guess(geometry: Geometry, q: Array) -> Array:
     zs = lm * np.linspace(0.2, 0.95, 8)
     alphas = np.linspace(-0.6, 0.6, 7)
     grid = np.stack(np.meshgrid(zs, alphas, [0.0], indexing="ij"), axis=-1).reshape(-1, 3)
-    r = reach(g, grid)
+    r = reach(g, grid, tree=False)
     valid = (r.radicands > 0).all(axis=1) & (r.anchor_heights > 0).all(axis=1) & (r.limb3_height > 0)
     valid[valid] &= assembly_mode(g, grid[valid]) == paper_assembly_mode(g)
     grid, gq = grid[valid], r.q[valid]

@@ -89,7 +89,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as K
-from pru_upr.errors import InputError, SingularityError
+from pru_upr.errors import InputError
 from pru_upr.parameters import BODY_NAMES, Bodies, Geometry, Limits, Parameters
 from pru_upr.screw.algebra import cross, twist_bracket
 
@@ -388,21 +388,12 @@ def _inverse3(M: Array) -> tuple[Array, Array]:
     return inv, cond
 
 
-def _check_actuator(Jd: Array) -> Array:
+def _check_actuator(Jd: Array, eta: Array) -> Array:
     """J_d^-1 (3, 3, N), raising SingularityError at the first sample where J_d is singular."""
     inv, cond = _inverse3(Jd)
-    bad = ~(cond <= ACTUATOR_CONDITION_LIMIT)
-    if bad.any():
-        i = int(np.argmax(bad))
-        c = float(cond[i]) if np.isfinite(cond[i]) else float("inf")  # exactly singular: 0/0 in the estimate
-        raise SingularityError(
-            f"sample {i}: J_d has condition number about {c:.3g} > {ACTUATOR_CONDITION_LIMIT:.3g}; "
-            "the actuators cannot hold the platform there",
-            kind="actuator",
-            condition_number=c,
-            limit=ACTUATOR_CONDITION_LIMIT,
-            index=i,
-        )
+    err = K.actuator_singularity(eta, cond, ACTUATOR_CONDITION_LIMIT)
+    if err is not None:
+        raise err
     return inv
 
 
@@ -427,7 +418,7 @@ def _velocity_level(params: Parameters, e: Array, enforce_limits: bool) -> _Velo
     Je = np.ascontiguousarray(K.twist_jacobian(e).transpose(1, 2, 0))
     JeO = _platform_screws(geo, Je)
     H = np.einsum("ikn,ijn->kjn", L, JeO)
-    Jd_inv = _check_actuator(H[_ACTUATED])  # J_d: rows of H for q1, q2, q3 (eqs. 21-22)
+    Jd_inv = _check_actuator(H[_ACTUATED], e)  # J_d: rows of H for q1, q2, q3 (eqs. 21-22)
     # partial screws (eqs. 26-28), internal body order: each limb body moves with the joints
     # before it in its limb; the platform with J_e
     Sb = S[:, _BODY_JOINT]  # the joint whose child is each limb body
