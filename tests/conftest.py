@@ -26,3 +26,9 @@ def robot(params) -> pru_upr.Robot:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20200423)
+
+
+@pytest.fixture(scope="session")
+def cl(robot):
+    """The paper set's closed-loop Pinocchio model (one per test session; nothing mutates it)."""
+    return robot.pinocchio

@@ -8,7 +8,6 @@ from pru_upr import description
 from pru_upr import kinematics as kin
 from pru_upr.collision import DESIGNED_CONTACTS, SelfCollision
 from pru_upr.errors import InputError, WorkspaceError
-from pru_upr.model import ClosedLoopModel
 from pru_upr.trajectory import paper_helix
 from tolerances import COLLISION_ANALYTIC_DISTANCE, COLLISION_SAME_DISTANCE, REF_ETA
 
@@ -19,11 +18,6 @@ LONG_STROKE3 = 0.1
 
 #: Half-length of a U-joint cross pin in the packaged mesh (m), paper scale.
 CROSS_PIN = 0.015
-
-
-@pytest.fixture(scope="module")
-def cl(params) -> ClosedLoopModel:
-    return ClosedLoopModel(params)
 
 
 @pytest.fixture(scope="module")

@@ -10,17 +10,12 @@ import pytest
 from pru_upr import kinematics as K
 from pru_upr import screw
 from pru_upr.errors import InputError
-from pru_upr.model import RANK_TOLERANCE, ClosedLoopModel
+from pru_upr.model import RANK_TOLERANCE
 from pru_upr.screw.reactions import WELD_NAMES, ScrewReactions, reactions
 from pru_upr.trajectory import paper_helix
 from tolerances import CONSTRAINT_JACOBIAN_MATCH, REACTION_AGREEMENT, REACTION_RESIDUAL
 
 EX = np.array([1.0, 0.0, 0.0])
-
-
-@pytest.fixture(scope="module")
-def cl(params) -> ClosedLoopModel:
-    return ClosedLoopModel(params)
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ import pytest
 
 from pru_upr import kinematics as kin
 from pru_upr.errors import InputError, WorkspaceError
-from pru_upr.model import ClosedLoopModel, eta_dot_from_twist, eta_from_platform
+from pru_upr.model import eta_dot_from_twist, eta_from_platform
 from pru_upr.trajectory import paper_helix
 from tolerances import (
     REF_ETA,
@@ -26,11 +26,6 @@ from tolerances import (
     SIM_STATIC_HOLD_POSITION,
     SIM_STATIC_HOLD_VELOCITY,
 )
-
-
-@pytest.fixture(scope="module")
-def cl(params) -> ClosedLoopModel:
-    return ClosedLoopModel(params)
 
 
 def helix_forces(cl):
