@@ -537,15 +537,6 @@ def joint_motion(
     return JointMotion(_out(qt, single), _out(vt, single), _out(at, single))
 
 
-def actuator_motion(
-    geometry: Geometry, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike
-) -> JointMotion:
-    """Actuator positions, velocities and accelerations (N, 3) from a platform motion."""
-    m = joint_motion(geometry, eta, eta_dot, eta_ddot)
-    idx = list(ACTUATED_INDICES)
-    return JointMotion(m.q[..., idx], m.v[..., idx], m.a[..., idx])
-
-
 # --------------------------------------------------------------------------------------------
 # The platform twist (conventions, section 1; replaces the paper's eq. 11)
 # --------------------------------------------------------------------------------------------
