@@ -275,9 +275,12 @@ def test_map_masks_instead_of_raising(params):
     j = int(np.argmin(np.abs(beta - beta_s)))
     assert m.mask[10, j] and m.reason[10, j].startswith("singular (") and m.reachable[10, j]
     assert m.omega_t.mask[10, j] and m.omega_r.mask[10, j]
-    others = np.ones_like(m.mask)
-    others[10, j] = False
-    assert not m.mask[others].any()
+    # masked exactly where the solvers refuse: cond(J_d) above the limit, or the other assembly mode
+    rep = kin.check(params.geometry, mm._grid(z, SMALL, beta), params.limits)
+    refused = (np.asarray(rep.singular) | ~rep.on_paper_mode).reshape(m.mask.shape)
+    assert np.array_equal(m.mask, refused) and m.reachable.all()
+    assert set(m.reason[m.mask]) == {"singular (actuator)", "assembly mode"}
+    assert m.mask[10, j + 1 :].all() and not m.mask[10, : j - 1].any()  # beyond beta_s at alpha = 0
 
     # z = 0.22: the links cannot reach for large |alpha|; far above: nothing is reachable
     high = mm.dme_map(params, 0.22, SMALL, SMALL)
@@ -365,7 +368,7 @@ def test_csv_and_png_are_written(small_maps, tmp_path):
     assert float(first["z"]) == 0.10 and float(first["alpha_deg"]) == -40 and float(first["beta_deg"]) == -40
     m = small_maps[1]
     masked = [r for r in rows if r["reason"]]
-    assert len(masked) == int(m.mask.sum()) > 0
+    assert len(masked) == sum(int(x.mask.sum()) for x in small_maps) and m.mask.sum() > 0
     assert all(r["omega_t"] == "" and r["omega_r"] == "" for r in masked)
     valid = [r for r in rows if not r["reason"]]
     vals = np.array([float(r["omega_t"]) for r in valid])

@@ -536,11 +536,15 @@ def test_errors(params, reference_state):
         screw.inverse_dynamics(params, [0.3, 0.0, 0.0], ed, edd)  # link 1 cannot reach
     # J_d loses rank: the check raises with the sample index
     bad = np.zeros((3, 3, 2))
-    bad[:, :, 0] = np.eye(3)
+    bad[:, :, 0] = -np.eye(3)  # det -1: the paper's assembly mode
     bad[:, :, 1] = [[1, 0, 0], [0, 1, 0], [1, 1, 0]]
     with pytest.raises(SingularityError) as info:
-        S._check_actuator(bad, np.array([[0.13, 0.0, 0.0], [0.13, 0.1, 0.0]]))
+        S._check_actuator(bad, np.array([[0.13, 0.0, 0.0], [0.13, 0.1, 0.0]]), params)
     assert info.value.index == 1 and info.value.kind == "actuator"
+    bad[:, :, 1] = np.eye(3)  # det +1: the other assembly mode, however well conditioned
+    with pytest.raises(SingularityError) as info:
+        S._check_actuator(bad, np.array([[0.13, 0.0, 0.0], [0.13, 0.1, 0.0]]), params)
+    assert info.value.index == 1 and info.value.kind == "crossing"
 
 
 def test_public_names_exist():

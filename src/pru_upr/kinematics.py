@@ -16,6 +16,7 @@ conventions instead (the orientation is ``R = Rx(-alpha) Ry(beta)``).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
@@ -25,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import _jets as J
 from pru_upr.errors import ConvergenceError, InputError, SingularityError, WorkspaceError
-from pru_upr.parameters import Geometry, Limits
+from pru_upr.parameters import ACTUATOR_CONDITION_LIMIT, Geometry, Limits
 
 Array = NDArray[np.float64]
 #: One workspace condition over a batch: ``(bad_mask, condition, limb, values, limit, description)``.
@@ -51,8 +52,14 @@ ACTUATED_INDICES: tuple[int, int, int] = (0, 4, 10)
 #: Limb (1, 2, 3) of each tree joint.
 JOINT_LIMB: tuple[int, ...] = (1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3)
 
-#: Condition number of J_d or of the wrench matrix beyond which a pose is called singular.
+#: Condition number (2-norm) of the 6x6 wrench matrix beyond which a pose is called a parallel
+#: singularity. J_d has its own limit, :attr:`pru_upr.Limits.actuator_condition`, in the
+#: Frobenius norm (:func:`actuator_condition`).
 SINGULAR_CONDITION = 1e8
+
+#: dtype kinds accepted as numbers: signed and unsigned integers, floats. Booleans, complex
+#: numbers, strings and objects are refused rather than converted.
+_NUMERIC_KINDS = frozenset("iuf")
 
 
 def as_batch(x: ArrayLike, name: str, width: int = 3) -> tuple[Array, bool]:
@@ -62,15 +69,13 @@ def as_batch(x: ArrayLike, name: str, width: int = 3) -> tuple[Array, bool]:
     writes to it); anything else is copied.
 
     Raises:
-        InputError: Wrong shape, empty, or non-finite entries.
+        InputError: Wrong shape, empty, non-finite entries, or entries that are not real
+            numbers (booleans, complex numbers, strings, objects).
     """
     if isinstance(x, np.ndarray) and x.dtype == np.float64 and not x.flags.writeable:
         a = x
     else:
-        try:
-            a = np.array(x, dtype=np.float64, copy=True)
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"{name} must be numeric, got {x!r}", name=name) from exc
+        a = real_array(x, name)
         a.setflags(write=False)
     single = a.ndim == 1
     if single:
@@ -86,6 +91,56 @@ def as_batch(x: ArrayLike, name: str, width: int = 3) -> tuple[Array, bool]:
         where = f"{name}[{j}]" if single else f"{name}[{i}, {j}]"
         raise InputError(f"{where} is {a[i, j]}; every entry must be finite", name=name, shape=a.shape)
     return a, single
+
+
+def real_array(x: ArrayLike, name: str) -> Array:
+    """A float64 copy of ``x``, refusing what numpy would silently convert.
+
+    Booleans (True would become 1.0), complex numbers (the imaginary part would be dropped),
+    strings and Python objects are refused; ints and floats of any width are converted.
+
+    Raises:
+        InputError: ``x`` holds anything but real numbers, or is ragged.
+    """
+    try:
+        raw = np.asarray(x)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be an array of real numbers, got {x!r:.80}", name=name) from exc
+    if raw.dtype.kind not in _NUMERIC_KINDS:
+        what = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "bytes", "O": "Python objects"}
+        kind = what.get(raw.dtype.kind, f"dtype {raw.dtype}")
+        raise InputError(
+            f"{name} must hold real numbers (int or float), got {kind}: {x!r:.80}",
+            name=name,
+            shape=tuple(raw.shape),
+        )
+    return np.array(raw, dtype=np.float64, copy=True)
+
+
+def require_finite(result: Array, what: str, inputs: dict[str, Array]) -> None:
+    """Raise InputError when a computed (N, ...) result has a non-finite entry.
+
+    Finite inputs can still overflow (rates of 1e200 rad/s); the error names the first such
+    sample and the largest magnitude of each input there.
+
+    Args:
+        result: (N, ...) values computed from the inputs.
+        what: What the result is ("actuator forces").
+        inputs: The (N, k) inputs by name, for the message.
+    """
+    bad = ~np.isfinite(result.reshape(result.shape[0], -1)).all(axis=1)
+    if not bad.any():
+        return
+    i = int(np.argmax(bad))
+    sizes = ", ".join(
+        f"max |{k}| = {float(np.max(np.abs(v[i if v.shape[0] > 1 else 0]))):.3g}" for k, v in inputs.items()
+    )
+    raise InputError(
+        f"sample {i}: the {what} are not finite in float64 ({sizes}); the motion is too fast or the "
+        "load too large to compute",
+        name=next(iter(inputs)),
+        shape=tuple(result.shape),
+    )
 
 
 def _out(a: Array, single: bool) -> Array:
@@ -625,6 +680,33 @@ def wrench_matrix(geometry: Geometry, eta: ArrayLike) -> Array:
     return _out(np.stack(rows, axis=1), single)
 
 
+def inverse_and_condition(Jd: Array) -> tuple[Array, Array, Array]:
+    """Inverse, determinant and condition number of 3x3 matrices (N, 3, 3), by the adjugate.
+
+    The condition number is the Frobenius one, ``|J|_F |J^-1|_F``: the one definition both
+    solvers (numpy and compiled) use to call J_d singular (:attr:`pru_upr.Limits.actuator_condition`).
+    It needs no SVD, so the compiled kernel computes the same number; for 3x3 matrices it lies
+    between the 2-norm condition number and 3 times it.
+
+    Returns:
+        ``(inv (N, 3, 3), det (N,), cond (N,))``; where det = 0 the inverse is inf or NaN and
+        the condition number inf or NaN (both count as singular).
+    """
+    r0, r1, r2 = Jd[:, 0], Jd[:, 1], Jd[:, 2]
+    C = np.stack([np.cross(r1, r2), np.cross(r2, r0), np.cross(r0, r1)], axis=-1)  # columns of adj(J)
+    det = np.einsum("ni,ni->n", r0, C[:, :, 0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = C / det[:, None, None]
+        cond = np.sqrt(np.einsum("nij,nij->n", Jd, Jd) * np.einsum("nij,nij->n", inv, inv))
+    return inv, det, cond
+
+
+def actuator_condition(Jd: Array) -> Array:
+    """Frobenius condition number ``|J_d|_F |J_d^-1|_F`` (N,) of J_d (N, 3, 3); inf where singular."""
+    c = inverse_and_condition(Jd)[2]
+    return np.where(np.isnan(c), np.inf, c)
+
+
 @dataclass(frozen=True)
 class PoseReport:
     """What :meth:`pru_upr.Robot.check` says of one pose or a batch.
@@ -633,13 +715,16 @@ class PoseReport:
         reachable: (N,) bool, every workspace condition holds.
         reason: (N,) str, the first failed condition ("" when reachable).
         q: (N, 3) actuated coordinates (NaN where unreachable).
-        actuator_condition: (N,) condition number of J_d (inf where unreachable).
-        parallel_condition: (N,) condition number of the 6x6 wrench matrix.
-        singular: (N,) bool, either condition number above ``limit``.
-        limit: The condition number taken as singular.
+        actuator_condition: (N,) Frobenius condition number of J_d (:func:`actuator_condition`;
+            inf where unreachable).
+        parallel_condition: (N,) 2-norm condition number of the 6x6 wrench matrix.
+        singular: (N,) bool, cond(J_d) above ``limit`` or the wrench matrix's above
+            ``parallel_limit``.
+        limit: The J_d condition number taken as singular (:attr:`pru_upr.Limits.actuator_condition`).
         assembly_mode: (N,) sign of det J_d; ``paper_mode`` is the paper's (see
             :func:`assembly_mode`); NaN where unreachable.
         paper_mode: The sign of the paper's assembly mode for this geometry.
+        parallel_limit: The wrench-matrix condition number taken as singular.
     """
 
     reachable: NDArray[np.bool_]
@@ -651,36 +736,58 @@ class PoseReport:
     limit: float
     assembly_mode: Array
     paper_mode: float
+    parallel_limit: float = SINGULAR_CONDITION
+
+    @property
+    def on_paper_mode(self) -> NDArray[np.bool_]:
+        """(N,) bool: reachable and on the paper's assembly mode (the only one the solvers accept)."""
+        return np.asarray(self.reachable) & (np.asarray(self.assembly_mode) == self.paper_mode)
 
     @property
     def ok(self) -> bool:
-        """True when every pose is reachable and regular."""
-        return bool(np.all(self.reachable) and not np.any(self.singular))
+        """True when every pose is reachable, regular and on the paper's assembly mode."""
+        return bool(np.all(self.reachable) and not np.any(self.singular) and np.all(self.on_paper_mode))
 
     def __str__(self) -> str:
         if np.ndim(self.reachable) > 0:
             n = int(np.size(self.reachable))
+            other = int(np.sum(np.asarray(self.reachable) & ~self.on_paper_mode))
             return (
                 f"{n} poses: {int(np.sum(self.reachable))} reachable, {int(np.sum(self.singular))} singular "
-                f"(condition number above {self.limit:.0e})"
+                f"(cond(J_d) above {self.limit:.4g}), {other} not on the paper's assembly mode"
             )
         if not self.reachable:
             return f"unreachable: {self.reason}"
         q = ", ".join(f"{x:.6f}" for x in self.q)
         mode = "the paper's" if self.assembly_mode == self.paper_mode else "NOT the paper's"
         return (
-            f"reachable, q = ({q}) m; cond(J_d) = {self.actuator_condition:.4g}, "
+            f"reachable, q = ({q}) m; cond(J_d) = {self.actuator_condition:.4g} (limit {self.limit:.4g}), "
             f"cond(actuation + constraint wrenches) = {self.parallel_condition:.4g}"
-            f"{' (SINGULAR)' if self.singular else ''}; assembly mode: {mode}"
+            f"{' (SINGULAR)' if self.singular else ''}; assembly mode: {mode} (sign of det J_d "
+            f"{self.assembly_mode:+.0f}, the paper's {self.paper_mode:+.0f})"
         )
 
 
+def _condition_limit(limits: Limits | None, limit: float | None) -> float:
+    if limit is not None:
+        return float(limit)
+    return limits.actuator_condition if limits is not None else ACTUATOR_CONDITION_LIMIT
+
+
 def check(
-    geometry: Geometry, eta: ArrayLike, limits: Limits | None = None, limit: float = SINGULAR_CONDITION
+    geometry: Geometry, eta: ArrayLike, limits: Limits | None = None, limit: float | None = None
 ) -> PoseReport:
-    """Workspace and singularity report (never raises on an unreachable pose)."""
+    """Workspace and singularity report (never raises on an unreachable pose).
+
+    Args:
+        geometry: The robot's lengths.
+        eta: (3,) or (N, 3) poses.
+        limits: Limits to enforce (and whose ``actuator_condition`` is the J_d limit).
+        limit: J_d condition-number limit overriding ``limits.actuator_condition``.
+    """
     e, single = as_batch(eta, "eta")
     n = e.shape[0]
+    limit = _condition_limit(limits, limit)
     _, checks = workspace_violations(geometry, e, limits)
     reason = np.full(n, "", dtype=object)
     bad = np.zeros(n, dtype=bool)
@@ -696,11 +803,11 @@ def check(
     if ok.any():
         eo = e[ok]
         q[ok] = reach(geometry, eo, tree=False).q
-        Jd = actuator_jacobian(geometry, eo)
-        cj[ok] = np.linalg.cond(Jd)
-        mode[ok] = np.sign(np.linalg.det(Jd))
+        _, det, c = inverse_and_condition(actuator_jacobian(geometry, eo))
+        cj[ok] = np.where(np.isnan(c), np.inf, c)
+        mode[ok] = np.sign(det)
         cw[ok] = np.linalg.cond(wrench_matrix(geometry, eo))
-    singular = ok & ((cj > limit) | (cw > limit))
+    singular = ok & ((cj > limit) | (cw > SINGULAR_CONDITION))
     rep = PoseReport(
         reachable=ok if not single else ok[0],
         reason=reason if not single else reason[0],
@@ -715,30 +822,77 @@ def check(
     return rep
 
 
-def actuator_singularity(eta: Array, cond: Array, limit: float = SINGULAR_CONDITION) -> SingularityError | None:
-    """The error for the first sample whose J_d condition number (N,) exceeds ``limit``, or None.
+def actuator_singularity(
+    eta: Array,
+    cond: Array,
+    limit: float = ACTUATOR_CONDITION_LIMIT,
+    det: Array | None = None,
+    mode: float | None = None,
+) -> SingularityError | None:
+    """The error for the first refused sample of a batch, or None.
 
-    A NaN estimate (an exactly singular J_d, 0/0) counts as singular and is reported as infinite.
+    A sample is refused when its J_d condition number (N,) exceeds ``limit`` (a NaN estimate,
+    an exactly singular J_d, counts as infinite), or, when ``det`` (N,) and ``mode`` are given,
+    when the sign of det J_d is not ``mode`` (the sample is on the other assembly mode). When
+    the sample before it is accepted, det J_d changed sign between the two: the message says
+    that a trajectory through them crosses the actuator singularity, however coarse the
+    sampling.
     """
     bad = ~(cond <= limit)
+    wrong_mode = np.zeros_like(bad) if det is None or mode is None else (np.sign(det) != mode)
+    bad |= wrong_mode
     if not bad.any():
         return None
     i = int(np.argmax(bad))
+    where = f"sample {i} eta = {np.array2string(eta[i], precision=6)}"
     c = float(cond[i]) if np.isfinite(cond[i]) else float("inf")
+    if not (cond[i] <= limit):
+        return SingularityError(
+            f"{where}: J_d has condition number {c:.4g} > {limit:.4g} (limits.actuator_condition); "
+            "the actuators cannot hold the platform there",
+            kind="actuator",
+            condition_number=c,
+            limit=limit,
+            index=i,
+        )
+    assert det is not None and mode is not None  # wrong_mode is only set when both are given
+    crossing = i > 0 and not bad[i - 1]
+    text = (
+        f"; det J_d changes sign between samples {i - 1} and {i}: the motion crosses the actuator "
+        "singularity det J_d = 0"
+        if crossing
+        else ""
+    )
     return SingularityError(
-        f"sample {i} eta = {np.array2string(eta[i], precision=6)}: J_d has condition number "
-        f"{c:.3g} > {limit:.3g}; the actuators cannot hold the platform there",
-        kind="actuator",
+        f"{where} is not on the paper's assembly mode (sign of det J_d {np.sign(det[i]):+.0f}, the paper's "
+        f"{mode:+.0f}){text}; the package models only the paper's mode",
+        kind="crossing" if crossing else "assembly_mode",
         condition_number=c,
         limit=limit,
         index=i,
     )
 
 
-def require_regular(geometry: Geometry, eta: Array, limit: float = SINGULAR_CONDITION) -> Array:
-    """Return J_d (N, 3, 3), raising SingularityError at the first sample where it is singular."""
+def first_singularity(
+    geometry: Geometry, eta: Array, limit: float = ACTUATOR_CONDITION_LIMIT
+) -> SingularityError | None:
+    """The error for the first sample (N, 3) with cond(J_d) above ``limit`` or off the paper's mode, or None.
+
+    The poses must be reachable (see :func:`first_violation`).
+    """
+    _, det, cond = inverse_and_condition(actuator_jacobian(geometry, eta))
+    return actuator_singularity(eta, cond, limit, det, paper_assembly_mode(geometry))
+
+
+def require_regular(geometry: Geometry, eta: Array, limit: float = ACTUATOR_CONDITION_LIMIT) -> Array:
+    """Return J_d (N, 3, 3), raising SingularityError at the first refused sample.
+
+    Refused: cond(J_d) above ``limit``, or det J_d of the other assembly mode (see
+    :func:`actuator_singularity`).
+    """
     Jd = actuator_jacobian(geometry, eta)
-    err = actuator_singularity(eta, np.linalg.cond(Jd), limit)
+    _, det, cond = inverse_and_condition(Jd)
+    err = actuator_singularity(eta, cond, limit, det, paper_assembly_mode(geometry))
     if err is not None:
         raise err
     return Jd
@@ -758,6 +912,7 @@ def assembly_mode(geometry: Geometry, eta: ArrayLike) -> Array:
     return _out(np.sign(np.linalg.det(actuator_jacobian(geometry, e))), single)
 
 
+@functools.lru_cache(maxsize=64)
 def paper_assembly_mode(geometry: Geometry) -> float:
     """The sign of det J_d of the paper's assembly mode: that of the level pose at half height."""
     h = 0.5 * min(geometry.l1, geometry.l2)

@@ -162,7 +162,9 @@ class DmeMap:
         reachable: (K, L) True where the pose is inside the workspace and the actuator limits.
         reason: (K, L) str: "" where the index exists, else why not: a workspace condition of
             :func:`pru_upr.kinematics.check` (e.g. "reach (limb 1)", "actuator_limit (limb 2)"),
-            "singular (actuator)" (J_d), "singular (parallel)" (the wrench matrix), "singular
+            "singular (actuator)" (cond(J_d) above ``limits.actuator_condition``), "assembly
+            mode" (beyond det J_d = 0, on the other assembly mode), "singular (parallel)" (the
+            wrench matrix), "singular
             (solver)" (the inertia solver refused the pose), "degenerate" (J~_R or J~_T of
             rank 1) or "rank" (rank above 2).
         solver: Which solver supplied M_eta.
@@ -430,7 +432,9 @@ def _evaluate(params: Parameters, eta: Array, solver: str) -> dict[str, NDArray[
     actuator = np.asarray(rep.actuator_condition, dtype=float).reshape(n) > rep.limit
     reason[singular & actuator] = "singular (actuator)"
     reason[singular & ~actuator] = "singular (parallel)"
-    ok = reachable & ~singular
+    other_mode = reachable & ~singular & ~np.asarray(rep.on_paper_mode, dtype=bool).reshape(n)
+    reason[other_mode] = "assembly mode"  # beyond det J_d = 0: the solvers refuse it
+    ok = reachable & ~singular & ~other_mode
     nan: dict[str, NDArray[Any]] = {
         "omega_r": np.full(n, np.nan), "omega_t": np.full(n, np.nan),
         "axes_r": np.full((n, 3, 3), np.nan), "axes_t": np.full((n, 3, 3), np.nan),

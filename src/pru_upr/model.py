@@ -718,13 +718,20 @@ class ClosedLoopModel:
         self, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike, wrench: ArrayLike | None
     ) -> tuple[Array, Array, Array, Array, Array, Array, bool]:
         e, single = kin.as_batch(eta, "eta")
-        q, v, a = self._pinocchio_motion(e, eta_dot, eta_ddot, limits=True)
+        with np.errstate(over="ignore", invalid="ignore"):
+            q, v, a = self._pinocchio_motion(e, eta_dot, eta_ddot, limits=True)
         w = self._wrench(wrench, e.shape[0])
         G = self._to_pinocchio_rows(kin.tree_jacobian(self.geometry, e))
-        Jd = kin.require_regular(self.geometry, e)
-        f = self._tree_forces(q, v, a, w)
-        gen = np.einsum("nij,ni->nj", G, f)  # G^T f
-        tau = np.linalg.solve(np.swapaxes(Jd, 1, 2), gen[..., None])[..., 0]
+        Jd = kin.require_regular(self.geometry, e, self.params.limits.actuator_condition)
+        with np.errstate(over="ignore", invalid="ignore"):
+            f = self._tree_forces(q, v, a, w)
+            gen = np.einsum("nij,ni->nj", G, f)  # G^T f
+            tau = np.linalg.solve(np.swapaxes(Jd, 1, 2), gen[..., None])[..., 0]
+        if not np.isfinite(tau).all():
+            inputs = {"eta_dot": kin.as_batch(eta_dot, "eta_dot")[0], "eta_ddot": kin.as_batch(eta_ddot, "eta_ddot")[0]}
+            if w is not None:
+                inputs["wrench"] = w
+            kin.require_finite(tau, "actuator forces", inputs)
         return tau, f, q, v, a, G, single
 
     def _to_pinocchio_rows(self, G: Array) -> Array:

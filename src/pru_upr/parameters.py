@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -46,7 +47,17 @@ PASSIVE_JOINT_NAMES: tuple[str, ...] = (
 )
 
 
+#: Default largest condition number of J_d (Frobenius norm, :func:`pru_upr.kinematics.actuator_condition`).
+#: Measured on the paper set (``bench/accuracy.py`` prints both figures): the paper helix (eq. 48)
+#: reaches at most 42.8; poses 1e-3 rad in beta from det J_d = 0 (z from 0.06 to 0.24 m, alpha
+#: within +-40 deg) have at least 5,600 (5,600 to 89,000). 500 is the round number nearest their
+#: geometric mean (490): about 11x of margin on each side.
+ACTUATOR_CONDITION_LIMIT: float = 500.0
+
+
 def _finite(name: str, value: float) -> float:
+    if isinstance(value, bool) or type(value).__name__ == "bool_":
+        raise ParameterError(f"{name} must be a number, got the boolean {value!r}", field=name, value=value)
     try:
         x = float(value)
     except (TypeError, ValueError) as exc:
@@ -197,13 +208,27 @@ class Limits:
         actuator_upper: Upper limits of (q1, q2, q3) in m.
         passive: Optional limits (rad) of passive joints, by joint name (see
             :data:`PASSIVE_JOINT_NAMES`); joints not listed are free.
+        actuator_condition: Largest condition number of J_d accepted, in the Frobenius norm
+            (:func:`pru_upr.kinematics.actuator_condition`); a pose above it is refused as
+            singular by both solvers, the kinematics commands and ``check_trajectory``. The
+            default :data:`ACTUATOR_CONDITION_LIMIT` refuses every pose 1e-3 rad from
+            det J_d = 0 and accepts the whole paper helix (see there for the measured numbers).
     """
 
     actuator_lower: tuple[float, float, float] = (0.03, 0.03, 0.03)
     actuator_upper: tuple[float, float, float] = (0.45, 0.45, 0.45)
     passive: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    actuator_condition: float = ACTUATOR_CONDITION_LIMIT
 
     def __post_init__(self) -> None:
+        cmax = _finite("limits.actuator_condition", self.actuator_condition)
+        if not cmax > 1.0:
+            raise ParameterError(
+                f"limits.actuator_condition must be > 1 (a condition number is at least 1), got {cmax}",
+                field="limits.actuator_condition",
+                value=cmax,
+            )
+        object.__setattr__(self, "actuator_condition", cmax)
         lo = _vector3("limits.actuator_lower", self.actuator_lower)
         hi = _vector3("limits.actuator_upper", self.actuator_upper)
         object.__setattr__(self, "actuator_lower", lo)
@@ -232,7 +257,7 @@ class Limits:
                     value=name,
                 )
             try:
-                a, b = (float(x) for x in bounds)
+                a, b = (_finite(f"limits.passive.{name}", x) for x in bounds)
             except (TypeError, ValueError) as exc:
                 raise ParameterError(
                     f"limits.passive.{name} must be [lower, upper] in rad, got {bounds!r}",
@@ -285,7 +310,18 @@ class Parameters:
     # File I/O --------------------------------------------------------------------------------
     @classmethod
     def from_toml(cls, path: str | Path) -> Parameters:
-        """Read a parameter set from a TOML file (see ``paper.toml`` for the layout)."""
+        """Read a parameter set from a TOML file (see ``paper.toml`` for the layout).
+
+        Raises:
+            ParameterError: ``path`` is not a path, or as :func:`load`.
+        """
+        if not isinstance(path, str | os.PathLike):
+            raise ParameterError(
+                f"from_toml takes the path of a TOML file (str or pathlib.Path), "
+                f"got {type(path).__name__} {path!r:.60}",
+                field="",
+                value=path,
+            )
         return load(path)
 
     def to_toml(self, path: str | Path) -> None:
@@ -300,12 +336,15 @@ class Parameters:
             "gravity": list(self.gravity),
             "geometry": {f.name: getattr(g, f.name) for f in dataclasses.fields(g)},
             "bodies": {
-                name: {"mass": b.mass, "com": list(b.com), "moments": list(b.moments)}
+                name: {"massless": True}
+                if b.is_massless and b.com == (0.0, 0.0, 0.0)
+                else {"mass": b.mass, "com": list(b.com), "moments": list(b.moments)}
                 for name, b in self.bodies.items()
             },
             "limits": {
                 "actuator_lower": list(self.limits.actuator_lower),
                 "actuator_upper": list(self.limits.actuator_upper),
+                "actuator_condition": self.limits.actuator_condition,
                 "passive": {k: list(v) for k, v in self.limits.passive.items()},
             },
         }
@@ -368,23 +407,7 @@ def _from_dict(data: Mapping[str, Any], source: str) -> Parameters:
         raise ParameterError(f"{source}: [bodies] must be a table", field="bodies")
     bodies: dict[str, BodyInertia] = {}
     for name in BODY_NAMES:
-        rec = bodies_in.get(name)
-        if rec is None:
-            raise ParameterError(f"{source}: [bodies.{name}] is missing", field=f"bodies.{name}")
-        if not isinstance(rec, Mapping) or "mass" not in rec:
-            raise ParameterError(f"{source}: [bodies.{name}] needs at least 'mass'", field=f"bodies.{name}.mass")
-        bad = [k for k in rec if k not in ("mass", "com", "moments")]
-        if bad:
-            raise ParameterError(
-                f"{source}: [bodies.{name}] has unknown keys {bad}; known: mass, com, moments",
-                field=f"bodies.{name}.{bad[0]}",
-            )
-        bodies[name] = BodyInertia(
-            mass=rec["mass"],
-            com=rec.get("com", (0.0, 0.0, 0.0)),
-            moments=rec.get("moments", (0.0, 0.0, 0.0)),
-            name=name,
-        )
+        bodies[name] = _body_from_dict(bodies_in.get(name), name, source)
     extra_bodies = [k for k in bodies_in if k not in BODY_NAMES]
     if extra_bodies:
         raise ParameterError(
@@ -395,18 +418,77 @@ def _from_dict(data: Mapping[str, Any], source: str) -> Parameters:
     if not isinstance(lim, Mapping):
         raise ParameterError(f"{source}: [limits] must be a table", field="limits")
     default = Limits()
+    bad_lim = [k for k in lim if k not in ("actuator_lower", "actuator_upper", "actuator_condition", "passive")]
+    if bad_lim:
+        raise ParameterError(
+            f"{source}: [limits] has unknown keys {bad_lim}; known: actuator_lower, actuator_upper, "
+            "actuator_condition, passive",
+            field=f"limits.{bad_lim[0]}",
+        )
     limits = Limits(
         actuator_lower=lim.get("actuator_lower", default.actuator_lower),
         actuator_upper=lim.get("actuator_upper", default.actuator_upper),
         passive=lim.get("passive", {}),
+        actuator_condition=lim.get("actuator_condition", default.actuator_condition),
     )
     return Parameters(
         geometry=geometry,
         bodies=Bodies(**bodies),
         gravity=data.get("gravity", (0.0, 0.0, -9.81)),
         limits=limits,
-        name=str(data.get("name", "custom")),
+        name=_name(data.get("name", "custom"), source),
     )
+
+
+def _name(value: Any, source: str) -> str:
+    if not isinstance(value, str):
+        raise ParameterError(f"{source}: name must be a string, got {value!r}", field="name", value=value)
+    return value
+
+
+_INERTIA_KEYS = ("mass", "com", "moments")
+
+
+def _body_from_dict(rec: Any, name: str, source: str) -> BodyInertia:
+    """One ``[bodies.NAME]`` table: mass, com and moments, or ``massless = true`` alone.
+
+    Leaving out a field is an error (a body without ``moments`` would silently become a point
+    mass); a body without inertia says so with ``massless = true``.
+    """
+    if rec is None:
+        raise ParameterError(f"{source}: [bodies.{name}] is missing", field=f"bodies.{name}")
+    if not isinstance(rec, Mapping):
+        raise ParameterError(f"{source}: [bodies.{name}] must be a table", field=f"bodies.{name}")
+    bad = [k for k in rec if k not in (*_INERTIA_KEYS, "massless")]
+    if bad:
+        raise ParameterError(
+            f"{source}: [bodies.{name}] has unknown keys {bad}; known: mass, com, moments, massless",
+            field=f"bodies.{name}.{bad[0]}",
+        )
+    if "massless" in rec:
+        flag = rec["massless"]
+        if not isinstance(flag, bool):
+            raise ParameterError(
+                f"{source}: bodies.{name}.massless must be true or false, got {flag!r}",
+                field=f"bodies.{name}.massless",
+                value=flag,
+            )
+        given = [k for k in _INERTIA_KEYS if k in rec]
+        if flag and given:
+            raise ParameterError(
+                f"{source}: [bodies.{name}] says massless = true but also gives {given}; give one or the other",
+                field=f"bodies.{name}.{given[0]}",
+            )
+        if flag:
+            return BodyInertia(mass=0.0, name=name)
+    missing = [k for k in _INERTIA_KEYS if k not in rec]
+    if missing:
+        raise ParameterError(
+            f"{source}: [bodies.{name}] is missing {missing}; give mass, com and moments, or write "
+            "massless = true for a body without inertia",
+            field=f"bodies.{name}.{missing[0]}",
+        )
+    return BodyInertia(mass=rec["mass"], com=rec["com"], moments=rec["moments"], name=name)
 
 
 def load(path: Any) -> Parameters:
@@ -431,6 +513,8 @@ def load(path: Any) -> Parameters:
 
 
 def _toml_value(x: Any) -> str:
+    if isinstance(x, bool):
+        return "true" if x else "false"
     if isinstance(x, str):
         return '"' + x.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(x, list | tuple):
@@ -455,6 +539,7 @@ def dumps(p: Parameters) -> str:
     lines += ["", "[limits]"]
     lines.append(f"actuator_lower = {_toml_value(d['limits']['actuator_lower'])}")
     lines.append(f"actuator_upper = {_toml_value(d['limits']['actuator_upper'])}")
+    lines.append(f"actuator_condition = {_toml_value(d['limits']['actuator_condition'])}")
     lines += ["", "[limits.passive]"]
     lines += [f"{k} = {_toml_value(v)}" for k, v in d["limits"]["passive"].items()]
     return "\n".join(lines) + "\n"

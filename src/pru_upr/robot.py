@@ -113,10 +113,24 @@ class Robot:
         return kin.check(self.geometry, eta, self.params.limits)
 
     def check_trajectory(self, trajectory: Trajectory) -> None:
-        """Raise :class:`~pru_upr.errors.WorkspaceError` at the first sample out of the workspace."""
-        err = kin.first_violation(self.geometry, np.asarray(trajectory.eta), self.params.limits)
+        """Raise at the first sample the solvers would refuse, naming it.
+
+        Raises:
+            WorkspaceError: A sample is out of the workspace or outside the limits.
+            SingularityError: A sample has cond(J_d) above ``limits.actuator_condition``
+                (``kind="actuator"``), or is not on the paper's assembly mode: det J_d changed
+                sign since the previous sample (``kind="crossing"``), or the motion starts on
+                the other mode (``kind="assembly_mode"``). Comparing every sample's mode with
+                the paper's catches a crossing however coarse the sampling, including a jump
+                over the singular surface and back.
+        """
+        eta = np.asarray(trajectory.eta)
+        err = kin.first_violation(self.geometry, eta, self.params.limits)
         if err is not None:
             raise err
+        sing = kin.first_singularity(self.geometry, eta, self.params.limits.actuator_condition)
+        if sing is not None:
+            raise sing
 
     # Description and models -------------------------------------------------------------------
     @cached_property

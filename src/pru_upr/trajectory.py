@@ -187,10 +187,14 @@ MAX_SAMPLES = 10_000_000
 
 
 def _float_array(x: ArrayLike, name: str) -> Array:
+    """A float64 copy of x; booleans, complex numbers, strings and objects are refused."""
     try:
-        return np.array(x, dtype=np.float64, copy=True)
+        raw = np.asarray(x)
     except (TypeError, ValueError) as exc:
         raise TrajectoryError(f"{name} must be numeric with a regular shape, got {x!r:.80}") from exc
+    if raw.dtype.kind not in "iuf":
+        raise TrajectoryError(f"{name} must hold real numbers (int or float), got dtype {raw.dtype}: {x!r:.80}")
+    return np.array(raw, dtype=np.float64, copy=True)
 
 
 def _times(t: ArrayLike | None, duration: float, samples: int) -> Array:

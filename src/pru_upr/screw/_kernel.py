@@ -38,7 +38,8 @@ was most of the time of a kernel this small.
 Argument names shared by the compiled functions: ``eta`` (N, 3) poses (z, alpha, beta);
 ``ed``, ``edd`` (N, 3) or (1, 3) rates and accelerations (one row is broadcast); ``wr`` (N, 6)
 or (1, 6) loads (f; m) at o' in the fixed frame, read when ``has_wrench``; ``k``
-(N_CONSTANTS,) the constants l1 l2 a1 a2 a3 b3 H, gravity (3), condition-number limit;
+(N_CONSTANTS,) the constants l1 l2 a1 a2 a3 b3 H, gravity (3), condition-number limit, the
+sign of det J_d on the paper's assembly mode;
 ``mass``, ``com``, ``moments`` (7,), (7, 3), (7, 3) the inertia table in the internal body
 order; ``nb`` the number of bodies that carry inertia (6 when piston_3 is massless); ``lo``,
 ``hi`` (12,) limits of the tree joints, the actuated ones and any passive ones (-inf / inf
@@ -82,7 +83,7 @@ Array = NDArray[np.float64]
 
 #: Flag bits returned per sample.
 WORKSPACE = 1  # a workspace margin within its band of zero (or beyond)
-SINGULAR = 2  # cond(J_d) above (1 - CONDITION_BAND) times the limit
+SINGULAR = 2  # cond(J_d) above (1 - CONDITION_BAND) times the limit, or det J_d off the paper's sign
 NONFINITE = 4  # the result is not finite
 #: Workspace margins (m^2 for the radicands, m or rad for the others) up to this are left to numpy.
 WORKSPACE_BAND = 1e-12
@@ -92,8 +93,8 @@ CONDITION_BAND = 1e-4
 THREAD_MIN = 256
 
 #: Layout of the constants vector ``k``.
-L1, L2, A1, A2, A3, B3, H_TOOL, GX, GY, GZ, LIMIT = range(11)
-N_CONSTANTS = 11
+L1, L2, A1, A2, A3, B3, H_TOOL, GX, GY, GZ, LIMIT, MODE = range(12)
+N_CONSTANTS = 12
 # rows of ``geo``
 _B1, _B2, _B3, _A1, _A2, _A3, _P, _U, _V, _W, _D1, _D2, _D3 = range(13)
 _GEO_ROWS = 13
@@ -306,8 +307,8 @@ def _velocity_level(eta, s, k, lo, hi, has_passive, geo, S, L, JeO, H, Jd_inv, P
         Jd_inv[a, 2] = C2[a] / det
         fro_m += r0[a] * r0[a] + rr1[a] * rr1[a] + rr2[a] * rr2[a]
         fro_i += Jd_inv[a, 0] ** 2 + Jd_inv[a, 1] ** 2 + Jd_inv[a, 2] ** 2
-    cond = math.sqrt(fro_m * fro_i)
-    if not (cond <= k[LIMIT] * (1.0 - CONDITION_BAND)):
+    cond = math.sqrt(fro_m * fro_i)  # the Frobenius one of pru_upr.kinematics.inverse_and_condition
+    if not (cond <= k[LIMIT] * (1.0 - CONDITION_BAND)) or not (det * k[MODE] > 0.0):
         return SINGULAR, cond, ca, sa, ta
 
     # partial screws per unit eta_dot (eqs. 26-28): each limb body moves with the joints
@@ -645,7 +646,8 @@ def tau_batch(
         eta_dot: (N, 3) or (1, 3) rates (one row is broadcast).
         eta_ddot: (N, 3) or (1, 3) accelerations.
         wrench: (N, 6) or (1, 6) loads (f; m) at o', fixed frame (N, N m), or None.
-        constants: (N_CONSTANTS,) l1 l2 a1 a2 a3 b3 H (m), gravity (m/s^2), condition limit.
+        constants: (N_CONSTANTS,) l1 l2 a1 a2 a3 b3 H (m), gravity (m/s^2), condition limit,
+            the paper's sign of det J_d.
         mass: (7,) masses (kg), internal body order.
         com: (7, 3) centroids in the body frames (m).
         moments: (7, 3) principal moments about the centroids (kg m^2).

@@ -99,8 +99,9 @@ logger = logging.getLogger(__name__)
 #: Bodies that carry inertia, in the order of every (N, 7, ...) body array of this module.
 BODIES: tuple[str, ...] = BODY_NAMES
 
-#: Frobenius condition number of J_d beyond which a pose is called singular.
-ACTUATOR_CONDITION_LIMIT: float = K.SINGULAR_CONDITION
+#: Default Frobenius condition number of J_d beyond which a pose is refused as singular; the
+#: limit used is ``params.limits.actuator_condition`` (:attr:`pru_upr.Limits.actuator_condition`).
+ACTUATOR_CONDITION_LIMIT: float = K.ACTUATOR_CONDITION_LIMIT
 #: Backends of :func:`inverse_dynamics` and :func:`reduced_inertia` (module docstring).
 BACKENDS: tuple[str, ...] = ("auto", "compiled", "numpy")
 
@@ -377,21 +378,25 @@ def _inertia_times(Rb: Array, moments: Array, x: Array) -> Array:
     return np.einsum("ijbn,j...bn->i...bn", Rb, local)
 
 
-def _inverse3(M: Array) -> tuple[Array, Array]:
-    """Inverse (3, 3, N) of 3x3 matrices (3, 3, N) by the adjugate, and Frobenius condition numbers."""
-    rows = M.transpose(1, 0, 2)  # (components, row, N)
-    C = cross(rows[:, [1, 2, 0]], rows[:, [2, 0, 1]], axis=0)  # C[:, i] = r_{i+1} x r_{i+2}
-    det = np.einsum("in,in->n", rows[:, 0], C[:, 0])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = C / det
-        cond = np.sqrt(np.einsum("ijn,ijn->n", M, M) * np.einsum("ijn,ijn->n", inv, inv))
-    return inv, cond
+def _inverse3(M: Array) -> tuple[Array, Array, Array]:
+    """Inverse (3, 3, N), determinant (N,) and Frobenius condition number (N,) of (3, 3, N) matrices.
+
+    :func:`pru_upr.kinematics.inverse_and_condition` on the samples-last layout: the one
+    definition of cond(J_d) both solvers use.
+    """
+    inv, det, cond = K.inverse_and_condition(M.transpose(2, 0, 1))
+    return inv.transpose(1, 2, 0), det, cond
 
 
-def _check_actuator(Jd: Array, eta: Array) -> Array:
-    """J_d^-1 (3, 3, N), raising SingularityError at the first sample where J_d is singular."""
-    inv, cond = _inverse3(Jd)
-    err = K.actuator_singularity(eta, cond, ACTUATOR_CONDITION_LIMIT)
+def _check_actuator(Jd: Array, eta: Array, params: Parameters) -> Array:
+    """J_d^-1 (3, 3, N), raising SingularityError at the first refused sample.
+
+    Refused: cond(J_d) above ``params.limits.actuator_condition``, or a sample off the paper's
+    assembly mode (:func:`pru_upr.kinematics.actuator_singularity`).
+    """
+    inv, det, cond = _inverse3(Jd)
+    mode = K.paper_assembly_mode(params.geometry)
+    err = K.actuator_singularity(eta, cond, params.limits.actuator_condition, det, mode)
     if err is not None:
         raise err
     return inv
@@ -418,7 +423,7 @@ def _velocity_level(params: Parameters, e: Array, enforce_limits: bool) -> _Velo
     Je = np.ascontiguousarray(K.twist_jacobian(e).transpose(1, 2, 0))
     JeO = _platform_screws(geo, Je)
     H = np.einsum("ikn,ijn->kjn", L, JeO)
-    Jd_inv = _check_actuator(H[_ACTUATED], e)  # J_d: rows of H for q1, q2, q3 (eqs. 21-22)
+    Jd_inv = _check_actuator(H[_ACTUATED], e, params)  # J_d: rows of H for q1, q2, q3 (eqs. 21-22)
     # partial screws (eqs. 26-28), internal body order: each limb body moves with the joints
     # before it in its limb; the platform with J_e
     Sb = S[:, _BODY_JOINT]  # the joint whose child is each limb body
@@ -462,11 +467,17 @@ def _kernel_for(backend: str) -> ModuleType | None:
     return kernel
 
 
+def _kernel_constants(params: Parameters) -> Array:
+    """The kernel's constants vector (read-only, cached): see :func:`_kernel_constants_of`."""
+    return _kernel_constants_of(params.geometry, params.gravity, params.limits.actuator_condition)
+
+
 @functools.lru_cache(maxsize=64)
-def _kernel_constants(geometry: Geometry, gravity: tuple[float, float, float]) -> Array:
-    """The kernel's constants vector: l1 l2 a1 a2 a3 b3 H, gravity, condition limit (read-only)."""
+def _kernel_constants_of(geometry: Geometry, gravity: tuple[float, float, float], limit: float) -> Array:
+    """l1 l2 a1 a2 a3 b3 H, gravity, the cond(J_d) limit and the paper's sign of det J_d (read-only)."""
     g = geometry
-    k = np.array([g.l1, g.l2, g.a1, g.a2, g.a3, g.b3, g.H, *gravity, ACTUATOR_CONDITION_LIMIT], dtype=np.float64)
+    mode = K.paper_assembly_mode(g)
+    k = np.array([g.l1, g.l2, g.a1, g.a2, g.a3, g.b3, g.H, *gravity, limit, mode], dtype=np.float64)
     k.setflags(write=False)
     return k
 
@@ -520,7 +531,7 @@ def _compiled_tau(
             return None  # the numpy path raises it, after the checks that come first there
     mass, com, moments, nb = _inertia_table(params)
     lo, hi, has_passive = _kernel_limits(params.limits if enforce_limits else None)
-    k = _kernel_constants(params.geometry, params.gravity)
+    k = _kernel_constants(params)
     tau, flags = kernel.tau_batch(e, ed, edd, wr, k, mass, com, moments, nb, lo, hi, has_passive)
     if flags.any():
         logger.debug("compiled screw backend flagged %d of %d samples; numpy decides", np.count_nonzero(flags), n)
@@ -642,6 +653,28 @@ def _solve(
     return out, single
 
 
+def _finite_solve(
+    params: Parameters,
+    eta: ArrayLike,
+    eta_dot: ArrayLike,
+    eta_ddot: ArrayLike,
+    wrench: ArrayLike | None,
+    full: bool,
+    enforce_limits: bool,
+) -> tuple[dict[str, Array], bool]:
+    """:func:`_solve`, raising InputError instead of returning forces that overflowed."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        out, single = _solve(params, eta, eta_dot, eta_ddot, wrench, full, enforce_limits)
+    tau = out["tau"].T
+    if not np.isfinite(tau).all():
+        inputs = {"eta_dot": np.atleast_2d(np.asarray(eta_dot, float)),
+                  "eta_ddot": np.atleast_2d(np.asarray(eta_ddot, float))}  # fmt: skip
+        if wrench is not None:
+            inputs["wrench"] = np.atleast_2d(np.asarray(wrench, float))
+        K.require_finite(tau, "actuator forces", inputs)
+    return out, single
+
+
 def solve(
     params: Parameters,
     eta: ArrayLike,
@@ -667,7 +700,7 @@ def solve(
         WorkspaceError: A pose is out of reach (or outside the limits).
         SingularityError: J_d is singular at some sample.
     """
-    out, single = _solve(params, eta, eta_dot, eta_ddot, wrench, True, enforce_limits)
+    out, single = _finite_solve(params, eta, eta_dot, eta_ddot, wrench, True, enforce_limits)
     return ScrewSolution(**{k: _batch_first(v, single) for k, v in out.items()})
 
 
@@ -695,7 +728,7 @@ def inverse_dynamics(
         tau = _compiled_tau(kernel, params, eta, eta_dot, eta_ddot, wrench, enforce_limits)
         if tau is not None:
             return tau
-    out, single = _solve(params, eta, eta_dot, eta_ddot, wrench, False, enforce_limits)
+    out, single = _finite_solve(params, eta, eta_dot, eta_ddot, wrench, False, enforce_limits)
     return _batch_first(out["tau"], single)
 
 
@@ -716,7 +749,7 @@ def reduced_inertia(
     if kernel is not None:
         mass, com, moments, _ = _inertia_table(params)
         lo, hi, has_passive = _kernel_limits(params.limits if enforce_limits else None)
-        k = _kernel_constants(params.geometry, params.gravity)
+        k = _kernel_constants(params)
         M, flags = kernel.inertia_batch(e, k, mass, com, moments, lo, hi, has_passive)
         if not flags.any():
             return M[0] if single else M
