@@ -103,7 +103,7 @@ def cmd_inverse_dynamics(args: argparse.Namespace) -> int:
     robot = Robot(_params(args))
     if args.input == "paper":
         traj = _helix(robot, args.samples)
-        lines = list(range(2, len(traj) + 2))
+        lines = np.arange(2, len(traj) + 2)
     else:
         traj, lines = read_csv(args.input)
     wrench = _floats(args.wrench, 6, "wrench") if args.wrench else None

@@ -9,7 +9,8 @@ finite differences.
 from __future__ import annotations
 
 import csv
-import io
+import logging
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +23,7 @@ from pru_upr.errors import TrajectoryError
 from pru_upr.parameters import Geometry
 
 Array = NDArray[np.float64]
+logger = logging.getLogger(__name__)
 
 #: Column names of the CSV layout.
 CSV_COLUMNS: tuple[str, ...] = (
@@ -101,18 +103,13 @@ class Trajectory:
 
     # CSV ---------------------------------------------------------------------------------------
     def to_csv(self, path: str | Path) -> None:
-        """Write the trajectory as CSV with the header :data:`CSV_COLUMNS`."""
+        """Write the trajectory as CSV with the header :data:`CSV_COLUMNS` (17 significant digits)."""
         data = np.column_stack([self.t, self.eta, self.eta_dot, self.eta_ddot])
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(CSV_COLUMNS)
-        for row in data:
-            w.writerow([repr(float(x)) for x in row])
-        Path(path).write_text(buf.getvalue(), encoding="utf-8")
+        np.savetxt(path, data, fmt="%.17g", delimiter=",", header=",".join(CSV_COLUMNS), comments="", encoding="utf-8")
 
     @classmethod
     def from_csv(cls, path: str | Path) -> Trajectory:
-        """Read a trajectory written by :meth:`to_csv`.
+        """Read a trajectory written by :meth:`to_csv` (see :func:`read_csv`).
 
         The header must name the columns of :data:`CSV_COLUMNS` (any order). Bad rows are
         reported by their line number in the file.
@@ -123,52 +120,150 @@ class Trajectory:
         """
         return read_csv(path)[0]
 
+    @classmethod
+    def _trusted(cls, t: Array, eta: Array, eta_dot: Array, eta_ddot: Array) -> Trajectory:
+        """A trajectory of arrays already checked (shapes, finite, t increasing), without copies."""
+        out = object.__new__(cls)
+        for name, a in (("t", t), ("eta", eta), ("eta_dot", eta_dot), ("eta_ddot", eta_ddot)):
+            a.setflags(write=False)
+            object.__setattr__(out, name, a)
+        return out
 
-def read_csv(path: str | Path) -> tuple[Trajectory, list[int]]:
-    """Read a trajectory CSV; also return the file line number of every sample.
+
+def read_csv(path: str | Path) -> tuple[Trajectory, NDArray[np.int64]]:
+    """Read a trajectory CSV; also return the file line number of every sample, (N,) int64.
+
+    The numbers are parsed by pyarrow's multi-threaded CSV reader, straight into the
+    trajectory's arrays (one copy of the data beside Arrow's buffers). A UTF-8 byte-order mark
+    (spreadsheet exports write one) is skipped. A file pyarrow refuses (a non-numeric field, a
+    row with the wrong number of fields, a blank line, padding spaces) is read again line by
+    line with the :mod:`csv` module, which accepts what it can (blank lines, spaces around
+    numbers) and reports the first bad row by its line number.
 
     Raises:
         TrajectoryError: As :meth:`Trajectory.from_csv`.
     """
+    if not isinstance(path, str | os.PathLike):
+        raise TrajectoryError(f"path must be a str or pathlib.Path, got {type(path).__name__} {path!r:.60}")
     p = Path(path)
+    header = _read_header(p)
+    idx = [header.index(c) for c in CSV_COLUMNS]
+    columns = _read_columns_fast(p, len(header), idx)
+    if columns is None:
+        return _read_csv_by_line(p, header, idx)
+    t, eta, eta_dot, eta_ddot = columns
+    n = t.size
+    if n == 0:
+        raise TrajectoryError(f"{p}: no data rows", line=2)
+    lines = np.arange(2, n + 2, dtype=np.int64)  # no blank lines on this path
+    for name, a in (("eta", eta), ("eta_dot", eta_dot), ("eta_ddot", eta_ddot), ("t", t[:, None])):
+        finite = np.isfinite(a)
+        if not finite.all():
+            i, j = np.argwhere(~finite)[0]
+            col = "t" if name == "t" else CSV_COLUMNS[1 + 3 * ("eta", "eta_dot", "eta_ddot").index(name) + int(j)]
+            raise TrajectoryError(f"{p}: line {lines[i]}: {col} is not finite", line=int(lines[i]), index=int(i))
+    _check_increasing(p, t, lines)
+    return Trajectory._trusted(t, eta, eta_dot, eta_ddot), lines
+
+
+def _read_header(p: Path) -> list[str]:
+    """The stripped header fields of a trajectory CSV (BOM skipped), checked for the columns."""
     try:
-        text = p.read_text(encoding="utf-8")
+        with p.open(encoding="utf-8-sig", newline="") as fh:
+            first = fh.readline()
     except UnicodeDecodeError as exc:
         raise TrajectoryError(f"{p}: not a UTF-8 text file ({exc.reason} at byte {exc.start})", line=1) from exc
     except OSError as exc:
         raise TrajectoryError(f"cannot read trajectory file {p}: {exc}") from exc
-    rows = list(csv.reader(io.StringIO(text)))
-    if not rows:
+    if not first.strip():
         raise TrajectoryError(f"{p}: empty file, expected a header {','.join(CSV_COLUMNS)}", line=1)
-    header = [h.strip() for h in rows[0]]
+    header = [h.strip() for h in next(csv.reader([first]))]
     missing = [c for c in CSV_COLUMNS if c not in header]
     if missing:
+        try:  # a binary file whose first line happens to decode: say what it is
+            p.read_bytes().decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise TrajectoryError(f"{p}: not a UTF-8 text file ({exc.reason} at byte {exc.start})", line=1) from exc
         raise TrajectoryError(f"{p}: line 1: header lacks columns {missing}; expected {list(CSV_COLUMNS)}", line=1)
-    idx = [header.index(c) for c in CSV_COLUMNS]
-    values = []
-    lines = []
-    for k, row in enumerate(rows[1:], start=2):
-        if not row or all(not c.strip() for c in row):
-            continue
-        if len(row) != len(header):
-            raise TrajectoryError(f"{p}: line {k}: {len(row)} fields, header has {len(header)}", line=k)
-        try:
-            vals = [float(row[i]) for i in idx]
-        except ValueError as exc:
-            raise TrajectoryError(f"{p}: line {k}: not a number ({exc})", line=k) from exc
-        if not all(np.isfinite(vals)):
-            col = CSV_COLUMNS[int(np.argmax(~np.isfinite(vals)))]
-            raise TrajectoryError(f"{p}: line {k}: {col} is not finite", line=k)
-        values.append(vals)
-        lines.append(k)
+    return header
+
+
+def _read_columns_fast(p: Path, width: int, idx: list[int]) -> tuple[Array, Array, Array, Array] | None:
+    """The columns t (N,), eta, eta_dot, eta_ddot (N, 3) by pyarrow; None when pyarrow refuses the file."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    names = [f"c{k}" for k in range(width)]
+    wanted = [names[k] for k in idx]
+    try:
+        table = pacsv.read_csv(
+            p,
+            read_options=pacsv.ReadOptions(skip_rows=1, column_names=names),
+            parse_options=pacsv.ParseOptions(delimiter=",", quote_char='"', ignore_empty_lines=False),
+            convert_options=pacsv.ConvertOptions(
+                column_types=dict.fromkeys(wanted, pa.float64()),
+                include_columns=wanted,
+                null_values=[],
+                strings_can_be_null=False,
+                quoted_strings_can_be_null=False,
+            ),
+        )
+    except (pa.ArrowInvalid, pa.ArrowTypeError, UnicodeDecodeError) as exc:
+        logger.debug("%s: pyarrow refused the file (%s); reading it line by line", p, exc)
+        return None
+    except OSError as exc:
+        raise TrajectoryError(f"cannot read trajectory file {p}: {exc}") from exc
+    n = table.num_rows
+    out = (np.empty(n), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)))
+    for k, name in enumerate(wanted):
+        dest = out[0] if k == 0 else out[1 + (k - 1) // 3][:, (k - 1) % 3]
+        pos = 0
+        for chunk in table.column(name).chunks:  # zero-copy views of Arrow's buffers
+            m = len(chunk)
+            dest[pos : pos + m] = chunk.to_numpy(zero_copy_only=True)
+            pos += m
+    return out
+
+
+def _check_increasing(p: Path, t: Array, lines: NDArray[np.int64]) -> None:
+    dt = np.diff(t)
+    if (dt <= 0).any():
+        i = int(np.argmax(dt <= 0)) + 1
+        raise TrajectoryError(f"{p}: line {lines[i]}: t = {t[i]} does not increase", line=int(lines[i]), index=i)
+
+
+def _read_csv_by_line(p: Path, header: list[str], idx: list[int]) -> tuple[Trajectory, NDArray[np.int64]]:
+    """The line-by-line reader (:mod:`csv`): blank lines skipped, the first bad row named."""
+    values: list[list[float]] = []
+    lines: list[int] = []
+    try:
+        with p.open(encoding="utf-8-sig", newline="") as fh:
+            rows = csv.reader(fh)
+            next(rows)
+            for k, row in enumerate(rows, start=2):
+                if not row or all(not c.strip() for c in row):
+                    continue
+                if len(row) != len(header):
+                    raise TrajectoryError(f"{p}: line {k}: {len(row)} fields, header has {len(header)}", line=k)
+                try:
+                    vals = [float(row[i]) for i in idx]
+                except ValueError as exc:
+                    raise TrajectoryError(f"{p}: line {k}: not a number ({exc})", line=k) from exc
+                if not all(np.isfinite(vals)):
+                    col = CSV_COLUMNS[int(np.argmax(~np.isfinite(vals)))]
+                    raise TrajectoryError(f"{p}: line {k}: {col} is not finite", line=k)
+                values.append(vals)
+                lines.append(k)
+    except UnicodeDecodeError as exc:
+        raise TrajectoryError(f"{p}: not a UTF-8 text file ({exc.reason} at byte {exc.start})", line=1) from exc
+    except OSError as exc:
+        raise TrajectoryError(f"cannot read trajectory file {p}: {exc}") from exc
     if not values:
         raise TrajectoryError(f"{p}: no data rows", line=2)
     a = np.array(values)
-    dt = np.diff(a[:, 0])
-    if (dt <= 0).any():
-        i = int(np.argmax(dt <= 0)) + 1
-        raise TrajectoryError(f"{p}: line {lines[i]}: t = {a[i, 0]} does not increase", line=lines[i], index=i)
-    return Trajectory(a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7:10]), lines
+    line_numbers = np.array(lines, dtype=np.int64)
+    _check_increasing(p, a[:, 0], line_numbers)
+    return Trajectory(a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7:10]), line_numbers
 
 
 def _time_jet(t: Array) -> J.Jet:
