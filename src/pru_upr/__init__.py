@@ -8,6 +8,7 @@ for the paper's), :class:`Robot` (everything computed for one parameter set) and
 from typing import Any
 
 from pru_upr.description import package_dirs, packaged_sidecar_path, packaged_urdf_path, write_description
+from pru_upr.drives import Drive
 from pru_upr.errors import (
     ConvergenceError,
     DescriptionError,
@@ -52,6 +53,7 @@ __all__ = [
     "BodyInertia",
     "ConvergenceError",
     "DescriptionError",
+    "Drive",
     "Geometry",
     "InputError",
     "Limits",

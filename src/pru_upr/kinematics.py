@@ -537,6 +537,27 @@ def joint_motion(
     return JointMotion(_out(qt, single), _out(vt, single), _out(at, single))
 
 
+def actuator_motion(
+    geometry: Geometry,
+    eta: ArrayLike,
+    eta_dot: ArrayLike,
+    eta_ddot: ArrayLike,
+    limits: Limits | None = None,
+) -> tuple[Array, Array, Array]:
+    """Exact actuator motion (q, q_dot, q_ddot) of a platform motion, each shaped like eta.
+
+    q_dot = J_d eta_dot and q_ddot = J_d eta_ddot + J_d_dot eta_dot (eq. 8 on hyper-dual numbers).
+    """
+    e, single = _checked(geometry, eta, limits)
+    ed = _matching(eta_dot, e, "eta_dot")
+    edd = _matching(eta_ddot, e, "eta_ddot")
+    z, a, b = (J.Jet(e[:, k], ed[:, k], ed[:, k], edd[:, k]) for k in range(3))
+    qs = _q_from_terms(_terms(geometry, z, a, b))
+    n = e.shape[0]
+    parts = [np.stack([np.broadcast_to(getattr(j, part), (n,)) for j in qs], axis=-1) for part in ("x", "da", "dab")]
+    return _out(parts[0], single), _out(parts[1], single), _out(parts[2], single)
+
+
 # --------------------------------------------------------------------------------------------
 # The platform twist (conventions, section 1; replaces the paper's eq. 11)
 # --------------------------------------------------------------------------------------------

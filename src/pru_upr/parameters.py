@@ -19,6 +19,7 @@ from typing import Any
 
 import tomllib
 
+from pru_upr.drives import PROTOTYPE_STROKE, Drive, check_drives, drives_from_list, prototype_drives
 from pru_upr.errors import ParameterError
 
 #: Names of the bodies that carry inertia, in the order the description files list them.
@@ -248,6 +249,31 @@ class Limits:
             passive[name] = (a, b)
         object.__setattr__(self, "passive", passive)
 
+    @classmethod
+    def prototype_stroke(
+        cls,
+        offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        passive: Mapping[str, tuple[float, float]] | None = None,
+    ) -> Limits:
+        """The prototype's stroke window, 75-310 mm, as actuator limits (see ``docs/drives.md``).
+
+        The paper does not relate the stroke d to q. This assumes ``q_i = d_i + offset_i``: with
+        the default zero offsets, d is the slider coordinate itself (q1 = y of B1, q2 = -y of B2)
+        and, for limb 3, the length |A3 - B3|. Under that assumption the paper's helix, which
+        reaches q1 = 0.3115 m, leaves the window by 1.5 mm.
+
+        Args:
+            offset: q_i - d_i for each actuator (m).
+            passive: Passive-joint limits to keep, as in :class:`Limits`.
+        """
+        lo, hi = PROTOTYPE_STROKE
+        off = _vector3("offset", offset)
+        return cls(
+            actuator_lower=(lo + off[0], lo + off[1], lo + off[2]),
+            actuator_upper=(hi + off[0], hi + off[1], hi + off[2]),
+            passive=dict(passive or {}),
+        )
+
 
 @dataclass(frozen=True)
 class Parameters:
@@ -259,6 +285,9 @@ class Parameters:
         gravity: Gravity vector in the fixed frame (m/s^2).
         limits: Actuator and passive-joint limits.
         name: A label for the set (used in generated file names and plots).
+        drives: One :class:`~pru_upr.drives.Drive` per actuator (q1, q2, q3); the prototype's
+            (:func:`~pru_upr.drives.prototype_drives`) unless given. They change none of the
+            mechanism's own results (forces, M_eta, DME); see :mod:`pru_upr.drives`.
     """
 
     geometry: Geometry
@@ -266,9 +295,11 @@ class Parameters:
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     limits: Limits = field(default_factory=Limits)
     name: str = "custom"
+    drives: tuple[Drive, Drive, Drive] = field(default_factory=prototype_drives)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "gravity", _vector3("gravity", self.gravity))
+        object.__setattr__(self, "drives", check_drives(self.drives))
         if not isinstance(self.geometry, Geometry):
             raise ParameterError("geometry must be a Geometry", field="geometry")
         if not isinstance(self.bodies, Bodies):
@@ -308,6 +339,7 @@ class Parameters:
                 "actuator_upper": list(self.limits.actuator_upper),
                 "passive": {k: list(v) for k, v in self.limits.passive.items()},
             },
+            "drives": [d.to_dict() for d in self.drives],
         }
 
     @classmethod
@@ -343,7 +375,7 @@ _GEOMETRY_KEYS = tuple(f.name for f in dataclasses.fields(Geometry))
 def _from_dict(data: Mapping[str, Any], source: str) -> Parameters:
     if not isinstance(data, Mapping):
         raise ParameterError(f"{source}: top level must be a table", field="")
-    known = {"name", "gravity", "geometry", "bodies", "limits"}
+    known = {"name", "gravity", "geometry", "bodies", "limits", "drives"}
     for key in data:
         if key not in known:
             raise ParameterError(f"{source}: unknown key {key!r}; known keys: {sorted(known)}", field=key)
@@ -406,6 +438,7 @@ def _from_dict(data: Mapping[str, Any], source: str) -> Parameters:
         gravity=data.get("gravity", (0.0, 0.0, -9.81)),
         limits=limits,
         name=str(data.get("name", "custom")),
+        drives=drives_from_list(data["drives"], source) if "drives" in data else prototype_drives(),
     )
 
 
@@ -457,4 +490,7 @@ def dumps(p: Parameters) -> str:
     lines.append(f"actuator_upper = {_toml_value(d['limits']['actuator_upper'])}")
     lines += ["", "[limits.passive]"]
     lines += [f"{k} = {_toml_value(v)}" for k, v in d["limits"]["passive"].items()]
+    for rec in d["drives"]:
+        lines += ["", "[[drives]]"]
+        lines += [f"{k} = {_toml_value(v)}" for k, v in rec.items()]
     return "\n".join(lines) + "\n"

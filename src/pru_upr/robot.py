@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as kin
+from pru_upr.drives import DriveArrays, drive_force
 from pru_upr.errors import InputError
 from pru_upr.parameters import Geometry, Parameters
 
@@ -150,6 +151,7 @@ class Robot:
         solver: str = "pinocchio",
         wrench: ArrayLike | None = None,
         backend: str = "auto",
+        drives: bool = False,
     ) -> Array:
         """Actuator forces tau (N) of a platform motion, shape (3,) or (N, 3) like eta.
 
@@ -163,6 +165,10 @@ class Robot:
                 platform at the tool point o', in the fixed frame (N, N m); (6,) or (N, 6).
             backend: For the screw solver: ``"compiled"`` (numba), ``"numpy"``, or ``"auto"``
                 (compiled when numba imports). Both give the same forces to ~1e-13 N.
+            drives: Add the force the drive trains themselves need on the linear side, the
+                armature m_a q_ddot and the friction (:func:`pru_upr.drives.drive_force`), so the
+                result is what the motor side must supply (efficiency aside). False (the default)
+                gives the rigid mechanism's forces, the paper's.
 
         Returns:
             tau, conjugate to q: ``tau . q_dot`` is the power the actuators deliver.
@@ -176,8 +182,25 @@ class Robot:
         if solver == "screw":
             from pru_upr.screw import inverse_dynamics
 
-            return inverse_dynamics(self.params, eta, eta_dot, eta_ddot, wrench, backend=backend)
-        return self.pinocchio.inverse_dynamics(eta, eta_dot, eta_ddot, wrench).tau
+            tau = inverse_dynamics(self.params, eta, eta_dot, eta_ddot, wrench, backend=backend)
+        else:
+            tau = self.pinocchio.inverse_dynamics(eta, eta_dot, eta_ddot, wrench).tau
+        if drives:
+            tau = tau + self._drive_force(eta, eta_dot, eta_ddot)
+        return tau
+
+    @cached_property
+    def drive_arrays(self) -> DriveArrays:
+        """The three drives of the parameter set as (3,) arrays (:class:`pru_upr.drives.DriveArrays`)."""
+        return DriveArrays.of(self.params.drives)
+
+    def actuator_motion(self, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike) -> tuple[Array, Array, Array]:
+        """Actuator positions, rates and accelerations (q, q_dot, q_ddot) of a platform motion."""
+        return kin.actuator_motion(self.geometry, eta, eta_dot, eta_ddot, self.params.limits)
+
+    def _drive_force(self, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike) -> Array:
+        _, qd, qdd = self.actuator_motion(eta, eta_dot, eta_ddot)
+        return drive_force(self.drive_arrays, qd, qdd)
 
     def reactions(
         self,
@@ -203,14 +226,24 @@ class Robot:
             return reactions(self.params, eta, eta_dot, eta_ddot, wrench)
         return self.pinocchio.reactions(eta, eta_dot, eta_ddot, wrench)
 
-    def reduced_inertia(self, eta: ArrayLike, solver: str = "screw", backend: str = "auto") -> Array:
-        """M_eta (N, 3, 3): the inertia matrix in eta, from either solver (``backend`` as above)."""
+    def reduced_inertia(
+        self, eta: ArrayLike, solver: str = "screw", backend: str = "auto", drives: bool = False
+    ) -> Array:
+        """M_eta (N, 3, 3): the inertia matrix in eta, from either solver (``backend`` as above).
+
+        With ``drives=True`` it gains the drives' reflected armature, J_d^T diag(m_a) J_d.
+        """
         _check_solver(solver)
         if solver == "screw":
             from pru_upr.screw import reduced_inertia
 
-            return reduced_inertia(self.params, eta, backend=backend)
-        return self.pinocchio.reduced_inertia(eta)
+            M = reduced_inertia(self.params, eta, backend=backend)
+        else:
+            M = self.pinocchio.reduced_inertia(eta)
+        if drives:
+            Jd = self.actuator_jacobian(eta)
+            M = M + np.einsum("...ki,k,...kj->...ij", Jd, self.drive_arrays.armature, Jd)
+        return M
 
     def mobility(self, eta: ArrayLike | None = None) -> Mobility:
         """Tree dof, constraint rows, rank, mobility and redundant directions of the closures."""
