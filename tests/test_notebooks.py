@@ -36,6 +36,17 @@ EXPECTED = {
 }
 
 
+#: Code cells (found by a string in their source) whose output must hold a PNG image.
+IMAGES = {
+    "02_dynamics_two_solvers.ipynb": ["plot_forces"],
+    "03_dynamic_manipulability.ipynb": ["plot_dme_maps"],
+}
+
+
+def _outputs(cell) -> list[str]:
+    return [f"{o.output_type}: {list(o.get('data', {}))}" for o in cell.outputs]
+
+
 def test_every_notebook_is_listed():
     assert {p.name for p in NOTEBOOKS} == set(EXPECTED)
 
@@ -51,3 +62,9 @@ def test_notebook_runs(path, tmp_path):
     text = _text(nb)
     for expected in EXPECTED[path.name]:
         assert expected in text, f"{path.name}: {expected!r} not in the outputs"
+    for needle in IMAGES.get(path.name, ()):
+        cell = next(c for c in nb.cells if c.cell_type == "code" and needle in c.source)
+        shown = [o for o in cell.outputs if o.output_type in ("execute_result", "display_data")]
+        images = [o for o in shown if "image/png" in o.data]
+        assert images, f"{path.name}: the cell calling {needle} shows no image, only {_outputs(cell)}"
+        assert len(images[0].data["image/png"]) > 20_000, "the figure is a blank or tiny PNG"
