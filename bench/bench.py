@@ -7,7 +7,11 @@ Targets (issue 4 and 6):
 - batched screw solver per sample at most 1.0x one ``pin.rnea`` call on the 12-dof tree;
 - Pinocchio closed-loop inverse dynamics per sample at most 15x one ``pin.rnea`` call;
 - screw solver latency for one sample (N = 1) at most 200 us;
-- one 161 x 161 manipulability map at most 1 s.
+- one 161 x 161 manipulability map at most 1 s;
+- (issue 16) one call on one sample through ``Robot.inverse_dynamics``, as a controller calls
+  it once per tick: screw solver at most 20 us, Pinocchio at most 100 us.
+
+The CSV reader's speed and memory are measured by ``bench/csv_read.py``.
 """
 
 from __future__ import annotations
@@ -80,6 +84,13 @@ def main() -> int:
 
     t_map = time_map(params, z=0.14, samples=161, repeat=max(2, args.repeats // 2))
 
+    # one call on one sample through the facade, (3,) arrays in and out (issue 16)
+    s1 = (eta[5000].copy(), ed[5000].copy(), edd[5000].copy())
+    robot.inverse_dynamics(*s1, solver="screw")
+    robot.inverse_dynamics(*s1, solver="pinocchio")
+    t_robot_screw = best_of(lambda: robot.inverse_dynamics(*s1, solver="screw"), args.repeats, inner=200)
+    t_robot_pin = best_of(lambda: robot.inverse_dynamics(*s1, solver="pinocchio"), args.repeats, inner=200)
+
     print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}, "
           f"numpy {np.__version__}, pinocchio {pin.__version__}")
     print(f"{'measurement':<52} {'time':>12} {'ratio':>10} {'target':>10}")
@@ -99,7 +110,13 @@ def main() -> int:
     print(f"{'manipulability map 161 x 161 (screw M_eta)':<52} {t_map * 1e3:9.1f} ms {t_map / 1.0:9.2f}x "
           f"{'<= 1x':>10}")
     print(f"{'compiled screw backend, first call in a new process':<52} {t_first:9.2f} s")
+    for name, t, budget in (
+        ("Robot.inverse_dynamics, one sample, screw", t_robot_screw, 20e-6),
+        ("Robot.inverse_dynamics, one sample, pinocchio", t_robot_pin, 100e-6),
+    ):
+        print(f"{name:<52} {1e6 * t:9.2f} us {t / t_rnea:9.2f}x {f'<= {1e6 * budget:g} us':>10}")
     ok = t_screw_batch <= t_rnea and t_pin <= 15 * t_rnea and t_screw_one <= 200e-6 and t_map <= 1.0
+    ok = ok and t_robot_screw <= 20e-6 and t_robot_pin <= 100e-6
     print("all targets met" if ok else "SOME TARGETS MISSED")
     return 0
 

@@ -920,6 +920,81 @@ def require_regular(geometry: Geometry, eta: Array, limit: float = ACTUATOR_COND
 
 
 # --------------------------------------------------------------------------------------------
+# The compiled tree motion (pru_upr._tree_kernel, numba), loaded on first use
+# --------------------------------------------------------------------------------------------
+_TREE_TABLES: dict[tuple[int, int], tuple[Geometry, Limits, tuple[Array, Array, Array, bool]]] = {}
+
+
+@functools.lru_cache(maxsize=1)
+def _tree_kernel() -> Any:
+    try:
+        from pru_upr import _tree_kernel as kernel
+    except (ImportError, OSError):  # numba missing, or its LLVM cannot load
+        return None
+    return kernel
+
+
+def _tree_tables(geometry: Geometry, limits: Limits) -> tuple[Array, Array, Array, bool]:
+    """Constants, lower and upper tree limits, has_passive for the compiled kernel (cached by identity)."""
+    key = (id(geometry), id(limits))
+    hit = _TREE_TABLES.get(key)
+    if hit is not None and hit[0] is geometry and hit[1] is limits:
+        return hit[2]
+    g = geometry
+    k = np.array([g.l1, g.l2, g.a1, g.a2, g.a3, g.b3, limits.actuator_condition, paper_assembly_mode(g)])
+    lo, hi = np.full(12, -np.inf), np.full(12, np.inf)
+    lo[list(ACTUATED_INDICES)], hi[list(ACTUATED_INDICES)] = limits.actuator_lower, limits.actuator_upper
+    for name, (a, b) in limits.passive.items():
+        j = TREE_JOINT_NAMES.index(name)
+        lo[j], hi[j] = a, b
+    for arr in (k, lo, hi):
+        arr.setflags(write=False)
+    tables = (k, lo, hi, bool(limits.passive))
+    if len(_TREE_TABLES) >= 16:
+        _TREE_TABLES.clear()
+    _TREE_TABLES[key] = (geometry, limits, tables)
+    return tables
+
+
+def compiled_tree_motion(
+    geometry: Geometry, limits: Limits, eta: Array, eta_dot: ArrayLike, eta_ddot: ArrayLike
+) -> tuple[Array, Array, Array, Array, Array] | None:
+    """Tree q, v, a (N, 12), G (N, 12, 3) and J_d^-1 (N, 3, 3) from the compiled kernel, or None.
+
+    The same closed form as :func:`joint_motion`, :func:`tree_jacobian` and
+    :func:`require_regular`, compiled (:mod:`pru_upr._tree_kernel`; agrees to about 1e-16).
+    None means the numpy functions must decide: numba is missing, or some sample is on or
+    near a workspace edge, a limit, the condition-number limit or the other assembly mode, or
+    gave a non-finite value; they then raise the errors they always raise.
+
+    Args:
+        geometry: The robot's lengths.
+        limits: Limits to enforce (actuator, passive, ``actuator_condition``).
+        eta: (N, 3) poses from :func:`as_batch`.
+        eta_dot: (3,), (1, 3) or (N, 3) rates.
+        eta_ddot: (3,), (1, 3) or (N, 3) accelerations.
+
+    Raises:
+        InputError: Bad eta_dot or eta_ddot.
+    """
+    n = eta.shape[0]
+    rows = []
+    for x, name in ((eta_dot, "eta_dot"), (eta_ddot, "eta_ddot")):
+        a, _ = as_batch(x, name)
+        if a.shape[0] not in (1, n):
+            raise InputError(f"{name} has {a.shape[0]} samples but eta has {n}", name=name, shape=a.shape)
+        rows.append(a)
+    kernel = _tree_kernel()
+    if kernel is None:
+        return None
+    k, lo, hi, has_passive = _tree_tables(geometry, limits)
+    q, v, a, G, Jinv, flags = kernel.motion_batch(eta, rows[0], rows[1], k, lo, hi, has_passive)
+    if flags.any():
+        return None
+    return q, v, a, G, Jinv
+
+
+# --------------------------------------------------------------------------------------------
 # Forward kinematics
 # --------------------------------------------------------------------------------------------
 def assembly_mode(geometry: Geometry, eta: ArrayLike) -> Array:

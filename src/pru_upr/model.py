@@ -718,15 +718,23 @@ class ClosedLoopModel:
         self, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike, wrench: ArrayLike | None
     ) -> tuple[Array, Array, Array, Array, Array, Array, bool]:
         e, single = kin.as_batch(eta, "eta")
-        with np.errstate(over="ignore", invalid="ignore"):
-            q, v, a = self._pinocchio_motion(e, eta_dot, eta_ddot, limits=True)
+        nq, nv = self.model.nq, self.model.nv
+        fast = kin.compiled_tree_motion(self.geometry, self.params.limits, e, eta_dot, eta_ddot)
+        if fast is not None:  # the compiled closed form: a few us a sample instead of ~1 ms a call
+            qt, vt, at, Gt, Jd_inv = fast
+            q, v, a = self._to_pinocchio(qt, nq), self._to_pinocchio(vt, nv), self._to_pinocchio(at, nv)
+            G = self._to_pinocchio_rows(Gt)
+        else:  # numpy, which raises at the first bad sample
+            with np.errstate(over="ignore", invalid="ignore"):
+                q, v, a = self._pinocchio_motion(e, eta_dot, eta_ddot, limits=True)
+            G = self._to_pinocchio_rows(kin.tree_jacobian(self.geometry, e))
+            Jd = kin.require_regular(self.geometry, e, self.params.limits.actuator_condition)
+            Jd_inv = kin.inverse_and_condition(Jd)[0]
         w = self._wrench(wrench, e.shape[0])
-        G = self._to_pinocchio_rows(kin.tree_jacobian(self.geometry, e))
-        Jd = kin.require_regular(self.geometry, e, self.params.limits.actuator_condition)
         with np.errstate(over="ignore", invalid="ignore"):
             f = self._tree_forces(q, v, a, w)
             gen = np.einsum("nij,ni->nj", G, f)  # G^T f
-            tau = np.linalg.solve(np.swapaxes(Jd, 1, 2), gen[..., None])[..., 0]
+            tau = np.einsum("nji,nj->ni", Jd_inv, gen)  # J_d^-T G^T f
         if not np.isfinite(tau).all():
             inputs = {"eta_dot": kin.as_batch(eta_dot, "eta_dot")[0], "eta_ddot": kin.as_batch(eta_ddot, "eta_ddot")[0]}
             if w is not None:

@@ -604,6 +604,9 @@ def _run(kernel: Callable[..., None], n: int, *args: object) -> None:
     The kernels release the GIL (``nogil=True``); the calling thread runs the first chunk and
     helper threads the others. Each chunk writes its own rows of the outputs.
     """
+    if n < 2 * THREAD_MIN:  # one sample or a few: no thread and no affinity query
+        kernel(0, n, *args)
+        return
     chunks = _chunks(n)
     bounds = [i * n // chunks for i in range(chunks + 1)]
     if chunks == 1:

@@ -504,6 +504,27 @@ def _kernel_limits_of(key: tuple | None) -> tuple[Array, Array, bool]:
     return lo, hi, bool(passive)
 
 
+#: The kernel tables of the last few parameter sets, by identity: a parameter set is frozen, so
+#: its tables never change, and looking them up by identity costs no hashing of the whole set
+#: (which was a tenth of a one-sample call). Holding the set keeps its id from being reused.
+_TABLES: dict[tuple[int, bool], tuple[Parameters, tuple]] = {}
+
+
+def _kernel_tables(params: Parameters, enforce_limits: bool) -> tuple:
+    """(mass, com, moments, nb, lower, upper, has_passive, constants) for the kernel, cached."""
+    key = (id(params), enforce_limits)
+    hit = _TABLES.get(key)
+    if hit is not None and hit[0] is params:
+        return hit[1]
+    mass, com, moments, nb = _inertia_table(params)
+    lo, hi, has_passive = _kernel_limits(params.limits if enforce_limits else None)
+    tables = (mass, com, moments, nb, lo, hi, has_passive, _kernel_constants(params))
+    if len(_TABLES) >= 16:
+        _TABLES.clear()
+    _TABLES[key] = (params, tables)
+    return tables
+
+
 def _compiled_tau(
     kernel: ModuleType,
     params: Parameters,
@@ -529,9 +550,7 @@ def _compiled_tau(
             wr = _rows(wrench, n, "wrench", width=6)
         except InputError:
             return None  # the numpy path raises it, after the checks that come first there
-    mass, com, moments, nb = _inertia_table(params)
-    lo, hi, has_passive = _kernel_limits(params.limits if enforce_limits else None)
-    k = _kernel_constants(params)
+    mass, com, moments, nb, lo, hi, has_passive, k = _kernel_tables(params, enforce_limits)
     tau, flags = kernel.tau_batch(e, ed, edd, wr, k, mass, com, moments, nb, lo, hi, has_passive)
     if flags.any():
         logger.debug("compiled screw backend flagged %d of %d samples; numpy decides", np.count_nonzero(flags), n)
