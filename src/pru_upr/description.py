@@ -247,11 +247,17 @@ def mesh_uri(name: str) -> str:
     return f"package://{ROBOT_NAME}/meshes/{name}.stl"
 
 
-def urdf_text(params: Parameters) -> str:
+#: Folder, beside the URDF, of the meshes a standalone description carries (``write_description(meshes=True)``).
+STANDALONE_MESH_DIR = "meshes"
+
+
+def urdf_text(params: Parameters, *, standalone: bool = False) -> str:
     """The URDF of the kinematic tree for a parameter set.
 
     Args:
         params: The parameter set (geometry, inertias, limits).
+        standalone: Write mesh paths relative to the URDF (``meshes/NAME.stl``) instead of
+            ``package://pru_upr/meshes/NAME.stl``: for a folder that carries its own meshes.
 
     Returns:
         The URDF as text, deterministic (floats written as their shortest round-trip repr),
@@ -283,7 +289,8 @@ def urdf_text(params: Parameters) -> str:
             ]
         for vis in visuals.get(link, []):
             origin = f'<origin xyz="{_v(vis.xyz)}" rpy="{_v(vis.rpy)}"/>'
-            mesh = f'<mesh filename="{mesh_uri(vis.mesh)}" scale="{_v(vis.scale)}"/>'
+            uri = f"{STANDALONE_MESH_DIR}/{vis.mesh}.stl" if standalone else mesh_uri(vis.mesh)
+            mesh = f'<mesh filename="{uri}" scale="{_v(vis.scale)}"/>'
             lines += [
                 f'    <visual name="{vis.name}">',
                 f"      {origin}",
@@ -402,28 +409,45 @@ def resolve_mesh_uri(uri: str, base_dir: str | Path | None = None,
     )
 
 
-def write_description(params: Parameters, directory: str | Path) -> tuple[Path, Path]:
+def write_description(
+    params: Parameters, directory: str | Path, *, meshes: bool = False
+) -> tuple[Path, ...]:
     """Write the URDF and the sidecar of a parameter set into ``directory``.
 
-    The URDF references the packaged meshes (``package://pru_upr/meshes/...``, stretched with
-    ``<mesh scale>``), so it loads from anywhere with :func:`package_dirs`.
+    By default the URDF references the packaged meshes (``package://pru_upr/meshes/...``,
+    stretched with ``<mesh scale>``), so it loads from anywhere with :func:`package_dirs`.
+    With ``meshes=True`` the folder is standalone: the meshes are copied into
+    ``directory/meshes/`` and referenced by paths relative to the URDF, so that it loads with
+    nothing but the folder::
+
+        model, collision, visual = pinocchio.buildModelsFromUrdf("DIR/pru_upr.urdf", package_dirs=["DIR"])
+        robot = yourdfpy.URDF.load("DIR/pru_upr.urdf")
 
     Args:
         params: The parameter set.
         directory: Output folder (created if missing).
+        meshes: Copy the meshes beside the URDF (see above).
 
     Returns:
-        (urdf_path, sidecar_path): ``directory/pru_upr.urdf`` and ``directory/pru_upr.yaml``.
+        ``directory/pru_upr.urdf``, ``directory/pru_upr.yaml`` and, with ``meshes``, the mesh files.
     """
     params = _check_params(params)
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     urdf_path = directory / f"{ROBOT_NAME}.urdf"
     sidecar_path = directory / f"{ROBOT_NAME}.yaml"
-    urdf_path.write_text(urdf_text(params), encoding="utf-8")
+    urdf_path.write_text(urdf_text(params, standalone=meshes), encoding="utf-8")
     sidecar_path.write_text(sidecar_text(params), encoding="utf-8")
-    logger.info("wrote %s and %s", urdf_path, sidecar_path)
-    return urdf_path, sidecar_path
+    written = [urdf_path, sidecar_path]
+    if meshes:
+        mesh_dir = directory / STANDALONE_MESH_DIR
+        mesh_dir.mkdir(exist_ok=True)
+        for src in sorted(packaged_mesh_dir().glob("*.stl")):
+            dst = mesh_dir / src.name
+            dst.write_bytes(src.read_bytes())
+            written.append(dst)
+    logger.info("wrote %s and %s (%d meshes)", urdf_path, sidecar_path, len(written) - 2)
+    return tuple(written)
 
 
 def write_packaged() -> list[Path]:
