@@ -27,7 +27,7 @@ def _listening(port: int) -> list:
     return [c for c in psutil.net_connections(kind="tcp") if c.status == psutil.CONN_LISTEN and c.laddr.port == port]
 
 
-@pytest.mark.parametrize(("sig", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 0)])
+@pytest.mark.parametrize(("sig", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_view_serves_on_loopback_and_stops_cleanly(sig, status):
     port = _free_port()
     cmd = [sys.executable, "-m", "pru_upr.cli", "view", "--samples", "61", "--loop", "--no-wait", "--port", str(port)]

@@ -201,3 +201,13 @@ def test_cli_refuses_one_sample_beyond_the_surface(tmp_path, capsys):
     assert "line 9" in capsys.readouterr().err
     assert main(["kinematics", "--trajectory", str(path)]) == 2
     assert "sample 7" in capsys.readouterr().err
+
+
+def test_cli_near_singular_pose(params, capsys):
+    b = surface_beta(params.geometry, 0.13, 0.0)
+    pose = f"0.13 0 {b - 1e-3}"
+    assert main(["ik", pose]) == 2
+    assert "condition number" in capsys.readouterr().err
+    assert main(["check", pose]) == 0
+    out = capsys.readouterr().out
+    assert "singular" in out and "assembly mode: the paper's" in out

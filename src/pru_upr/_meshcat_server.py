@@ -17,7 +17,8 @@ The child reports on its standard output, one ``key=value`` line each, then goes
     zmq_url=tcp://127.0.0.1:6000
     web_url=http://127.0.0.1:7000/static/
 
-or, when an explicitly requested port is taken, ``error=port_in_use`` with ``kind`` and
+or, when an explicitly requested port is taken, ``error=port_in_use`` (``error=port_denied``
+when binding it is not permitted) with ``kind`` and
 ``port`` fields, and exits with :data:`EXIT_PORT_IN_USE`.
 """
 
@@ -76,6 +77,15 @@ class _PortInUse(Exception):
         self.port = port
 
 
+class _PortDenied(Exception):
+    """Binding the port needs a right this process lacks (EACCES: below 1024 without root)."""
+
+    def __init__(self, kind: str, port: int) -> None:
+        super().__init__(f"no permission to bind {kind} port {port}")
+        self.kind = kind
+        self.port = port
+
+
 def _die_with_parent(parent_pid: int) -> None:
     """Make the kernel send SIGTERM to this process when its parent dies (Linux only)."""
     if sys.platform.startswith("linux"):
@@ -100,7 +110,9 @@ def _bind_first_free(bind: Callable[[int], T], kind: str, first: int, fixed: boo
             return bind(port), port
         except (OSError, zmq.ZMQError) as exc:
             code = exc.errno
-            if code not in (errno.EADDRINUSE, errno.EACCES):
+            if code in (errno.EACCES, errno.EPERM):  # not "in use": the next port would not help
+                raise _PortDenied(kind, port) from exc
+            if code != errno.EADDRINUSE:
                 raise
             if fixed:
                 raise _PortInUse(kind, port) from exc
@@ -192,6 +204,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         bridge = _make_bridge(HOST, args.web_port, args.zmq_port, args.fixed_port)
     except _PortInUse as exc:
         print(f"error=port_in_use kind={exc.kind} port={exc.port}", flush=True)
+        return EXIT_PORT_IN_USE
+    except _PortDenied as exc:
+        print(f"error=port_denied kind={exc.kind} port={exc.port}", flush=True)
         return EXIT_PORT_IN_USE
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
@@ -339,6 +354,12 @@ class MeshcatServer:
         stderr.seek(0)
         tail = stderr.read().decode("utf-8", "replace").strip()[-2000:]
         stderr.close()
+        if info.get("error") == "port_denied":
+            port = info.get("port", str(web_port))
+            raise ViewerError(
+                f"cannot start the viewer: no permission to bind {info.get('kind', 'web')} port {port} on {HOST} "
+                "(ports below 1024 need root or CAP_NET_BIND_SERVICE); pass a port from 1024 up, or none"
+            )
         if info.get("error") == "port_in_use":
             port = info.get("port", str(web_port))
             hint = "pass another port, or none to take the next free one" if self.port else ""

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -95,6 +97,33 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Samples per batched call of the long commands; a progress bar shows above one chunk.
+PROGRESS_CHUNK = 20_000
+
+
+def _forces_with_progress(robot: Robot, traj: Trajectory, solver: str, wrench: np.ndarray | None) -> np.ndarray:
+    """Actuator forces in batched chunks, with a progress bar on a terminal when there are several.
+
+    An error's ``index`` is made relative to the whole trajectory.
+    """
+    from tqdm import tqdm
+
+    n = len(traj)
+    parts = []
+    show = n > PROGRESS_CHUNK and sys.stderr.isatty()
+    with tqdm(total=n, desc="inverse dynamics", unit="sample", disable=not show, file=sys.stderr) as bar:
+        for start in range(0, n, PROGRESS_CHUNK):
+            s = slice(start, start + PROGRESS_CHUNK)
+            try:
+                parts.append(robot.inverse_dynamics(traj.eta[s], traj.eta_dot[s], traj.eta_ddot[s], solver, wrench))
+            except PruUprError as exc:
+                if getattr(exc, "index", None) is not None:
+                    exc.index += start  # type: ignore[attr-defined]
+                raise
+            bar.update(min(PROGRESS_CHUNK, n - start))
+    return np.concatenate(parts)
+
+
 def cmd_inverse_dynamics(args: argparse.Namespace) -> int:
     """Actuator forces of a user's trajectory (CSV), with either solver."""
     from pru_upr.errors import SingularityError, WorkspaceError
@@ -109,7 +138,7 @@ def cmd_inverse_dynamics(args: argparse.Namespace) -> int:
     wrench = _floats(args.wrench, 6, "wrench") if args.wrench else None
     try:
         robot.check_trajectory(traj)
-        tau = robot.inverse_dynamics(traj.eta, traj.eta_dot, traj.eta_ddot, solver=args.solver, wrench=wrench)
+        tau = _forces_with_progress(robot, traj, args.solver, wrench)
     except (WorkspaceError, SingularityError) as exc:
         if exc.index is None:
             raise
@@ -157,8 +186,11 @@ def cmd_urdf(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    for path in write_description(_params(args), out):
+    written = write_description(_params(args), out, meshes=True)
+    for path in written[:2]:
         print(f"wrote {path}")
+    print(f"wrote {len(written) - 2} meshes in {out / 'meshes'}")
+    print(f"load it: pinocchio.buildModelsFromUrdf('{written[0]}', package_dirs=['{out}'])")
     return 0
 
 
@@ -186,6 +218,25 @@ def cmd_view(args: argparse.Namespace) -> int:
         )
         print(f"wrote {path}")
         return 0
+    # serve() stops on Ctrl-C and returns (a library call); the command still ends as interrupted (130)
+    interrupted: list[bool] = []
+    previous = signal.getsignal(signal.SIGINT)
+
+    def on_sigint(signum: int, frame: object) -> None:
+        interrupted.append(True)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_sigint)
+    try:
+        _serve(viewer, traj, robot, forces, ellipsoids, scale, args)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if interrupted:
+        raise KeyboardInterrupt
+    return 0
+
+
+def _serve(viewer: Any, traj: Trajectory, robot: Robot, forces: Any, ellipsoids: Any, scale: float, args: Any) -> None:
     viewer.serve(
         traj,
         robot.params,
@@ -199,7 +250,6 @@ def cmd_view(args: argparse.Namespace) -> int:
         wait_for_browser=not args.no_wait,
         on_ready=lambda url: print(f"viewer at {url} (Ctrl-C to stop)", flush=True),
     )
-    return 0
 
 
 def cmd_ik(args: argparse.Namespace) -> int:
@@ -207,8 +257,19 @@ def cmd_ik(args: argparse.Namespace) -> int:
     robot = Robot(_params(args))
     eta = _floats(args.eta, 3, "eta")
     q = robot.inverse_kinematics(eta)
+    _refuse_singular(robot, eta)
     print("q = " + " ".join(f"{x:.10f}" for x in q) + "  [m]")
     return 0
+
+
+def _refuse_singular(robot: Robot, eta: np.ndarray) -> None:
+    """Raise SingularityError as the solvers would: cond(J_d) above the limit, or the other mode."""
+    from pru_upr import kinematics as kin
+
+    err = kin.first_singularity(robot.geometry, eta[None, :], robot.params.limits.actuator_condition)
+    if err is not None:
+        err.index = None
+        raise err
 
 
 def cmd_fk(args: argparse.Namespace) -> int:
@@ -216,6 +277,7 @@ def cmd_fk(args: argparse.Namespace) -> int:
     robot = Robot(_params(args))
     q = _floats(args.q, 3, "q")
     eta = robot.forward_kinematics(q)
+    _refuse_singular(robot, eta)
     print("eta = " + " ".join(f"{x:.10f}" for x in eta) + "  [m, rad, rad]")
     return 0
 
@@ -227,9 +289,14 @@ def cmd_check(args: argparse.Namespace) -> int:
     print(f"reachable: {bool(rep.reachable)}" + (f" ({rep.reason})" if not rep.reachable else ""))
     if rep.reachable:
         print("q = " + " ".join(f"{x:.10f}" for x in rep.q) + "  [m]")
-        print(f"condition number of J_d: {rep.actuator_condition:.4g}")
-        print(f"condition number of the actuation + constraint wrenches: {rep.parallel_condition:.4g}")
-        print(f"singular (either above {rep.limit:.0e}): {bool(rep.singular)}")
+        print(f"condition number of J_d (Frobenius): {rep.actuator_condition:.4g} (limit {rep.limit:.4g})")
+        print(
+            f"condition number of the actuation + constraint wrenches: {rep.parallel_condition:.4g} "
+            f"(limit {rep.parallel_limit:.0e})"
+        )
+        print(f"singular: {bool(rep.singular)}")
+        mode = "the paper's" if rep.assembly_mode == rep.paper_mode else "NOT the paper's (the solvers refuse it)"
+        print(f"assembly mode: {mode} (sign of det J_d {rep.assembly_mode:+.0f}, the paper's {rep.paper_mode:+.0f})")
     return 0 if rep.reachable else 1
 
 
@@ -287,8 +354,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--samples", type=int, default=601)
     s.set_defaults(func=cmd_collisions)
 
-    s = sub.add_parser("urdf", parents=[common], help="write the URDF and sidecar of a parameter set")
-    s.add_argument("--out", required=True, help="output folder")
+    s = sub.add_parser("urdf", parents=[common], help="write the URDF, sidecar and meshes of a parameter set")
+    s.add_argument("--out", required=True, help="output folder (loads from it alone: meshes are copied)")
     s.set_defaults(func=cmd_urdf)
 
     from pru_upr.manipulability import add_dme_subcommand
@@ -316,6 +383,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s")
     try:
         return int(args.func(args))
+    except KeyboardInterrupt:  # Ctrl-C: one line and the shell's status for SIGINT, no traceback
+        print(f"pru-upr {args.command}: interrupted (Ctrl-C)", file=sys.stderr)
+        return 130
     except (PruUprError, argparse.ArgumentTypeError) as exc:
         print(f"pru-upr {args.command}: error: {exc}", file=sys.stderr)
         return 2

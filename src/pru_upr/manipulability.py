@@ -611,6 +611,10 @@ def _grid(z: float, alpha: Array, beta: Array) -> Array:
 
 #: Most poses in one map (2001 x 2001): a guard against a typo that would exhaust memory.
 MAX_MAP_POSES = 2001 * 2001
+#: Peak bytes per pose of a map (tracemalloc, 101 x 101 map: about 5,100) and seconds per pose
+#: (161 x 161 in 0.25 s on the README's machine): the estimate a refused map reports.
+_BYTES_PER_POSE = 5.1e3
+_SECONDS_PER_POSE = 1e-5
 
 
 def dme_map(
@@ -639,9 +643,12 @@ def dme_map(
     zf = _height(z)
     a = _angles(default_angles() if alpha is None else alpha, "alpha")
     b = _angles(default_angles() if beta is None else beta, "beta")
-    if a.size * b.size > MAX_MAP_POSES:
+    poses = a.size * b.size
+    if poses > MAX_MAP_POSES:
         raise InputError(
-            f"a {a.size} x {b.size} map has {a.size * b.size} poses; at most {MAX_MAP_POSES} are mapped at once",
+            f"a {a.size} x {b.size} map has {poses:,} poses; at most {MAX_MAP_POSES:,} are mapped at once "
+            f"(this one would need about {poses * _BYTES_PER_POSE / 1e9:.3g} GB and "
+            f"{poses * _SECONDS_PER_POSE:.3g} s); map fewer angles, or several windows",
             name="alpha",
         )
     res = _evaluate_chunked(params, _grid(zf, a, b), solver)

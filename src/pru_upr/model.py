@@ -74,6 +74,14 @@ END_INERTIA_SHARE = 0.1
 TOOL_FRAME = "tool"
 PLATFORM_FRAME = "platform"
 
+#: Most RK4 steps one :meth:`ClosedLoopModel.simulate` call accepts by default (1000 s at 1 ms).
+MAX_SIMULATION_STEPS = 1_000_000
+#: Bytes kept per RK4 step (tree state, forces, residuals and the derived arrays; measured
+#: with tracemalloc: about 660), and seconds per step on the README's machine (about 0.7 ms:
+#: four constrained-dynamics solves): the estimate a refused simulation reports.
+_BYTES_PER_STEP = 700.0
+_SECONDS_PER_STEP = 7e-4
+
 
 # --------------------------------------------------------------------------------------------
 # Results
@@ -223,7 +231,8 @@ class Simulation:
         constraint_acceleration: (K-1,) max |J_c a + gamma| of the acceleration computed at
             the start of each step (Baumgarte target included; it is tiny while drift is).
         stop_reason: Empty when the full duration was simulated, otherwise why it stopped
-            early (a workspace or limit violation, a non-finite state).
+            early (a workspace or limit violation, a non-finite state, an interruption by
+            Ctrl-C); the samples up to the stop are kept, and a warning is logged.
         dt: The step (s).
     """
 
@@ -910,6 +919,7 @@ class ClosedLoopModel:
         iterations: int = 20,
         baumgarte: tuple[float, float] = (400.0, 40.0),
         stop_at_limits: bool = True,
+        max_steps: int = MAX_SIMULATION_STEPS,
     ) -> Simulation:
         """Forward dynamics of the closed chain, ``pinocchio.constraintDynamics`` and RK4.
 
@@ -931,6 +941,11 @@ class ClosedLoopModel:
             iterations: Proximal iterations per solve (10 .. 20).
             baumgarte: (Kp, Kd) gains of the closure correction (1/s^2, 1/s).
             stop_at_limits: Stop when the pose leaves the workspace or the limits.
+            max_steps: Most RK4 steps (``duration / dt``) accepted; more are refused up front
+                with an estimate of the memory and time they would take.
+
+        Ctrl-C (KeyboardInterrupt) during the integration ends it: the samples computed so far
+        are returned, with ``stop_reason`` saying so.
 
         Returns:
             A :class:`Simulation`.
@@ -950,6 +965,7 @@ class ClosedLoopModel:
                 raise InputError("eta_dot0 must have shape (3,)", name="eta_dot0", shape=ed.shape)
             ed0 = ed[0]
         self._check_settings(duration, dt, mu, iterations, baumgarte)
+        _check_budget(duration, dt, max_steps, self.model.nq + self.model.nv)
         if tau is not None and controller is not None:
             raise InputError("give either tau or controller, not both", name="controller")
         force = self._forcing(tau, controller)
@@ -967,7 +983,9 @@ class ClosedLoopModel:
             kp, kd = (float(x) for x in baumgarte)
         except (TypeError, ValueError) as exc:
             raise InputError(f"baumgarte must be two gains (Kp, Kd), got {baumgarte!r}", name="baumgarte") from exc
-        if not (math.isfinite(duration) and duration > 0):
+        if not math.isfinite(duration):
+            raise InputError(f"duration must be a finite time in s, got {duration}", name="duration")
+        if not duration > 0:
             raise InputError(f"duration must be > 0 s, got {duration}", name="duration")
         if not (0 < dt <= 1e-3):
             raise InputError(f"dt must be in (0, 1e-3] s, got {dt}", name="dt")
@@ -1009,6 +1027,39 @@ class ClosedLoopModel:
             return lambda t, *_: checked(tau(t), t)
         const = checked(tau, 0.0)
         return lambda t, *_: const
+
+
+def _check_budget(duration: float, dt: float, max_steps: int, width: int) -> int:
+    """Number of RK4 steps, or InputError (with the estimate) when above ``max_steps``."""
+    if isinstance(max_steps, bool) or not isinstance(max_steps, int | np.integer) or max_steps < 1:
+        raise InputError(f"max_steps must be a whole number >= 1, got {max_steps!r}", name="max_steps")
+    steps = duration / dt
+    if steps > max_steps:
+        mem = steps * _BYTES_PER_STEP
+        secs = steps * _SECONDS_PER_STEP
+        raise InputError(
+            f"simulate(duration={duration:g} s, dt={dt:g} s) needs {steps:.3g} RK4 steps, above the budget "
+            f"max_steps = {max_steps:,}: about {_human_bytes(mem)} of memory and {_human_seconds(secs)} "
+            "at ~0.7 ms a step; simulate a shorter span (open-loop runs diverge within ~0.5 s anyway), "
+            "or raise max_steps",
+            name="duration",
+        )
+    return math.ceil(steps - 1e-9)
+
+
+def _human_bytes(x: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if x < 1000 or unit == "PB":
+            return f"{x:.3g} {unit}"
+        x /= 1000
+    return f"{x:.3g} PB"  # pragma: no cover
+
+
+def _human_seconds(x: float) -> str:
+    for unit, size in (("years", 3.15576e7), ("days", 86400.0), ("hours", 3600.0), ("min", 60.0)):
+        if x >= size:
+            return f"{x / size:.3g} {unit}"
+    return f"{x:.3g} s"
 
 
 class _Integrator:
@@ -1085,45 +1136,63 @@ class _Integrator:
         return np.array(a), tau
 
     def run(self, q0: Array, v0: Array, duration: float, dt: float, stop_at_limits: bool) -> Simulation:
-        owner = self.owner
         steps = math.ceil(duration / dt - 1e-9)
         nq, nv = self.model.nq, self.model.nv
         Q = np.empty((steps + 1, nq))
         V = np.empty((steps + 1, nv))
         TAU = np.empty((steps + 1, 3))
         ACC = np.empty(steps)
-        T = dt * np.arange(steps + 1)
+        T: Array = dt * np.arange(steps + 1, dtype=np.float64)
         q, v = np.array(q0), np.array(v0)
         Q[0], V[0] = q, v
         reason = ""
         last = 0  # index of the last valid sample
         for k in range(steps):
-            t = T[k]
-            a1, tau1 = self.accel(t, q, v)
-            TAU[k] = tau1
-            Jc = owner._constraint_jacobian(q)
-            ACC[k] = np.max(np.abs(Jc @ a1 + owner._drift(q, v)))
-            q2, v2 = q + 0.5 * dt * v, v + 0.5 * dt * a1
-            a2, _ = self.accel(t + 0.5 * dt, q2, v2)
-            q3, v3 = q + 0.5 * dt * v2, v + 0.5 * dt * a2
-            a3, _ = self.accel(t + 0.5 * dt, q3, v3)
-            q4, v4 = q + dt * v3, v + dt * a3
-            a4, _ = self.accel(t + dt, q4, v4)
-            q = q + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-            if not (np.isfinite(q).all() and np.isfinite(v).all()):
-                reason = f"non-finite state at t = {T[k + 1]:.6g} s (the KKT solve failed)"
+            try:
+                q, v, reason = self._step(k, T, q, v, dt, Q, V, TAU, ACC, stop_at_limits)
+            except KeyboardInterrupt:
+                reason = f"interrupted (KeyboardInterrupt) at t = {T[k]:.6g} s"
+            if reason:
                 break
-            if stop_at_limits:
-                eta, _ = self.state_eta(q, v)
-                err = kin.first_violation(owner.geometry, eta[None, :], owner.params.limits)
-                if err is not None:
-                    reason = f"stopped before t = {T[k + 1]:.6g} s: {err}"
-                    break
-            Q[k + 1], V[k + 1] = q, v
             last = k + 1
         if reason:
-            logger.info("simulation stopped early: %s", reason)
+            logger.warning("simulation stopped early after %d of %d steps: %s", last, steps, reason)
+        return self._finish(Q, V, T, TAU, ACC, last, reason, dt)
+
+    def _step(
+        self, k: int, T: Array, q: Array, v: Array, dt: float, Q: Array, V: Array, TAU: Array, ACC: Array,
+        stop_at_limits: bool,
+    ) -> tuple[Array, Array, str]:
+        """One RK4 step from sample k; stores sample k + 1 and returns (q, v, stop reason or "")."""
+        owner = self.owner
+        t = T[k]
+        a1, tau1 = self.accel(t, q, v)
+        TAU[k] = tau1
+        Jc = owner._constraint_jacobian(q)
+        ACC[k] = np.max(np.abs(Jc @ a1 + owner._drift(q, v)))
+        q2, v2 = q + 0.5 * dt * v, v + 0.5 * dt * a1
+        a2, _ = self.accel(t + 0.5 * dt, q2, v2)
+        q3, v3 = q + 0.5 * dt * v2, v + 0.5 * dt * a2
+        a3, _ = self.accel(t + 0.5 * dt, q3, v3)
+        q4, v4 = q + dt * v3, v + dt * a3
+        a4, _ = self.accel(t + dt, q4, v4)
+        q = q + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+        v = v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        if not (np.isfinite(q).all() and np.isfinite(v).all()):
+            return q, v, f"non-finite state at t = {T[k + 1]:.6g} s (the KKT solve failed)"
+        if stop_at_limits:
+            eta, _ = self.state_eta(q, v)
+            err = kin.first_violation(owner.geometry, eta[None, :], owner.params.limits)
+            if err is not None:
+                return q, v, f"stopped before t = {T[k + 1]:.6g} s: {err}"
+        Q[k + 1], V[k + 1] = q, v
+        return q, v, ""
+
+    def _finish(
+        self, Q: Array, V: Array, T: Array, TAU: Array, ACC: Array, last: int, reason: str, dt: float
+    ) -> Simulation:
+        """The :class:`Simulation` of samples 0 .. last."""
+        owner = self.owner
         K = last + 1
         Q, V, T, ACC = Q[:K], V[:K], T[:K], ACC[:last]
         TAU[last] = self.tau_at(float(T[last]), Q[last], V[last])  # the integrator never needed these

@@ -202,6 +202,10 @@ def _finite_array(value: ArrayLike, name: str, shape: tuple[int, ...]) -> Array:
     return a
 
 
+#: Playback speeds accepted, exclusive (times real time): 1e-3 plays a 0.6 s motion in 10 minutes.
+SPEED_RANGE: tuple[float, float] = (1e-3, 1e3)
+
+
 def _positive(value: float, name: str) -> float:
     try:
         x = float(value)
@@ -442,6 +446,13 @@ def _build_scene(
     t, eta = _trajectory_arrays(trajectory)
     n = t.shape[0]
     speed = _positive(speed, "speed")
+    lo, hi = SPEED_RANGE
+    if not lo < speed < hi:
+        raise InputError(
+            f"speed must lie in ({lo:g}, {hi:g}) times real time, got {speed:g}: this {t[-1] - t[0]:.3g} s "
+            f"motion would play for {(t[-1] - t[0]) / speed:.3g} s",
+            name="speed",
+        )
     fps = _positive(fps, "fps")
     ellipsoid_scale = _positive(ellipsoid_scale, "ellipsoid_scale")
     force_sets: dict[str, Array] = {}
