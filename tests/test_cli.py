@@ -99,7 +99,9 @@ def test_urdf_command_for_a_user_set(tmp_path, params):
     text = (tmp_path / "d" / "pru_upr.urdf").read_text()
     assert text != pru_upr.packaged_urdf_path().read_text()
     assert main(["urdf", "--out", str(tmp_path / "p")]) == 0
-    assert (tmp_path / "p" / "pru_upr.urdf").read_text() == pru_upr.packaged_urdf_path().read_text()
+    # the paper set's URDF is the packaged one, with its meshes beside it instead of package:// URIs
+    packaged = pru_upr.packaged_urdf_path().read_text().replace("package://pru_upr/meshes/", "meshes/")
+    assert (tmp_path / "p" / "pru_upr.urdf").read_text() == packaged
 
 
 def test_dme_command(tmp_path, capsys):
