@@ -165,3 +165,12 @@ def test_cli_urdf_writes_a_standalone_folder(tmp_path, capsys):
     assert "meshes" in capsys.readouterr().out
     model, _, visual = pin.buildModelsFromUrdf(str(tmp_path / "d" / "pru_upr.urdf"), package_dirs=[str(tmp_path / "d")])
     assert model.nq == 12 and all(g.meshPath.startswith(str(tmp_path / "d")) for g in visual.geometryObjects)
+
+
+def test_viewer_refuses_what_the_solvers_refuse(tmp_path):
+    eta = np.array(HELIX.eta)
+    eta[30, 2] = 1.2  # one sample on the other assembly mode
+    traj = pru_upr.Trajectory(HELIX.t, eta, HELIX.eta_dot, HELIX.eta_ddot)
+    with pytest.raises(pru_upr.SingularityError, match=r"sample 30 \(t = 0\.3 s\)") as e:
+        viewer.export_html(traj, tmp_path / "v.html")
+    assert e.value.index == 30 and e.value.kind == "crossing"

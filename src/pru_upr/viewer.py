@@ -59,7 +59,7 @@ from pinocchio.visualize import MeshcatVisualizer
 
 from pru_upr import kinematics
 from pru_upr._meshcat_server import MeshcatServer
-from pru_upr.errors import DescriptionError, InputError, ViewerError, WorkspaceError
+from pru_upr.errors import DescriptionError, InputError, SingularityError, ViewerError, WorkspaceError
 from pru_upr.loader import load_pinocchio
 from pru_upr.parameters import Parameters
 
@@ -484,6 +484,18 @@ def _build_scene(
             index=i,
         ) from exc
     tree = tree.reshape(n, -1)
+    singular = kinematics.first_singularity(
+        params.geometry, np.asarray(eta, dtype=np.float64).reshape(n, 3), params.limits.actuator_condition
+    )
+    if singular is not None:  # the solvers refuse it: so does the viewer, which shows their forces
+        i = singular.index if singular.index is not None else 0
+        raise SingularityError(
+            f"cannot show this trajectory: at sample {i} (t = {t[i]:.6g} s): {singular}",
+            kind=singular.kind,
+            condition_number=singular.condition_number,
+            limit=singular.limit,
+            index=i,
+        ) from singular
 
     times, samples = _schedule(t, speed, fps)
     model, visual_model = _robot_models(params)
