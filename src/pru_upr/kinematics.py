@@ -72,8 +72,12 @@ def as_batch(x: ArrayLike, name: str, width: int = 3) -> tuple[Array, bool]:
         InputError: Wrong shape, empty, non-finite entries, or entries that are not real
             numbers (booleans, complex numbers, strings, objects).
     """
-    if isinstance(x, np.ndarray) and x.dtype == np.float64 and not x.flags.writeable:
-        a = x
+    if isinstance(x, np.ndarray) and x.dtype == np.float64:
+        if x.flags.writeable:
+            a = x.copy()  # one call: the dtype needs no check
+            a.setflags(write=False)
+        else:
+            a = x
     else:
         a = real_array(x, name)
         a.setflags(write=False)
