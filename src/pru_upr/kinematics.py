@@ -17,6 +17,7 @@ conventions instead (the orientation is ``R = Rx(-alpha) Ry(beta)``).
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
@@ -57,6 +58,9 @@ JOINT_LIMB: tuple[int, ...] = (1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3)
 #: Frobenius norm (:func:`actuator_condition`).
 SINGULAR_CONDITION = 1e8
 
+#: Arrays up to this many entries are checked for finiteness entry by entry in Python.
+_SMALL = 24
+
 #: dtype kinds accepted as numbers: signed and unsigned integers, floats. Booleans, complex
 #: numbers, strings and objects are refused rather than converted.
 _NUMERIC_KINDS = frozenset("iuf")
@@ -90,7 +94,9 @@ def as_batch(x: ArrayLike, name: str, width: int = 3) -> tuple[Array, bool]:
             name=name,
             shape=tuple(np.shape(x)),
         )
-    if not np.isfinite(a).all():
+    # a few entries (one sample, the per-tick case) are checked faster in Python than by two numpy calls
+    finite = all(map(math.isfinite, a.flat)) if a.size <= _SMALL else bool(np.isfinite(a).all())
+    if not finite:
         i, j = np.argwhere(~np.isfinite(a))[0]
         where = f"{name}[{j}]" if single else f"{name}[{i}, {j}]"
         raise InputError(f"{where} is {a[i, j]}; every entry must be finite", name=name, shape=a.shape)

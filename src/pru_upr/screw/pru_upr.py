@@ -552,7 +552,7 @@ def _compiled_tau(
             return None  # the numpy path raises it, after the checks that come first there
     mass, com, moments, nb, lo, hi, has_passive, k = _kernel_tables(params, enforce_limits)
     tau, flags = kernel.tau_batch(e, ed, edd, wr, k, mass, com, moments, nb, lo, hi, has_passive)
-    if flags.any():
+    if (flags[0] != 0) if n == 1 else flags.any():
         logger.debug("compiled screw backend flagged %d of %d samples; numpy decides", np.count_nonzero(flags), n)
         return None
     return tau[0] if single else tau
