@@ -45,40 +45,14 @@ from importlib import resources
 from pathlib import Path
 
 from pru_upr.errors import DescriptionError, ParameterError
-from pru_upr.kinematics import ACTUATED_INDICES, TREE_JOINT_NAMES
 from pru_upr.parameters import Parameters
+from pru_upr.topology import ACTUATED_JOINT_NAMES, LINK_NAMES
+from pru_upr.topology import WELDS as CLOSURE_FRAME_PAIRS  # the loop closures, (limb frame, platform frame)
 
 logger = logging.getLogger(__name__)
 
 #: Name of the robot in the URDF, and stem of the packaged files.
 ROBOT_NAME = "pru_upr"
-
-#: The actuated joints (q1, q2, q3).
-ACTUATED_JOINT_NAMES: tuple[str, ...] = tuple(TREE_JOINT_NAMES[i] for i in ACTUATED_INDICES)
-
-#: Loop closures: pairs of frames welded together (6D).
-CLOSURE_FRAME_PAIRS: tuple[tuple[str, str], ...] = (("end_1", "platform_a1"), ("end_2", "platform_a2"))
-
-#: Every link of the URDF, parents before children.
-LINK_NAMES: tuple[str, ...] = (
-    "base",
-    "slider_1",
-    "link_1",
-    "cross_1",
-    "end_1",
-    "slider_2",
-    "link_2",
-    "cross_2",
-    "end_2",
-    "cross_3",
-    "cylinder_3",
-    "piston_3",
-    "platform_hinge",
-    "platform",
-    "platform_a1",
-    "platform_a2",
-    "tool",
-)
 
 #: Passive revolute joints without an explicit limit in the parameter set get (-pi, pi).
 DEFAULT_PASSIVE_LIMIT: tuple[float, float] = (-math.pi, math.pi)

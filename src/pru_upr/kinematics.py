@@ -24,32 +24,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import _jets as J
+from pru_upr import topology as T
 from pru_upr.errors import ConvergenceError, InputError, SingularityError, WorkspaceError
 from pru_upr.parameters import Geometry, Limits
+from pru_upr.topology import ACTUATED_INDICES, JOINT_LIMB, TREE_JOINT_NAMES
 
 Array = NDArray[np.float64]
 #: One workspace condition over a batch: ``(bad_mask, condition, limb, values, limit, description)``.
 WorkspaceCheck = tuple[NDArray[np.bool_], str, int | None, Array, float | tuple[float, float], str]
-
-#: The 12 joints of the URDF tree, in the order of every (N, 12) tree array of this package.
-TREE_JOINT_NAMES: tuple[str, ...] = (
-    "slider_1_joint",
-    "link_1_joint",
-    "u_1a_joint",
-    "u_1b_joint",
-    "slider_2_joint",
-    "link_2_joint",
-    "u_2a_joint",
-    "u_2b_joint",
-    "u_3a_joint",
-    "u_3b_joint",
-    "piston_3_joint",
-    "platform_joint",
-)
-#: Indices of q1, q2, q3 in the tree arrays.
-ACTUATED_INDICES: tuple[int, int, int] = (0, 4, 10)
-#: Limb (1, 2, 3) of each tree joint.
-JOINT_LIMB: tuple[int, ...] = (1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3)
 
 #: Condition number of J_d or of the wrench matrix beyond which a pose is called singular.
 SINGULAR_CONDITION = 1e8
@@ -282,13 +264,13 @@ def workspace_violations(
     assert r.tree is not None  # reach() fills the tree values by default
     checks: list[WorkspaceCheck] = []
     half_pi = np.pi / 2
-    checks.append((np.abs(eta[:, 1]) >= half_pi, "alpha_range", None, eta[:, 1], half_pi, "|alpha| < pi/2"))
-    checks.append((np.abs(eta[:, 2]) >= half_pi, "beta_range", None, eta[:, 2], half_pi, "|beta| < pi/2"))
+    checks.append((np.abs(eta[:, 1]) >= half_pi, T.ALPHA_RANGE, None, eta[:, 1], half_pi, "|alpha| < pi/2"))
+    checks.append((np.abs(eta[:, 2]) >= half_pi, T.BETA_RANGE, None, eta[:, 2], half_pi, "|beta| < pi/2"))
     for i, (l_i, name) in enumerate(((geometry.l1, "l1"), (geometry.l2, "l2"))):
         checks.append(
             (
                 ~(r.radicands[:, i] > 0.0),
-                "reach",
+                T.REACH,
                 i + 1,
                 np.abs(r.anchor_heights[:, i]),
                 l_i,
@@ -299,7 +281,7 @@ def workspace_violations(
         checks.append(
             (
                 ~(r.anchor_heights[:, i] > 0.0),
-                "anchor_below_base",
+                T.ANCHOR_BELOW_BASE,
                 i + 1,
                 r.anchor_heights[:, i],
                 0.0,
@@ -307,7 +289,7 @@ def workspace_violations(
             )
         )
     checks.append(
-        (~(r.limb3_height > 0.0), "limb3_direction", 3, r.limb3_height, 0.0, "limb 3 must point upward")
+        (~(r.limb3_height > 0.0), T.LIMB3_DIRECTION, 3, r.limb3_height, 0.0, "limb 3 must point upward")
     )
     if limits is not None:
         lo, hi = np.asarray(limits.actuator_lower), np.asarray(limits.actuator_upper)
@@ -315,7 +297,7 @@ def workspace_violations(
             qi = r.q[:, i]
             bad = (qi < lo[i]) | (qi > hi[i])
             checks.append(
-                (bad, "actuator_limit", i + 1, qi, (lo[i], hi[i]), f"q{i + 1} within its actuator limits")
+                (bad, T.ACTUATOR_LIMIT, i + 1, qi, (lo[i], hi[i]), f"q{i + 1} within its actuator limits")
             )
         for name, (plo, phi) in limits.passive.items():
             k = TREE_JOINT_NAMES.index(name)
@@ -323,7 +305,7 @@ def workspace_violations(
             checks.append(
                 (
                     (val < plo) | (val > phi),
-                    "passive_limit",
+                    T.PASSIVE_LIMIT,
                     JOINT_LIMB[k],
                     val,
                     (plo, phi),
@@ -824,7 +806,7 @@ def forward_kinematics(
                 f"q{j + 1} = {qq[i, j]:.6g} m (sample {i}) is outside its actuator limits "
                 f"[{lo[j]:.6g}, {hi[j]:.6g}] m",
                 limb=int(j) + 1,
-                condition="actuator_limit",
+                condition=T.ACTUATOR_LIMIT,
                 value=float(qq[i, j]),
                 limit=(float(lo[j]), float(hi[j])),
                 index=int(i),

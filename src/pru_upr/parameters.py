@@ -17,33 +17,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import tomllib
 
 from pru_upr.errors import ParameterError
-
-#: Names of the bodies that carry inertia, in the order the description files list them.
-BODY_NAMES: tuple[str, ...] = (
-    "slider_1",
-    "link_1",
-    "slider_2",
-    "link_2",
-    "cylinder_3",
-    "piston_3",
-    "platform",
-)
-
-#: Names of the passive joints that may carry limits (see :mod:`pru_upr.kinematics`).
-PASSIVE_JOINT_NAMES: tuple[str, ...] = (
-    "link_1_joint",
-    "u_1a_joint",
-    "u_1b_joint",
-    "link_2_joint",
-    "u_2a_joint",
-    "u_2b_joint",
-    "u_3a_joint",
-    "u_3b_joint",
-    "platform_joint",
-)
+from pru_upr.topology import BODY_NAMES, PASSIVE_JOINT_NAMES
 
 
 def _finite(name: str, value: float) -> float:
@@ -320,16 +298,16 @@ def _check_assembly(p: Parameters) -> None:
     """Refuse geometry for which no pose with alpha = beta = 0 is reachable inside the limits."""
     g = p.geometry
     lo, hi = p.limits.actuator_lower, p.limits.actuator_upper
+    from pru_upr import kinematics  # imports this module: at call time
+
     zmax = min(g.l1, g.l2)
     n = 400
-    for k in range(1, n):
-        z = zmax * k / n
-        q1 = g.a1 + math.sqrt(g.l1**2 - z**2)
-        q2 = g.a2 + math.sqrt(g.l2**2 - z**2)
-        q3 = math.hypot(z, g.a3 - g.b3)
-        q = (q1, q2, q3)
-        if all(lo[i] <= q[i] <= hi[i] for i in range(3)):
-            return
+    z = zmax * np.arange(1, n) / n
+    level = np.stack([z, np.zeros_like(z), np.zeros_like(z)], axis=-1)
+    q = kinematics.reach(g, level, tree=False).q  # the closed-form IK (eq. 8) at alpha = beta = 0
+    inside = np.all((q >= np.asarray(lo)) & (q <= np.asarray(hi)), axis=1)
+    if bool(inside.any()):
+        return
     raise ParameterError(
         f"geometry {g} cannot assemble: no height z in (0, {zmax:.4g}) m with alpha = beta = 0 puts "
         f"(q1, q2, q3) inside the actuator limits {lo} .. {hi}",

@@ -78,6 +78,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from pru_upr import topology as T
+
 Array = NDArray[np.float64]
 
 #: Flag bits returned per sample.
@@ -94,17 +96,23 @@ THREAD_MIN = 256
 #: Layout of the constants vector ``k``.
 L1, L2, A1, A2, A3, B3, H_TOOL, GX, GY, GZ, LIMIT = range(11)
 N_CONSTANTS = 11
-# rows of ``geo``
-_B1, _B2, _B3, _A1, _A2, _A3, _P, _U, _V, _W, _D1, _D2, _D3 = range(13)
+# rows of ``geo``: the point table of pru_upr.topology (B1, B2, B3, A1, A2, A3, p), then the
+# platform axes u, v, w and the unit limb directions d1, d2, d3
+_B1, _B2, _B3, _A1, _A2, _A3, _P = (
+    T.POINT_B1, T.POINT_B2, T.POINT_B3, T.POINT_A1, T.POINT_A2, T.POINT_A3, T.POINT_P,
+)  # fmt: skip
+_U, _V, _W, _D1, _D2, _D3 = range(7, 13)
 _GEO_ROWS = 13
+# The index tables of pru_upr.topology, module-level tuples that numba compiles in as constants
+# (the on-disk cache is keyed on this file: edit it, or clear __pycache__, after changing them).
 # tree index of each revolute joint and the geo row of a point of its axis
-_REVOLUTE = (1, 2, 3, 5, 6, 7, 8, 9, 11)
-_REVOLUTE_POINT = (_B1, _A1, _A1, _B2, _A2, _A2, _B3, _B3, _A3)
+_REVOLUTE = T.REVOLUTE_JOINTS
+_REVOLUTE_POINT = T.REVOLUTE_POINT
 # joints whose reciprocal wrench is a force, and the geo row of the point it passes through
-_FORCE_JOINTS = (0, 1, 4, 5, 9, 10)
-_FORCE_POINT = (_A1, _A1, _A2, _A2, _A3, _A3)
+_FORCE_JOINTS = T.FORCE_JOINTS
+_FORCE_POINT = T.FORCE_POINT
 # body frame origins (internal order): B1, B1, B2, B2, B3, p, A3
-_BODY_ORIGIN = (_B1, _B1, _B2, _B2, _B3, _P, _A3)
+_BODY_ORIGIN = T.BODY_ORIGIN
 
 _JIT: dict[str, Any] = {"cache": True, "fastmath": False, "error_model": "numpy", "nogil": True}
 

@@ -29,6 +29,8 @@ Array = NDArray[np.float64]
 #: The 6x6 matrix of the Klein form (eq. 21): ``a . b = a^T DELTA b``; DELTA = DELTA^-1.
 DELTA: Array = np.block([[np.zeros((3, 3)), np.eye(3)], [np.eye(3), np.zeros((3, 3))]])
 DELTA.setflags(write=False)
+#: ``x[..., DELTA_INDEX] = Delta x``: Delta as an index permutation of a 6-vector's halves.
+DELTA_INDEX: tuple[int, ...] = (3, 4, 5, 0, 1, 2)
 
 # skew(a)[i, j] = _SKEW_SIGN[i, j] * a[_SKEW_INDEX[i, j]]
 _SKEW_INDEX = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])

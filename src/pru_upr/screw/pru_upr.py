@@ -89,50 +89,44 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as K
+from pru_upr import topology as T
 from pru_upr.errors import InputError
-from pru_upr.parameters import BODY_NAMES, Bodies, Geometry, Limits, Parameters
-from pru_upr.screw.algebra import cross, twist_bracket
+from pru_upr.parameters import Bodies, Geometry, Limits, Parameters
+from pru_upr.screw.algebra import DELTA_INDEX, cross, twist_bracket
 
 Array = NDArray[np.float64]
 logger = logging.getLogger(__name__)
 
 #: Bodies that carry inertia, in the order of every (N, 7, ...) body array of this module.
-BODIES: tuple[str, ...] = BODY_NAMES
+BODIES: tuple[str, ...] = T.BODY_NAMES
 
 #: Frobenius condition number of J_d beyond which a pose is called singular.
 ACTUATOR_CONDITION_LIMIT: float = K.SINGULAR_CONDITION
 #: Backends of :func:`inverse_dynamics` and :func:`reduced_inertia` (module docstring).
 BACKENDS: tuple[str, ...] = ("auto", "compiled", "numpy")
 
-# --- layout of the 12 tree joints (TREE_JOINT_NAMES order) ------------------------------------
+# --- layout of the 12 tree joints (TREE_JOINT_NAMES order), from pru_upr.topology -------------
 _EX, _EY, _EZ = np.eye(3)
 #: Revolute joints, and the column of the (3, 7, N) point array [B1, B2, B3, A1, A2, A3, p]
 #: holding a point of each one's axis.
-_REVOLUTE = np.array([1, 2, 3, 5, 6, 7, 8, 9, 11])
-_REVOLUTE_POINT = np.array([0, 3, 3, 1, 4, 4, 2, 2, 5])
+_REVOLUTE = np.array(T.REVOLUTE_JOINTS)
+_REVOLUTE_POINT = np.array(T.REVOLUTE_POINT)
 #: Tree index of q1, q2, q3.
-_ACTUATED = np.array(K.ACTUATED_INDICES)
-# --- the dual basis of reciprocal wrenches (module docstring, step 2) --------------------------
-#: Joints whose reciprocal wrench is a force: slider_1 (d1 through A1), link_1 (e_z through A1),
-#: slider_2 (d2 through A2), link_2 (e_z through A2), u_3b (d3 x v through A3), piston_3 (d3
-#: through A3). The others get a unit couple along their own axis.
-_FORCE_JOINTS = np.array([0, 1, 4, 5, 9, 10])
-_FORCE_POINT = np.array([3, 3, 4, 4, 5, 5])
+_ACTUATED = np.array(T.ACTUATED_INDICES)
+# --- the dual basis of reciprocal wrenches (module docstring, step 2; topology.FORCE_JOINTS) --
+_FORCE_JOINTS = np.array(T.FORCE_JOINTS)
+_FORCE_POINT = np.array(T.FORCE_POINT)
 # a couple along an axis measures the sum of that axis's rates: subtract the other joint's rate
-_SUM_JOINT = np.array([2, 6, 11])
-_SUM_MINUS = np.array([1, 5, 9])
+_SUM_JOINT = np.array(T.SUM_JOINT)
+_SUM_MINUS = np.array(T.SUM_MINUS)
 # --- bodies -----------------------------------------------------------------------------------
-#: Tree joint whose child is each limb body (slider_1, link_1, slider_2, link_2, cylinder_3, piston_3).
-_BODY_JOINT = np.array([0, 1, 4, 5, 9, 10])
-#: Internal body order: the platform before piston_3, so that a massless piston_3 (the paper's
-#: set) is left out by slicing; ``_PUBLIC`` restores the order of :data:`BODIES`.
-_INTERNAL = np.array([0, 1, 2, 3, 4, 6, 5])
+_BODY_JOINT = np.array(T.BODY_JOINT)
+#: Internal body order (topology.INTERNAL_BODY_ORDER); ``_PUBLIC`` restores that of :data:`BODIES`.
+_INTERNAL = np.array(T.INTERNAL_BODY_ORDER)
 _PUBLIC = np.argsort(_INTERNAL)
-#: Limb body of each internal body 0-4 and 6 in the (6, 3 limbs, 3 joints, N) running twists.
-_BODY_IN_LIMB = np.array([0, 1, 3, 4, 7])
-# body frame origins (internal order): columns of [B1, B2, B3, A1, A2, A3, p]
-_BODY_ORIGIN = np.array([0, 0, 1, 1, 2, 6, 5])
-_SWAP = np.array([3, 4, 5, 0, 1, 2])  # x[_SWAP] = Delta x
+_BODY_IN_LIMB = np.array(T.BODY_IN_LIMB)
+_BODY_ORIGIN = np.array(T.BODY_ORIGIN)
+_SWAP = np.array(DELTA_INDEX)  # x[_SWAP] = Delta x
 
 
 @dataclass(frozen=True)
@@ -486,7 +480,7 @@ def _kernel_limits_of(key: tuple | None) -> tuple[Array, Array, bool]:
         lower, upper, passive = key
         lo[_ACTUATED], hi[_ACTUATED] = lower, upper
         for name, (a, b) in passive:
-            j = K.TREE_JOINT_NAMES.index(name)
+            j = T.TREE_JOINT_NAMES.index(name)
             lo[j], hi[j] = a, b
     lo.setflags(write=False)
     hi.setflags(write=False)

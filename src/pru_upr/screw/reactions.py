@@ -58,33 +58,29 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as K
+from pru_upr import topology as T
 from pru_upr.parameters import Parameters
-from pru_upr.screw.algebra import cross
+from pru_upr.screw.algebra import DELTA_INDEX, cross
 from pru_upr.screw.pru_upr import solve
 
 Array = NDArray[np.float64]
 logger = logging.getLogger(__name__)
 
-#: The two welds as (frame on the limb, frame on the platform), and their names as Pinocchio's
-#: :class:`pru_upr.model.ClosedLoopModel` gives them.
-WELDS: tuple[tuple[str, str], ...] = (("end_1", "platform_a1"), ("end_2", "platform_a2"))
-WELD_NAMES: tuple[str, ...] = tuple(f"{a}C{b}" for a, b in WELDS)
+#: The two welds as (frame on the limb, frame on the platform), and their names (from
+#: :mod:`pru_upr.topology`, as the Pinocchio loader names them).
+WELDS: tuple[tuple[str, str], ...] = T.WELDS
+WELD_NAMES: tuple[str, ...] = T.WELD_NAMES
 #: Residual max |J_c^T lambda - r| (N, N m) beyond which a warning is logged.
 RESIDUAL_WARNING = 1e-8
 
-#: _DOWNSTREAM[j, b] = 1 when body b of :data:`pru_upr.screw.pru_upr.BODIES` (slider_1, link_1,
+#: _DOWNSTREAM[j, b] = 1 when body b of :data:`pru_upr.topology.BODY_NAMES` (slider_1, link_1,
 #: slider_2, link_2, cylinder_3, piston_3, platform) lies downstream of tree joint j.
-_DOWNSTREAM = np.zeros((12, 7))
-_DOWNSTREAM[0, [0, 1]] = 1.0  # slider_1_joint: slider_1, link_1 (cross_1, end_1 are massless)
-_DOWNSTREAM[1, 1] = 1.0  # link_1_joint: link_1
-_DOWNSTREAM[4, [2, 3]] = 1.0  # slider_2_joint: slider_2, link_2
-_DOWNSTREAM[5, 3] = 1.0  # link_2_joint: link_2
-_DOWNSTREAM[[8, 9], 4:] = 1.0  # u_3a, u_3b: cylinder_3, piston_3, platform (cross_3 massless)
-_DOWNSTREAM[10, 5:] = 1.0  # piston_3_joint: piston_3, platform
-_DOWNSTREAM[11, 6] = 1.0  # platform_joint: platform
+_DOWNSTREAM = np.zeros((len(T.TREE_JOINT_NAMES), len(T.BODY_NAMES)))
+for _j, _bodies in enumerate(T.DOWNSTREAM):
+    _DOWNSTREAM[_j, list(_bodies)] = 1.0
 _DOWNSTREAM.setflags(write=False)
-_ACTUATED = np.array(K.ACTUATED_INDICES)
-_SWAP = np.array([3, 4, 5, 0, 1, 2])  # x[..., _SWAP] = Delta x
+_ACTUATED = np.array(T.ACTUATED_INDICES)
+_SWAP = np.array(DELTA_INDEX)  # x[..., _SWAP] = Delta x
 #: end_2's axes are the platform's turned by pi about w: columns (-u, -v, w).
 _END_2_TURN = np.array([-1.0, -1.0, 1.0])
 
