@@ -65,7 +65,7 @@ def main() -> int:
 
     def forces(t: float) -> np.ndarray:
         s = pru_upr.paper_helix([t])
-        return robot.inverse_dynamics(s.eta[0], s.eta_dot[0], s.eta_ddot[0])
+        return robot.inverse_dynamics(s.eta[0], s.eta_dot[0], s.eta_ddot[0], solver="pinocchio")
 
     sim = robot.simulate(h.eta[0], h.eta_dot[0], duration=0.6, dt=1e-3, tau=forces)
     err = np.linalg.norm(sim.tool - robot.tool_point(pru_upr.paper_helix(sim.t).eta), axis=1)

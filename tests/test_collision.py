@@ -6,8 +6,8 @@ import pytest
 
 from pru_upr import description
 from pru_upr import kinematics as kin
-from pru_upr.collision import DESIGNED_CONTACTS, SelfCollision
 from pru_upr.errors import InputError, WorkspaceError
+from pru_upr.pinocchio.collision import DESIGNED_CONTACTS, SelfCollision
 from pru_upr.trajectory import paper_helix
 from tolerances import COLLISION_ANALYTIC_DISTANCE, COLLISION_SAME_DISTANCE, REF_ETA
 

@@ -12,7 +12,7 @@ import yaml
 import pru_upr
 from pru_upr import _meshes, description, kinematics
 from pru_upr.errors import DescriptionError, InputError, ParameterError
-from pru_upr.loader import load_pinocchio, load_yourdfpy, parse_sidecar, validate_urdf
+from pru_upr.pinocchio.loader import load_pinocchio, load_yourdfpy, parse_sidecar, validate_urdf
 from tolerances import (
     CLOSURE,
     DESCRIPTION_JOINT_POSITIONS,
@@ -387,7 +387,7 @@ def test_missing_file_and_bad_arguments(tmp_path, params):
 
 
 def test_massless_joints_are_the_zero_rows_of_the_mass_matrix(loaded, params):
-    from pru_upr.loader import massless_joints
+    from pru_upr.pinocchio.loader import massless_joints
 
     model = loaded.model
     names = massless_joints(model)

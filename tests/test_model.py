@@ -9,7 +9,7 @@ import pytest
 
 from pru_upr import kinematics as kin
 from pru_upr.errors import ConvergenceError, InputError, SingularityError, WorkspaceError
-from pru_upr.model import MOTION_TOLERANCE
+from pru_upr.results import MOTION_TOLERANCE
 from pru_upr.trajectory import paper_helix
 from tolerances import (
     CLOSURE,

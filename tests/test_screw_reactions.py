@@ -10,7 +10,7 @@ import pytest
 from pru_upr import kinematics as K
 from pru_upr import screw
 from pru_upr.errors import InputError
-from pru_upr.model import RANK_TOLERANCE
+from pru_upr.pinocchio.closures import RANK_TOLERANCE
 from pru_upr.screw.reactions import WELD_NAMES, ScrewReactions, reactions
 from pru_upr.trajectory import paper_helix
 from tolerances import CONSTRAINT_JACOBIAN_MATCH, REACTION_AGREEMENT, REACTION_RESIDUAL

@@ -6,7 +6,7 @@ import pytest
 
 from pru_upr import kinematics as kin
 from pru_upr.errors import InputError, WorkspaceError
-from pru_upr.model import eta_dot_from_twist, eta_from_platform
+from pru_upr.kinematics import eta_dot_from_twist, eta_from_platform
 from pru_upr.trajectory import paper_helix
 from tolerances import (
     REF_ETA,

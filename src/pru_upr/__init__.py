@@ -19,9 +19,12 @@ from pru_upr.errors import (
     ViewerError,
     WorkspaceError,
 )
-from pru_upr.kinematics import TREE_JOINT_NAMES, PoseReport
+from pru_upr.kinematics import PoseReport
+from pru_upr.options import DEFAULT_SOLVER, Backend, Solver
 from pru_upr.parameters import Bodies, BodyInertia, Geometry, Limits, Parameters
+from pru_upr.results import InverseDynamics, Mobility, Reactions, Simulation, TreeMotion
 from pru_upr.robot import Robot
+from pru_upr.topology import TREE_JOINT_NAMES
 from pru_upr.trajectory import Trajectory, paper_helix, quintic, tool_path
 
 __version__ = "0.1.0"
@@ -29,10 +32,11 @@ __version__ = "0.1.0"
 # Names whose modules import Pinocchio: loaded on first use, so that ``import pru_upr`` (and the
 # screw-theory solver) never imports it.
 _LAZY = {
-    "Actuation": "pru_upr.loader",
-    "PinocchioDescription": "pru_upr.loader",
-    "load_pinocchio": "pru_upr.loader",
-    "load_yourdfpy": "pru_upr.loader",
+    "Actuation": "pru_upr.pinocchio.loader",
+    "ClosedLoopModel": "pru_upr.pinocchio.model",
+    "PinocchioDescription": "pru_upr.pinocchio.loader",
+    "load_pinocchio": "pru_upr.pinocchio.loader",
+    "load_yourdfpy": "pru_upr.pinocchio.loader",
 }
 
 
@@ -46,24 +50,33 @@ def __getattr__(name: str) -> Any:
 
 
 __all__ = [
+    "DEFAULT_SOLVER",
     "TREE_JOINT_NAMES",
     "Actuation",
+    "Backend",
     "Bodies",
     "BodyInertia",
+    "ClosedLoopModel",
     "ConvergenceError",
     "DescriptionError",
     "Geometry",
     "InputError",
+    "InverseDynamics",
     "Limits",
+    "Mobility",
     "ParameterError",
     "Parameters",
     "PinocchioDescription",
     "PoseReport",
     "PruUprError",
+    "Reactions",
     "Robot",
+    "Simulation",
     "SingularityError",
+    "Solver",
     "Trajectory",
     "TrajectoryError",
+    "TreeMotion",
     "ViewerError",
     "WorkspaceError",
     "__version__",

@@ -17,12 +17,13 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from pru_upr.options import Solver
 from pru_upr.robot import Robot
 from pru_upr.trajectory import Trajectory
 
 Array = NDArray[np.float64]
 
-SOLVERS: tuple[str, str] = ("screw", "pinocchio")
+SOLVERS: tuple[Solver, ...] = ("screw", "pinocchio")
 
 
 @dataclass(frozen=True)

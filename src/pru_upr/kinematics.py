@@ -414,6 +414,13 @@ def joint_positions(geometry: Geometry, eta: ArrayLike, limits: Limits | None = 
     return _out(r.tree, single)
 
 
+def joint_positions_batch(geometry: Geometry, eta: Array) -> Array:
+    """:func:`joint_positions` of a checked batch (N, 3) (:func:`check_batch`), no validation."""
+    tree = reach(geometry, eta).tree
+    assert tree is not None  # reach() fills the tree values by default
+    return tree
+
+
 # --------------------------------------------------------------------------------------------
 # Rates: jets
 # --------------------------------------------------------------------------------------------
@@ -435,12 +442,42 @@ def _stack_part(jets: list[Any], part: str, n: int, width: int) -> Array:
     return np.stack([np.broadcast_to(getattr(j, part), (n, width)) for j in jets], axis=1)
 
 
-def _checked(geometry: Geometry, eta: ArrayLike, limits: Limits | None) -> tuple[Array, bool]:
-    e, single = as_batch(eta, "eta")
+def check_batch(
+    geometry: Geometry, eta: ArrayLike, limits: Limits | None = None, name: str = "eta"
+) -> tuple[Array, bool]:
+    """The boundary check of poses: :func:`as_batch`, then every workspace condition.
+
+    The functions named ``*_batch`` take the checked (N, 3) array this returns and validate
+    nothing again, so that a caller checks its inputs once.
+
+    Args:
+        geometry: The robot's lengths.
+        eta: (3,) or (N, 3) poses.
+        limits: Limits to enforce, or None for reachability alone.
+        name: Name of the argument in error messages.
+
+    Returns:
+        The read-only (N, 3) poses and whether a single pose was given.
+
+    Raises:
+        InputError: Bad shape or non-finite values.
+        WorkspaceError: The first pose out of reach (or outside ``limits``).
+    """
+    e, single = as_batch(eta, name)
     err = first_violation(geometry, e, limits)
     if err is not None:
         raise err
     return e, single
+
+
+def matching(x: ArrayLike, ref: Array, name: str) -> Array:
+    """Rates or accelerations (3,) or (N, 3) checked against the checked poses ``ref`` (N, 3).
+
+    One row is broadcast to N. Raises :class:`~pru_upr.errors.InputError` on a bad shape, a
+    non-finite value or a different number of samples.
+    """
+    return _matching(x, ref, name)
+
 
 
 def actuator_jacobian(geometry: Geometry, eta: ArrayLike) -> Array:
@@ -449,7 +486,7 @@ def actuator_jacobian(geometry: Geometry, eta: ArrayLike) -> Array:
     Raises:
         WorkspaceError: A pose is out of reach.
     """
-    e, single = _checked(geometry, eta, None)
+    e, single = check_batch(geometry, eta, None)
     z, a, b = _seed_jacobian(e)
     qj = _q_from_terms(_terms(geometry, z, a, b))
     return _out(_stack_part(qj, "da", e.shape[0], 3), single)
@@ -457,7 +494,7 @@ def actuator_jacobian(geometry: Geometry, eta: ArrayLike) -> Array:
 
 def actuator_jacobian_dot(geometry: Geometry, eta: ArrayLike, eta_dot: ArrayLike) -> Array:
     """Time derivative of J_d along eta_dot (N, 3, 3)."""
-    e, single = _checked(geometry, eta, None)
+    e, single = check_batch(geometry, eta, None)
     ed = _matching(eta_dot, e, "eta_dot")
     z, a, b = _seed_jacobian_dot(e, ed)
     qj = _q_from_terms(_terms(geometry, z, a, b))
@@ -466,15 +503,20 @@ def actuator_jacobian_dot(geometry: Geometry, eta: ArrayLike, eta_dot: ArrayLike
 
 def tree_jacobian(geometry: Geometry, eta: ArrayLike) -> Array:
     """G = d(tree q)/d(eta) (N, 12, 3): tree velocities are v = G eta_dot."""
-    e, single = _checked(geometry, eta, None)
-    z, a, b = _seed_jacobian(e)
+    e, single = check_batch(geometry, eta, None)
+    return _out(tree_jacobian_batch(geometry, e), single)
+
+
+def tree_jacobian_batch(geometry: Geometry, eta: Array) -> Array:
+    """:func:`tree_jacobian` of a checked batch (N, 3) (:func:`check_batch`), no validation."""
+    z, a, b = _seed_jacobian(eta)
     tree = _tree_from_terms(_terms(geometry, z, a, b), a, b)
-    return _out(_stack_part(tree, "da", e.shape[0], 3), single)
+    return _stack_part(tree, "da", eta.shape[0], 3)
 
 
 def tree_jacobian_dot(geometry: Geometry, eta: ArrayLike, eta_dot: ArrayLike) -> Array:
     """Time derivative of G along eta_dot (N, 12, 3): a = G eta_ddot + G_dot eta_dot."""
-    e, single = _checked(geometry, eta, None)
+    e, single = check_batch(geometry, eta, None)
     ed = _matching(eta_dot, e, "eta_dot")
     z, a, b = _seed_jacobian_dot(e, ed)
     tree = _tree_from_terms(_terms(geometry, z, a, b), a, b)
@@ -507,16 +549,20 @@ def joint_motion(
     limits: Limits | None = None,
 ) -> JointMotion:
     """Exact tree motion from a platform motion: q(eta), v = G eta_dot, a = G eta_ddot + G_dot eta_dot."""
-    e, single = _checked(geometry, eta, limits)
-    ed = _matching(eta_dot, e, "eta_dot")
-    edd = _matching(eta_ddot, e, "eta_ddot")
-    z, a, b = (J.Jet(e[:, k], ed[:, k], ed[:, k], edd[:, k]) for k in range(3))
+    e, single = check_batch(geometry, eta, limits)
+    m = joint_motion_batch(geometry, e, _matching(eta_dot, e, "eta_dot"), _matching(eta_ddot, e, "eta_ddot"))
+    return JointMotion(_out(m.q, single), _out(m.v, single), _out(m.a, single))
+
+
+def joint_motion_batch(geometry: Geometry, eta: Array, eta_dot: Array, eta_ddot: Array) -> JointMotion:
+    """:func:`joint_motion` of checked (N, 3) arrays (:func:`check_batch`, :func:`matching`), no validation."""
+    z, a, b = (J.Jet(eta[:, k], eta_dot[:, k], eta_dot[:, k], eta_ddot[:, k]) for k in range(3))
     tree = _tree_from_terms(_terms(geometry, z, a, b), a, b)
-    n = e.shape[0]
+    n = eta.shape[0]
     qt = np.stack([np.broadcast_to(j.x, (n,)) for j in tree], axis=-1)
     vt = np.stack([np.broadcast_to(j.da, (n,)) for j in tree], axis=-1)
     at = np.stack([np.broadcast_to(j.dab, (n,)) for j in tree], axis=-1)
-    return JointMotion(_out(qt, single), _out(vt, single), _out(at, single))
+    return JointMotion(qt, vt, at)
 
 
 # --------------------------------------------------------------------------------------------
@@ -577,6 +623,37 @@ def platform_acceleration(eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLik
 # --------------------------------------------------------------------------------------------
 # Singularities
 # --------------------------------------------------------------------------------------------
+def eta_from_platform(R: Array, p: Array) -> Array:
+    """Platform coordinates from the platform pose, R = Rx(-alpha) Ry(beta).
+
+    With R = [[cb, 0, sb], [-sa sb, ca, sa cb], [-ca sb, -sa, ca cb]]:
+    z = p_z, alpha = atan2(-R[2, 1], R[1, 1]), beta = atan2(R[0, 2], R[0, 0]).
+
+    Args:
+        R: (N, 3, 3) or (3, 3) orientation of the platform frame.
+        p: (N, 3) or (3,) position of the platform centre o (m).
+
+    Returns:
+        (N, 3) or (3,) eta = (z, alpha, beta).
+    """
+    R = np.asarray(R, dtype=np.float64)
+    p = np.asarray(p, dtype=np.float64)
+    return np.stack(
+        [p[..., 2], np.arctan2(-R[..., 2, 1], R[..., 1, 1]), np.arctan2(R[..., 0, 2], R[..., 0, 0])], axis=-1
+    )
+
+
+def eta_dot_from_twist(eta: Array, omega: Array, v_o: Array) -> Array:
+    """Rates of eta from the platform twist (omega, v_o) in the fixed frame.
+
+    omega = (-alpha_dot, beta_dot ca, -beta_dot sa) and v_o,z = z_dot (conventions, section 1),
+    so alpha_dot = -omega_x, beta_dot = omega_y ca - omega_z sa, z_dot = v_o,z.
+    """
+    a = eta[..., 1]
+    ca, sa = np.cos(a), np.sin(a)
+    return np.stack([v_o[..., 2], -omega[..., 0], omega[..., 1] * ca - omega[..., 2] * sa], axis=-1)
+
+
 def wrench_matrix(geometry: Geometry, eta: ArrayLike) -> Array:
     """Unit actuation and constraint wrenches (N, 6, 6), rows (f; m/L), L = l1.
 

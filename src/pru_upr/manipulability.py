@@ -65,7 +65,7 @@ if TYPE_CHECKING:
     # Types only: matplotlib is imported when a figure is drawn, Pinocchio when its model is used.
     from matplotlib.figure import Figure
 
-    from pru_upr.model import ClosedLoopModel
+    from pru_upr.pinocchio import ClosedLoopModel
 
 logger = logging.getLogger(__name__)
 
@@ -207,7 +207,7 @@ def _pinocchio_model(params: Parameters) -> ClosedLoopModel:
     for p, model in _PIN_CACHE:
         if p is params or p == params:
             return model
-    from pru_upr.model import ClosedLoopModel
+    from pru_upr.pinocchio import ClosedLoopModel
 
     model = ClosedLoopModel(params)
     _PIN_CACHE.append((params, model))
@@ -259,7 +259,7 @@ def reduced_inertia(params: Parameters, eta: ArrayLike, solver: str = "screw") -
         params: The parameter set.
         eta: (3,) or (N, 3) poses (z, alpha, beta) in m, rad.
         solver: "screw" (:func:`pru_upr.screw.reduced_inertia`) or "pinocchio"
-            (``pru_upr.model.ClosedLoopModel(params).reduced_inertia``).
+            (``pru_upr.pinocchio.ClosedLoopModel(params).reduced_inertia``).
 
     Raises:
         InputError: Bad shape, non-finite values or an unknown solver.

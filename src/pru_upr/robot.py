@@ -2,7 +2,11 @@
 
 ``Robot`` holds a validated :class:`~pru_upr.parameters.Parameters` and forwards to the
 modules that do the work (kinematics, the screw solver, the Pinocchio model, manipulability).
-The Pinocchio model is built on first use, so kinematics-only users never import Pinocchio.
+Every method that can use either solver takes keyword-only ``solver=`` (default ``"screw"``,
+:data:`pru_upr.options.DEFAULT_SOLVER`, which imports no Pinocchio) and, where a load applies,
+``wrench=``. The Pinocchio model is built on first use and cached on the robot
+(:attr:`Robot.pinocchio`: one model per parameter set), so kinematics-only and screw-only users
+never import Pinocchio.
 """
 
 from __future__ import annotations
@@ -15,14 +19,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as kin
 from pru_upr.errors import InputError
+from pru_upr.options import DEFAULT_SOLVER, Backend, Solver, check_backend, check_solver
 from pru_upr.parameters import Geometry, Parameters
+from pru_upr.results import Mobility, Reactions, Simulation
 
 if TYPE_CHECKING:
     # Types only: importing these modules at run time would import Pinocchio.
-    from pru_upr.collision import Clearance, SelfCollision
     from pru_upr.manipulability import DmeMap, Manipulability
-    from pru_upr.model import ClosedLoopModel, Mobility, Reactions, Simulation
-    from pru_upr.screw.reactions import ScrewReactions
+    from pru_upr.pinocchio import ClosedLoopModel
+    from pru_upr.pinocchio.collision import Clearance, SelfCollision
     from pru_upr.trajectory import Trajectory
 
 Array = NDArray[np.float64]
@@ -121,15 +126,18 @@ class Robot:
     # Description and models -------------------------------------------------------------------
     @cached_property
     def pinocchio(self) -> ClosedLoopModel:
-        """The closed-loop Pinocchio model (:class:`pru_upr.model.ClosedLoopModel`), built on first use."""
-        from pru_upr.model import ClosedLoopModel
+        """The closed-loop Pinocchio model (:class:`pru_upr.pinocchio.ClosedLoopModel`), built on first use.
+
+        The one model of this parameter set: every Pinocchio computation of the robot uses it.
+        """
+        from pru_upr.pinocchio import ClosedLoopModel
 
         return ClosedLoopModel(self.params)
 
     @cached_property
     def collisions(self) -> SelfCollision:
-        """Self-collision checker (:class:`pru_upr.collision.SelfCollision`, Coal), built on first use."""
-        from pru_upr.collision import SelfCollision
+        """Self-collision checker (:class:`pru_upr.pinocchio.collision.SelfCollision`, Coal), built on first use."""
+        from pru_upr.pinocchio.collision import SelfCollision
 
         return SelfCollision(self.pinocchio)
 
@@ -147,9 +155,10 @@ class Robot:
         eta: ArrayLike,
         eta_dot: ArrayLike,
         eta_ddot: ArrayLike,
-        solver: str = "pinocchio",
+        *,
+        solver: Solver = DEFAULT_SOLVER,
         wrench: ArrayLike | None = None,
-        backend: str = "auto",
+        backend: Backend = "auto",
     ) -> Array:
         """Actuator forces tau (N) of a platform motion, shape (3,) or (N, 3) like eta.
 
@@ -157,8 +166,9 @@ class Robot:
             eta: Poses (z, alpha, beta) in m and rad, (3,) or (N, 3).
             eta_dot: Their rates, same shape.
             eta_ddot: Their accelerations, same shape.
-            solver: ``"pinocchio"`` (RNEA on the URDF tree, projected through the closures) or
-                ``"screw"`` (the paper's screw theory and virtual work, no Pinocchio).
+            solver: ``"screw"`` (the paper's screw theory and virtual work, no Pinocchio; the
+                default) or ``"pinocchio"`` (RNEA on the URDF tree, projected through the
+                closures). They agree to about 1e-12 N.
             wrench: Optional load (fx, fy, fz, mx, my, mz) that the environment applies to the
                 platform at the tool point o', in the fixed frame (N, N m); (6,) or (N, 6).
             backend: For the screw solver: ``"compiled"`` (numba), ``"numpy"``, or ``"auto"``
@@ -168,15 +178,15 @@ class Robot:
             tau, conjugate to q: ``tau . q_dot`` is the power the actuators deliver.
 
         Raises:
-            InputError: Bad shapes, non-finite values or an unknown solver.
+            InputError: Bad shapes, non-finite values or an unknown solver or backend.
             WorkspaceError: A pose is out of reach or outside the limits.
             SingularityError: J_d is singular at a pose.
         """
-        _check_solver(solver)
-        if solver == "screw":
+        if check_solver(solver) == "screw":
             from pru_upr.screw import inverse_dynamics
 
-            return inverse_dynamics(self.params, eta, eta_dot, eta_ddot, wrench, backend=backend)
+            return inverse_dynamics(self.params, eta, eta_dot, eta_ddot, wrench, backend=check_backend(backend))
+        check_backend(backend)
         return self.pinocchio.inverse_dynamics(eta, eta_dot, eta_ddot, wrench).tau
 
     def reactions(
@@ -184,60 +194,60 @@ class Robot:
         eta: ArrayLike,
         eta_dot: ArrayLike,
         eta_ddot: ArrayLike,
+        *,
+        solver: Solver = DEFAULT_SOLVER,
         wrench: ArrayLike | None = None,
-        solver: str = "pinocchio",
-    ) -> Reactions | ScrewReactions:
-        """Actuator forces and the minimum-norm loop-closure reactions.
+    ) -> Reactions:
+        """Actuator forces and the minimum-norm loop-closure reactions (:class:`~pru_upr.results.Reactions`).
 
-        ``solver="pinocchio"``: :meth:`pru_upr.model.ClosedLoopModel.reactions`;
         ``solver="screw"``: :func:`pru_upr.screw.reactions` (joint screws and body wrenches, no
-        Pinocchio). Both return tau, ``wrenches`` (N, 2, 6): the wrench (force, moment) the
-        platform applies to end_i at A_i, in the axes of end_i, the weld ``rotations`` and the
-        ``residual`` of the solve; they agree to about 1e-12 N. The three internal wrenches a rigid
-        model leaves undetermined (see :meth:`mobility`) are the minimum-norm ones.
+        Pinocchio); ``solver="pinocchio"``: :meth:`pru_upr.pinocchio.ClosedLoopModel.reactions`.
+        Both return tau, ``wrenches`` (N, 2, 6): the wrench (force, moment) the platform applies
+        to end_i at A_i, in the axes of end_i, the weld ``rotations``, the ``residual`` of the
+        solve, the tree ``joint_forces`` and the ``constraint_jacobian``; they agree to about
+        1e-12 N. The three internal wrenches a rigid model leaves undetermined (see
+        :meth:`mobility`) are the minimum-norm ones.
         """
-        _check_solver(solver)
-        if solver == "screw":
+        if check_solver(solver) == "screw":
             from pru_upr.screw import reactions
 
             return reactions(self.params, eta, eta_dot, eta_ddot, wrench)
         return self.pinocchio.reactions(eta, eta_dot, eta_ddot, wrench)
 
-    def reduced_inertia(self, eta: ArrayLike, solver: str = "screw", backend: str = "auto") -> Array:
+    def reduced_inertia(self, eta: ArrayLike, *, solver: Solver = DEFAULT_SOLVER, backend: Backend = "auto") -> Array:
         """M_eta (N, 3, 3): the inertia matrix in eta, from either solver (``backend`` as above)."""
-        _check_solver(solver)
-        if solver == "screw":
+        if check_solver(solver) == "screw":
             from pru_upr.screw import reduced_inertia
 
-            return reduced_inertia(self.params, eta, backend=backend)
+            return reduced_inertia(self.params, eta, backend=check_backend(backend))
+        check_backend(backend)
         return self.pinocchio.reduced_inertia(eta)
 
     def mobility(self, eta: ArrayLike | None = None) -> Mobility:
-        """Tree dof, constraint rows, rank, mobility and redundant directions of the closures."""
+        """Tree dof, constraint rows, rank, mobility and redundant directions of the closures (Pinocchio)."""
         return self.pinocchio.mobility(eta)
 
     def simulate(self, eta0: ArrayLike, eta_dot0: ArrayLike | None = None, **kwargs: Any) -> Simulation:
-        """Forward dynamics with constrained dynamics; see :meth:`pru_upr.model.ClosedLoopModel.simulate`."""
+        """Forward dynamics with constrained dynamics; see :meth:`pru_upr.pinocchio.ClosedLoopModel.simulate`."""
         return self.pinocchio.simulate(eta0, eta_dot0, **kwargs)
 
-    def manipulability(self, eta: ArrayLike, solver: str = "screw") -> Manipulability:
+    def manipulability(self, eta: ArrayLike, *, solver: Solver = DEFAULT_SOLVER) -> Manipulability:
         """Dynamic manipulability indices omega_R, omega_T and the ellipsoid axes (section VI)."""
-        _check_solver(solver)
+        check_solver(solver)
         from pru_upr.manipulability import manipulability
 
         return manipulability(self.params, eta, solver=solver)
 
-
     def dme_map(
-        self, z: float, alpha: ArrayLike | None = None, beta: ArrayLike | None = None, solver: str = "screw"
+        self,
+        z: float,
+        alpha: ArrayLike | None = None,
+        beta: ArrayLike | None = None,
+        *,
+        solver: Solver = DEFAULT_SOLVER,
     ) -> DmeMap:
         """omega_T and omega_R over alpha x beta at height z (the paper's Figs. 3 and 4)."""
-        _check_solver(solver)
+        check_solver(solver)
         from pru_upr.manipulability import dme_map
 
         return dme_map(self.params, z, alpha, beta, solver)
-
-
-def _check_solver(solver: str) -> None:
-    if solver not in ("screw", "pinocchio"):
-        raise InputError(f"solver must be 'screw' or 'pinocchio', got {solver!r}", name="solver")

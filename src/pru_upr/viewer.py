@@ -1,7 +1,7 @@
 """Browser viewer of the 2PRU-UPR robot: live in a browser, as an offline HTML file, or in Jupyter.
 
 The robot is drawn by Pinocchio's :class:`~pinocchio.visualize.MeshcatVisualizer` from the
-package's own URDF and meshes (:func:`pru_upr.loader.load_pinocchio`), posed along a
+package's own URDF and meshes (:func:`pru_upr.pinocchio.loader.load_pinocchio`), posed along a
 :class:`~pru_upr.trajectory.Trajectory` by the closed-form tree configuration
 (:func:`pru_upr.kinematics.joint_positions`, matched to the model's joints by name). Overlays:
 
@@ -60,8 +60,8 @@ from pinocchio.visualize import MeshcatVisualizer
 from pru_upr import kinematics
 from pru_upr._meshcat_server import MeshcatServer
 from pru_upr.errors import DescriptionError, InputError, ViewerError, WorkspaceError
-from pru_upr.loader import load_pinocchio
 from pru_upr.parameters import Parameters
+from pru_upr.pinocchio.loader import load_pinocchio
 
 if TYPE_CHECKING:
     from IPython.display import HTML

@@ -91,6 +91,8 @@ from numpy.typing import ArrayLike, NDArray
 from pru_upr import kinematics as K
 from pru_upr import topology as T
 from pru_upr.errors import InputError
+from pru_upr.options import BACKENDS as OPTION_BACKENDS
+from pru_upr.options import Backend, check_backend
 from pru_upr.parameters import Bodies, Geometry, Limits, Parameters
 from pru_upr.screw.algebra import DELTA_INDEX, cross, twist_bracket
 
@@ -103,7 +105,7 @@ BODIES: tuple[str, ...] = T.BODY_NAMES
 #: Frobenius condition number of J_d beyond which a pose is called singular.
 ACTUATOR_CONDITION_LIMIT: float = K.SINGULAR_CONDITION
 #: Backends of :func:`inverse_dynamics` and :func:`reduced_inertia` (module docstring).
-BACKENDS: tuple[str, ...] = ("auto", "compiled", "numpy")
+BACKENDS: tuple[str, ...] = OPTION_BACKENDS
 
 # --- layout of the 12 tree joints (TREE_JOINT_NAMES order), from pru_upr.topology -------------
 _EX, _EY, _EZ = np.eye(3)
@@ -440,16 +442,14 @@ def _load_kernel() -> tuple[ModuleType | None, str]:
     return _kernel, ""
 
 
-def _kernel_for(backend: str) -> ModuleType | None:
+def _kernel_for(backend: Backend | str) -> ModuleType | None:
     """The kernel module for ``backend``, or None for the numpy path.
 
     Raises:
         InputError: Unknown backend, or "compiled" without a working numba.
     """
-    if backend == "numpy":
+    if check_backend(backend) == "numpy":
         return None
-    if backend not in BACKENDS:
-        raise InputError(f"backend must be one of {', '.join(map(repr, BACKENDS))}, got {backend!r}", name="backend")
     kernel, why = _load_kernel()
     if kernel is None and backend == "compiled":
         raise InputError(f"backend 'compiled' needs numba, which cannot be imported ({why})", name="backend")
@@ -673,7 +673,7 @@ def inverse_dynamics(
     wrench: ArrayLike | None = None,
     *,
     enforce_limits: bool = True,
-    backend: str = "auto",
+    backend: Backend = "auto",
 ) -> Array:
     """Actuator forces tau (N, 3) or (3,) (N) by screw theory and virtual work (eq. 47).
 
@@ -694,7 +694,7 @@ def inverse_dynamics(
 
 
 def reduced_inertia(
-    params: Parameters, eta: ArrayLike, *, enforce_limits: bool = True, backend: str = "auto"
+    params: Parameters, eta: ArrayLike, *, enforce_limits: bool = True, backend: Backend = "auto"
 ) -> Array:
     """Reduced inertia matrix M_eta (N, 3, 3) or (3, 3): ``tau_eta = M_eta eta_ddot + ...``.
 

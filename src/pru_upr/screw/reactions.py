@@ -5,7 +5,7 @@ machinery when the robot is cut open into the kinematic tree of :data:`pru_upr.k
 (limbs 1 and 2 end in the massless bodies ``end_1`` and ``end_2``; the platform hangs at the
 end of limb 3) and closed again by two 6D welds, ``end_1 == platform_a1`` at A1 and
 ``end_2 == platform_a2`` at A2, the same model and the same coordinates as
-:meth:`pru_upr.model.ClosedLoopModel.reactions`. Equation numbers are the paper's.
+:meth:`pru_upr.pinocchio.ClosedLoopModel.reactions`. Equation numbers are the paper's.
 
 1. **Tree joint forces.** With ``F_b`` the wrench of gravity and inertia on body b (eqs.
    38-41, referred to O; the platform's includes the external load at the tool point), tree
@@ -52,7 +52,6 @@ does.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -60,6 +59,7 @@ from numpy.typing import ArrayLike, NDArray
 from pru_upr import kinematics as K
 from pru_upr import topology as T
 from pru_upr.parameters import Parameters
+from pru_upr.results import Reactions
 from pru_upr.screw.algebra import DELTA_INDEX, cross
 from pru_upr.screw.pru_upr import solve
 
@@ -85,39 +85,8 @@ _SWAP = np.array(DELTA_INDEX)  # x[..., _SWAP] = Delta x
 _END_2_TURN = np.array([-1.0, -1.0, 1.0])
 
 
-@dataclass(frozen=True)
-class ScrewReactions:
-    """Actuator forces and minimum-norm weld reactions from screw theory.
-
-    The fields ``tau``, ``wrenches``, ``rotations``, ``residual`` and ``weld_names`` mean the
-    same as those of :class:`pru_upr.model.Reactions`. A single pose (3,) gives every array
-    without the N axis.
-
-    Attributes:
-        tau: (N, 3) actuator forces (N), conjugate to q (eq. 47).
-        wrenches: (N, 2, 6) for welds 1 and 2, the wrench (force (N), moment (N m)) the platform
-            applies to ``end_i`` at A_i, in the axes of ``end_i``; the limb applies the
-            opposite. The components along the three internal directions a rigid model does not
-            determine are the minimum-norm ones (module docstring).
-        rotations: (N, 2, 3, 3) axes of ``end_1`` and ``end_2`` in the fixed frame (columns), to
-            express the wrenches there: ``R @ f``, ``R @ m``.
-        residual: (N,) max |J_c^T lambda - (f - S_act^T tau)| over the 12 tree joints (N, N m).
-        joint_forces: (N, 12) generalized forces f of the tree joints, in
-            :data:`pru_upr.kinematics.TREE_JOINT_NAMES` order (N or N m): what the joints must
-            supply to move the open tree as the closed robot moves (step 1).
-        constraint_jacobian: (N, 12, 12) J_c, rows (linear; angular) of weld 1 then weld 2 in
-            the LOCAL frames of ``end_i``, columns the tree joints in TREE_JOINT_NAMES order
-            (Pinocchio's constraint Jacobian with its columns in that order).
-        weld_names: Names of the two welds, as the Pinocchio model names them.
-    """
-
-    tau: Array
-    wrenches: Array
-    rotations: Array
-    residual: Array
-    joint_forces: Array
-    constraint_jacobian: Array
-    weld_names: tuple[str, ...] = WELD_NAMES
+#: The screw solver returns the shared :class:`pru_upr.results.Reactions`; this name is kept.
+ScrewReactions = Reactions
 
 
 def _dot(a: Array, b: Array) -> Array:
@@ -147,14 +116,14 @@ def reactions(
     wrench: ArrayLike | None = None,
     *,
     enforce_limits: bool = True,
-) -> ScrewReactions:
+) -> Reactions:
     """Actuator forces and the minimum-norm weld reactions of a motion, by screw theory.
 
     Steps 1-3 of the module docstring: tree joint forces ``f_j = -S_j . sum_{b > j} F_b``
     (eqs. 21, 38-41), the weld constraint Jacobian J_c from the joint screws (eqs. 5, 13), and
     the minimum-norm solution of ``J_c^T lambda = f - S_act^T tau`` (tau from eq. 47), in
     closed form. It is the same problem, in the same coordinates, as
-    :meth:`pru_upr.model.ClosedLoopModel.reactions`. The internal wrenches along the three
+    :meth:`pru_upr.pinocchio.ClosedLoopModel.reactions`. The internal wrenches along the three
     redundant directions (couples along ``x cross v``, one of them made by opposite x-forces at
     A1 and A2) are not determined by a rigid model; the minimum-norm ones are reported.
 
@@ -168,7 +137,7 @@ def reactions(
         enforce_limits: Check the actuator (and passive) limits of ``params.limits``.
 
     Returns:
-        :class:`ScrewReactions`.
+        :class:`pru_upr.results.Reactions`.
 
     Raises:
         InputError: Bad shapes or non-finite values.
@@ -240,7 +209,7 @@ def reactions(
         x.setflags(write=False)
         return x
 
-    return ScrewReactions(
+    return Reactions(
         tau=out(tau),
         wrenches=out(lam),
         rotations=out(rot),
