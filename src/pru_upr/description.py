@@ -37,7 +37,6 @@ Run ``python -m pru_upr.description --write`` to regenerate the packaged files.
 
 from __future__ import annotations
 
-import argparse
 import logging
 import math
 from dataclasses import dataclass
@@ -410,6 +409,8 @@ def write_packaged() -> list[Path]:
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: ``python -m pru_upr.description --write`` regenerates the packaged files."""
+    import argparse  # here, so that importing the library does not import the CLI machinery
+
     parser = argparse.ArgumentParser(prog="python -m pru_upr.description", description=__doc__.splitlines()[0])
     parser.add_argument("--write", action="store_true", help="regenerate the packaged URDF, sidecar and meshes")
     args = parser.parse_args(argv)
