@@ -36,7 +36,9 @@ def main() -> int:
     print(f"weld reactions screw vs pinocchio, 601 helix samples: {np.abs(rs.wrenches - rp.wrenches).max():.2g} "
           f"(N and N m; largest {np.abs(rp.wrenches).max():.4g})")
     w = rng.normal(scale=[50, 50, 200, 5, 5, 5], size=(601, 6))
-    d = robot.inverse_dynamics(*args, solver="screw", wrench=w) - robot.inverse_dynamics(*args, wrench=w)
+    d = robot.inverse_dynamics(*args, solver="screw", wrench=w) - robot.inverse_dynamics(
+        *args, solver="pinocchio", wrench=w
+    )
     print(f"the same with a random load at the tool point: {np.abs(d).max():.2g} N")
 
     eta = h.eta[::20]
