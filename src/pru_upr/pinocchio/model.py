@@ -69,11 +69,10 @@ __all__ = [
     "Reactions",
     "Simulation",
     "TreeMotion",
-    "readonly",
 ]
 
 
-def readonly(*arrays: NDArray[Any]) -> None:
+def _readonly(*arrays: NDArray[Any]) -> None:
     """Mark arrays read-only (results are never written to)."""
     for a in arrays:
         a.setflags(write=False)
@@ -133,7 +132,7 @@ class ClosedLoopModel:
         self.act_v = np.asarray(self.actuation.idx_v, dtype=np.intp)
         self.free_q = self.actuation.free_ids_q
         self.free_v = self.actuation.free_ids_v
-        readonly(self.idx_q, self.idx_v, self.act_q, self.act_v, self.free_q, self.free_v)
+        _readonly(self.idx_q, self.idx_v, self.act_q, self.act_v, self.free_q, self.free_v)
         self.tool_frame = self.model.getFrameId(T.TOOL_FRAME)
         self.platform_frame = self.model.getFrameId(T.PLATFORM_FRAME)
         self.data = self.model.createData()
@@ -232,7 +231,7 @@ class ClosedLoopModel:
         """
         e, single = kin.check_batch(self.geometry, eta)
         q = self.to_pinocchio(kin.joint_positions_batch(self.geometry, e), self.model.nq)
-        readonly(q)
+        _readonly(q)
         return _one(q, single)
 
     def closure_residual(self, q_tree: ArrayLike) -> Array:
@@ -246,14 +245,14 @@ class ClosedLoopModel:
         """
         q, single = self.check_tree(q_tree, "q_tree", self.model.nq)
         r = np.stack([closures.residual(self, qk) for qk in q])
-        readonly(r)
+        _readonly(r)
         return _one(r, single)
 
     def closure_jacobian(self, q_tree: ArrayLike) -> Array:
         """Exact Jacobian of :meth:`closure_residual`, (N, 12, nv) (frame Jacobians and Jlog6)."""
         q, single = self.check_tree(q_tree, "q_tree", self.model.nq)
         out = np.stack([closures.residual_and_jacobian(self, qk)[1] for qk in q])
-        readonly(out)
+        _readonly(out)
         return _one(out, single)
 
     def configuration_from_actuators(
@@ -296,21 +295,21 @@ class ClosedLoopModel:
         out = np.empty((n, self.model.nq))
         for k in range(n):
             out[k] = closures.close(self, q0[k], qa[k], tol, max_iter, k if not single else None)
-        readonly(out)
+        _readonly(out)
         return _one(out, single)
 
     def constraint_jacobian(self, q_tree: ArrayLike) -> Array:
         """Pinocchio's constraint Jacobian J_c (N, 12, nv): weld velocity errors J_c v."""
         q, single = self.check_tree(q_tree, "q_tree", self.model.nq)
         out = np.stack([closures.constraint_jacobian(self, qk) for qk in q])
-        readonly(out)
+        _readonly(out)
         return _one(out, single)
 
     def constraint_drift(self, q_tree: ArrayLike, v_tree: ArrayLike) -> Array:
         """Constraint acceleration drift gamma (N, 12) with ``J_c a + gamma = d/dt (J_c v)``."""
         q, v, single = self._tree_pair(q_tree, v_tree)
         out = np.stack([closures.drift(self, qk, vk) for qk, vk in zip(q, v, strict=True)])
-        readonly(out)
+        _readonly(out)
         return _one(out, single)
 
     def motion(self, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike) -> TreeMotion:

@@ -42,7 +42,7 @@ Array = NDArray[np.float64]
 END_INERTIA_SHARE = 0.1
 
 
-def readonly(*arrays: NDArray[Any]) -> None:
+def _readonly(*arrays: NDArray[Any]) -> None:
     """Mark arrays read-only."""
     for a in arrays:
         a.setflags(write=False)
@@ -282,6 +282,6 @@ class Integrator:
             tool=c(tool), q_tree=c(Q), v_tree=c(V), closure_position=c(cpos), closure_velocity=c(cvel),
             constraint_acceleration=c(ACC), stop_reason=reason, dt=dt,
         )  # fmt: skip
-        readonly(sim.t, sim.eta, sim.eta_dot, sim.q, sim.q_dot, sim.tau, sim.tool, sim.q_tree, sim.v_tree,
+        _readonly(sim.t, sim.eta, sim.eta_dot, sim.q, sim.q_dot, sim.tau, sim.tool, sim.q_tree, sim.v_tree,
                   sim.closure_position, sim.closure_velocity, sim.constraint_acceleration)  # fmt: skip
         return sim
