@@ -24,7 +24,7 @@ import pinocchio as pin
 
 import pru_upr
 from pru_upr import screw
-from pru_upr.manipulability import time_map
+from pru_upr.manipulability import default_angles, dme_map
 
 
 def best_of(fn: Callable[[], object], repeats: int, inner: int = 1) -> float:
@@ -36,6 +36,13 @@ def best_of(fn: Callable[[], object], repeats: int, inner: int = 1) -> float:
             fn()
         best = min(best, (time.perf_counter() - t0) / inner)
     return best
+
+
+def time_map(params: pru_upr.Parameters, *, z: float = 0.14, samples: int = 161, repeat: int = 3) -> float:
+    """Best wall-clock time (s) of one ``samples x samples`` DME map (screw M_eta) over ``repeat`` runs."""
+    ang = default_angles(samples)
+    dme_map(params, z, ang[:3], ang[:3])  # warm-up: imports, compilation
+    return best_of(lambda: dme_map(params, z, ang, ang), max(1, int(repeat)))
 
 
 def main() -> int:

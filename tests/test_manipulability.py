@@ -10,6 +10,8 @@ import pytest
 import pru_upr
 from pru_upr import kinematics as kin
 from pru_upr import manipulability as mm
+from pru_upr import reports
+from pru_upr.cli import dme as cli_dme
 from tolerances import (
     MANIP_ASYMMETRY_VISIBLE,
     MANIP_AXES,
@@ -309,11 +311,11 @@ def test_map_matches_pointwise_indices(params):
 def test_map_survives_a_solver_that_refuses_poses(params, monkeypatch):
     real = mm._raw_reduced_inertia
 
-    def picky(p, eta, solver):
+    def picky(p, eta, solver, model):
         bad = np.flatnonzero(eta[:, 1] > 0.5)
         if bad.size:
             raise pru_upr.SingularityError("refused", kind="actuator", index=int(bad[0]))
-        return real(p, eta, solver)
+        return real(p, eta, solver, model)
 
     monkeypatch.setattr(mm, "_raw_reduced_inertia", picky)
     m = mm.dme_map(params, 0.14, SMALL, SMALL[:7])
@@ -356,10 +358,10 @@ def small_maps():
 def test_csv_and_png_are_written(small_maps, tmp_path):
     import matplotlib.image
 
-    out = mm.write_dme_outputs(small_maps, tmp_path / "dme")
+    out = reports.write_dme_outputs(small_maps, tmp_path / "dme")
     with out.csv.open() as fh:
         rows = list(csv.DictReader(fh))
-    assert tuple(rows[0]) == mm.CSV_COLUMNS
+    assert tuple(rows[0]) == reports.DME_CSV_COLUMNS
     assert len(rows) == 2 * 21 * 21
     first = rows[0]
     assert float(first["z"]) == 0.10 and float(first["alpha_deg"]) == -40 and float(first["beta_deg"]) == -40
@@ -398,7 +400,7 @@ def test_statistics(small_maps):
             assert x.collapsed_fraction == pytest.approx(float((w < 0.1).sum() / w.count()))
     # the paper's trend that survives with a3 assumed: omega_R's maximum falls as z rises
     assert st[1].omega_r.maximum < st[0].omega_r.maximum
-    table = mm.statistics_table(st)
+    table = reports.statistics_table(st)
     assert table.count("\n") == 2 + 4
 
 
@@ -406,7 +408,7 @@ def test_cli_subcommand(tmp_path, capsys):
     parser = argparse.ArgumentParser(prog="pru-upr")
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--params")
-    mm.add_dme_subcommand(parser.add_subparsers(dest="command"), parents=[common])
+    cli_dme.add_dme_subcommand(parser.add_subparsers(dest="command"), parents=[common])
     args = parser.parse_args(["dme", "--z", "0.12", "0.2", "--out", str(tmp_path), "--samples", "11", "--no-progress"])
     assert args.func(args) == 0
     assert (tmp_path / "dme_maps.png").stat().st_size > 10_000

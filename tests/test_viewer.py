@@ -25,8 +25,9 @@ import umsgpack
 
 from pru_upr import kinematics, viewer
 from pru_upr._meshcat_server import HOST, MeshcatServer
-from pru_upr.errors import DescriptionError, InputError, ViewerError, WorkspaceError
+from pru_upr.errors import InputError, ViewerError, WorkspaceError
 from pru_upr.trajectory import Trajectory, paper_helix
+from pru_upr.viewer import transport
 from tolerances import (
     VIEWER_ARROW_GEOMETRY,
     VIEWER_ELLIPSOID_FRAMES,
@@ -131,16 +132,17 @@ def test_platform_and_tool_follow_the_closed_form(scene, helix, params):
     np.testing.assert_allclose(marker.position, kinematics.tool_point(params.geometry, eta), atol=VIEWER_POSE_MATCH)
     # The drawn path is the closed-form tool path of every sample.
     (path_obj,) = [o for name, o in scene.objects if name.endswith("tool_path")]
-    drawn = np.asarray(path_obj.geometry.position).T
+    assert path_obj.kind == "line" and path_obj.points.dtype == np.float32
+    drawn = path_obj.points
     np.testing.assert_allclose(  # float32
         drawn, kinematics.tool_point(params.geometry, helix.eta), atol=VIEWER_FLOAT32_PATH
     )
 
 
-def test_tree_configuration_closes_both_loops(scene, helix, params):
-    """Joint values matched by name put end_i on platform_ai: the mapping to idx_q is right."""
+def test_tree_configuration_closes_both_loops(scene, helix, cl):
+    """The configurations the scene poses (matched by name) put end_i on platform_ai."""
     eta = helix.eta[scene.samples]
-    q = viewer._tree_configurations(scene.model, kinematics.joint_positions(params.geometry, eta))
+    q = cl.tree_configuration(eta)
     data = scene.model.createData()
     for qi in q:
         pin.framesForwardKinematics(scene.model, data, qi)
@@ -222,7 +224,7 @@ def no_server(monkeypatch):
             started.append(self)
             raise AssertionError("a server was started")
 
-    monkeypatch.setattr(viewer, "MeshcatServer", Refuse)
+    monkeypatch.setattr(transport, "MeshcatServer", Refuse)
     return started
 
 
@@ -264,12 +266,6 @@ def test_bad_inputs_are_refused(helix, no_server, kwargs, match):
 def test_trajectory_type_is_checked(no_server):
     with pytest.raises(InputError, match="trajectory must be"):
         viewer.scene_html(np.zeros((3, 3)))
-
-
-def test_a_model_without_the_tree_joints_is_refused():
-    with pytest.raises(DescriptionError, match="no joint 'slider_1_joint'") as info:
-        viewer._tree_configurations(pin.Model(), np.zeros((1, 12)))
-    assert info.value.element == "slider_1_joint"
 
 
 # --------------------------------------------------------------------------------------------

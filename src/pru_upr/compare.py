@@ -2,17 +2,20 @@
 
 :func:`compare` runs one trajectory through both inverse-dynamics solvers (the screw-theory
 method of the paper and Pinocchio's closed-loop model), times them, and returns a
-:class:`Comparison`. :meth:`Comparison.table`, :func:`write_csv` and :func:`plot_forces` give the
-table, ``compare.csv`` and ``forces.png``
-(the CLI also writes ``compare.html`` with :func:`pru_upr.viewer.export_html`).
+:class:`Comparison`. :func:`pru_upr.reports.comparison_table` (also :meth:`Comparison.table`),
+:func:`pru_upr.reports.write_comparison_csv` and :func:`pru_upr.plots.plot_forces` give the
+table, ``compare.csv`` and ``forces.png`` (the CLI also writes ``compare.html`` with
+:func:`pru_upr.viewer.export_html`).
 """
 
 from __future__ import annotations
 
+import importlib
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -58,24 +61,13 @@ class Comparison:
         return float(np.abs(self.difference).max())
 
     def table(self) -> str:
-        """A plain-text table: per actuator, each solver's max and RMS force and the max difference."""
-        n = len(self.trajectory)
-        lines = [
-            f"{n} samples over {self.trajectory.duration:.3g} s",
-            f"{'actuator':>8} | {'screw max':>11} {'screw RMS':>11} | {'pin max':>11} {'pin RMS':>11} | "
-            f"{'max |delta|':>11}",
-        ]
-        for i in range(3):
-            ts, tp = self.tau_screw[:, i], self.tau_pinocchio[:, i]
-            lines.append(
-                f"{'tau' + str(i + 1):>8} | {np.abs(ts).max():11.6f} {np.sqrt(np.mean(ts**2)):11.6f} | "
-                f"{np.abs(tp).max():11.6f} {np.sqrt(np.mean(tp**2)):11.6f} | {np.abs(ts - tp).max():11.3e}"
-            )
-        lines.append(
-            f"time per sample: screw {1e6 * self.seconds_screw / n:.2f} us, "
-            f"pinocchio {1e6 * self.seconds_pinocchio / n:.2f} us (best of {self.repeats} runs; forces in N)"
-        )
-        return "\n".join(lines)
+        """A plain-text table: per actuator, each solver's max and RMS force and the max difference.
+
+        The same as :func:`pru_upr.reports.comparison_table`.
+        """
+        from pru_upr.reports import comparison_table
+
+        return comparison_table(self)
 
 
 def _timed(fn: Callable[[], Array], repeats: int) -> tuple[Array, float]:
@@ -105,45 +97,20 @@ def compare(robot: Robot, trajectory: Trajectory, repeats: int = 3) -> Compariso
     return Comparison(trajectory, q, tau_s, tau_p, t_s, t_p, max(1, repeats))
 
 
-def write_csv(c: Comparison, path: Path) -> Path:
-    """Write t, eta, q, both solvers' forces and their difference as CSV."""
-    tr = c.trajectory
-    cols = np.column_stack([tr.t, tr.eta, c.q, c.tau_screw, c.tau_pinocchio, c.difference])
-    header = ",".join(
-        ["t", "z", "alpha", "beta", "q1", "q2", "q3"]
-        + [f"tau{i}_screw" for i in (1, 2, 3)]
-        + [f"tau{i}_pinocchio" for i in (1, 2, 3)]
-        + [f"delta_tau{i}" for i in (1, 2, 3)]
-    )
-    np.savetxt(path, cols, delimiter=",", header=header, comments="", fmt="%.17g")
-    return path
+_MOVED: dict[str, tuple[str, str]] = {
+    "write_csv": ("pru_upr.reports", "write_comparison_csv"),
+    "plot_forces": ("pru_upr.plots", "plot_forces"),
+}
 
 
-def plot_forces(c: Comparison, path: Path) -> Path:
-    """The paper's Fig. 2: tau1..tau3 against t for both solvers, and a panel for their difference."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    t = c.trajectory.t
-    colours = ("tab:blue", "tab:orange", "tab:green")
-    fig, (ax, axd) = plt.subplots(
-        2, 1, figsize=(8, 7), sharex=True, gridspec_kw={"height_ratios": [3, 1.4]}, constrained_layout=True
-    )
-    for i, col in enumerate(colours):
-        ax.plot(t, c.tau_pinocchio[:, i], color=col, lw=3.5, alpha=0.35, label=f"tau{i + 1}  Pinocchio")
-        ax.plot(t, c.tau_screw[:, i], color=col, lw=1.2, ls="--", label=f"tau{i + 1}  screw theory")
-        axd.plot(t, c.difference[:, i], color=col, lw=1.0, label=f"tau{i + 1}")
-    ax.set_ylabel("actuator force [N]")
-    ax.set_title("Driving forces along the paper's helix (eq. 48): screw theory vs Pinocchio")
-    ax.grid(alpha=0.3)
-    ax.legend(ncol=3, fontsize=8, loc="best")
-    axd.set_xlabel("t [s]")
-    axd.set_ylabel("screw - Pinocchio [N]")
-    axd.set_title(f"difference (max |delta tau| = {c.max_difference:.2e} N)", fontsize=10)
-    axd.ticklabel_format(axis="y", style="sci", scilimits=(0, 0))
-    axd.grid(alpha=0.3)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+def __getattr__(name: str) -> Any:
+    """The moved presentation names, from their new modules, with a DeprecationWarning (PEP 562)."""
+    if name in _MOVED:
+        module, new = _MOVED[name]
+        warnings.warn(
+            f"pru_upr.compare.{name} moved to {module}.{new}; the old name goes in the next release",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return getattr(importlib.import_module(module), new)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

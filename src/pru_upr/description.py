@@ -37,9 +37,9 @@ Run ``python -m pru_upr.description --write`` to regenerate the packaged files.
 
 from __future__ import annotations
 
-import argparse
 import logging
 import math
+import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -435,18 +435,18 @@ def write_packaged() -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command line: ``python -m pru_upr.description --write`` regenerates the packaged files."""
-    parser = argparse.ArgumentParser(prog="python -m pru_upr.description", description=__doc__.splitlines()[0])
-    parser.add_argument("--write", action="store_true", help="regenerate the packaged URDF, sidecar and meshes")
-    args = parser.parse_args(argv)
-    if not args.write:
-        parser.print_help()
-        return 0
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    for path in write_packaged():
-        logger.info("wrote %s", path)
-    return 0
+    """Deprecated: the command line moved to :func:`pru_upr.cli.urdf.regenerate_main`."""
+    warnings.warn(
+        "pru_upr.description.main moved to pru_upr.cli.urdf.regenerate_main; the old name goes in the next release",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    from pru_upr.cli.urdf import regenerate_main
+
+    return regenerate_main(argv)
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from pru_upr.cli.urdf import regenerate_main
+
+    raise SystemExit(regenerate_main())

@@ -32,39 +32,39 @@ as the paper does; that is the paper's definition, not the exact image of the un
 
 The reduced inertia ``M_eta`` comes from the screw-theory solver
 (:func:`pru_upr.screw.reduced_inertia`) or from the Pinocchio closed-loop model
-(``ClosedLoopModel(params).reduced_inertia``, ``G^T M_tree G``); both are the generalized force
-of unit accelerations at zero rates without gravity.
+(``ClosedLoopModel.reduced_inertia``, ``G^T M_tree G``); both are the generalized force
+of unit accelerations at zero rates without gravity. This module keeps no model of its own:
+the functions that can use Pinocchio take the model as ``model=`` (:class:`pru_upr.Robot`
+passes its ``pinocchio``); without one, a call with ``solver="pinocchio"`` builds a model for
+that call only.
 
 Maps (:func:`dme_map`, :func:`dme_maps`) cover alpha x beta at fixed heights z like the paper's
 Figs. 3 and 4. Poses that are out of reach, outside the actuator limits or singular (as
 :func:`pru_upr.kinematics.check` says) are masked with a reason and never raise.
+
+This module is the maths only: the tables, CSV and Markdown are in :mod:`pru_upr.reports`,
+the figure in :mod:`pru_upr.plots` and the ``pru-upr dme`` command in :mod:`pru_upr.cli.dme`.
 """
 
 from __future__ import annotations
 
-import argparse
-import csv
+import importlib
 import logging
-import os
 import sys
-import time
+import warnings
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from pathlib import Path
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as kin
-from pru_upr.errors import InputError, PruUprError, SingularityError, WorkspaceError
+from pru_upr.errors import InputError, SingularityError, WorkspaceError
 from pru_upr.parameters import Parameters
 
 if TYPE_CHECKING:
-    # Types only: matplotlib is imported when a figure is drawn, Pinocchio when its model is used.
-    from matplotlib.figure import Figure
-
+    # Types only: Pinocchio is imported when its model is used.
     from pru_upr.model import ClosedLoopModel
 
 logger = logging.getLogger(__name__)
@@ -86,9 +86,8 @@ DEGENERATE_RATIO: float = 1.0 / kin.SINGULAR_CONDITION
 #: Index value below which :func:`dme_statistics` says the index has collapsed.
 COLLAPSE_THRESHOLD: float = 0.1
 
-#: Poses per chunk when the screw solver is run in worker threads (numpy releases the GIL).
+#: Poses per chunk of the numpy stages of a map (keeps the per-pose temporaries in cache).
 _CHUNK = 2048
-_WORKERS = max(1, min(2, os.cpu_count() or 1))
 
 
 def default_angles(samples: int = PAPER_SAMPLES, half_range_deg: float = PAPER_RANGE_DEG) -> Array:
@@ -199,20 +198,24 @@ class DmeMap:
 # --------------------------------------------------------------------------------------------
 # The reduced inertia
 # --------------------------------------------------------------------------------------------
-_PIN_CACHE: list[tuple[Parameters, ClosedLoopModel]] = []
+def _pinocchio_model(params: Parameters, model: ClosedLoopModel | None) -> ClosedLoopModel:
+    """``model`` when given (it must be built from ``params``), else a new one for this call.
 
-
-def _pinocchio_model(params: Parameters) -> ClosedLoopModel:
-    """The ClosedLoopModel of ``params``, built once per parameter set (a few kept)."""
-    for p, model in _PIN_CACHE:
-        if p is params or p == params:
-            return model
+    Raises:
+        InputError: ``model`` was built from another parameter set.
+    """
+    if model is not None:
+        if model.params is not params and model.params != params:
+            raise InputError(
+                f"the Pinocchio model was built from the parameter set {model.params.name!r}, "
+                f"not from {params.name!r}; pass the model of the same set (e.g. Robot(params).pinocchio)",
+                name="model",
+            )
+        return model
     from pru_upr.model import ClosedLoopModel
 
-    model = ClosedLoopModel(params)
-    _PIN_CACHE.append((params, model))
-    del _PIN_CACHE[:-4]
-    return model
+    logger.debug("building a Pinocchio model of %r for this call (pass model= to reuse one)", params.name)
+    return ClosedLoopModel(params)
 
 
 def _check_solver(solver: str) -> None:
@@ -220,16 +223,18 @@ def _check_solver(solver: str) -> None:
         raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}", name="solver")
 
 
-def _raw_reduced_inertia(params: Parameters, eta: Array, solver: str) -> Array:
+def _raw_reduced_inertia(params: Parameters, eta: Array, solver: str, model: ClosedLoopModel | None) -> Array:
     """M_eta (N, 3, 3) of reachable, regular poses; may raise Workspace/SingularityError."""
     if solver == "screw":
         from pru_upr import screw
 
         return screw.reduced_inertia(params, eta, enforce_limits=False)
-    return np.asarray(_pinocchio_model(params).reduced_inertia(eta), dtype=np.float64).reshape(-1, 3, 3)
+    return np.asarray(_pinocchio_model(params, model).reduced_inertia(eta), dtype=np.float64).reshape(-1, 3, 3)
 
 
-def _guarded_reduced_inertia(params: Parameters, eta: Array, solver: str) -> tuple[Array, NDArray[np.bool_]]:
+def _guarded_reduced_inertia(
+    params: Parameters, eta: Array, solver: str, model: ClosedLoopModel | None
+) -> tuple[Array, NDArray[np.bool_]]:
     """M_eta (N, 3, 3) with NaN where the solver refuses a pose, and the (N,) refused mask.
 
     The solvers raise at the first bad sample of a batch (with its index); such samples are
@@ -243,7 +248,7 @@ def _guarded_reduced_inertia(params: Parameters, eta: Array, solver: str) -> tup
         if idx.size == 0:
             break
         try:
-            M[idx] = _raw_reduced_inertia(params, eta[idx], solver)
+            M[idx] = _raw_reduced_inertia(params, eta[idx], solver, model)
             break
         except (SingularityError, WorkspaceError) as err:
             bad = err.index if err.index is not None else 0
@@ -252,17 +257,21 @@ def _guarded_reduced_inertia(params: Parameters, eta: Array, solver: str) -> tup
     return M, ~ok
 
 
-def reduced_inertia(params: Parameters, eta: ArrayLike, solver: str = "screw") -> Array:
+def reduced_inertia(
+    params: Parameters, eta: ArrayLike, solver: str = "screw", *, model: ClosedLoopModel | None = None
+) -> Array:
     """Reduced inertia M_eta (N, 3, 3) or (3, 3): ``tau_eta = M_eta eta_ddot + ...`` (eq. 49).
 
     Args:
         params: The parameter set.
         eta: (3,) or (N, 3) poses (z, alpha, beta) in m, rad.
         solver: "screw" (:func:`pru_upr.screw.reduced_inertia`) or "pinocchio"
-            (``pru_upr.model.ClosedLoopModel(params).reduced_inertia``).
+            (:meth:`pru_upr.model.ClosedLoopModel.reduced_inertia`).
+        model: The Pinocchio model of ``params`` for ``solver="pinocchio"`` (e.g.
+            ``Robot(params).pinocchio``); ``None`` builds one for this call.
 
     Raises:
-        InputError: Bad shape, non-finite values or an unknown solver.
+        InputError: Bad shape, non-finite values, an unknown solver, or a model of another set.
         WorkspaceError: A pose is out of reach (the actuator limits are not enforced here).
         SingularityError: The solver cannot resolve a pose.
     """
@@ -271,7 +280,7 @@ def reduced_inertia(params: Parameters, eta: ArrayLike, solver: str = "screw") -
     err = kin.first_violation(params.geometry, e, None)
     if err is not None:
         raise err
-    M = _raw_reduced_inertia(params, e, solver)
+    M = _raw_reduced_inertia(params, e, solver, model)
     return M[0] if single else M
 
 
@@ -416,12 +425,19 @@ def _status(ind: dict[str, Array]) -> NDArray[np.object_]:
     return reason
 
 
-def _evaluate(params: Parameters, eta: Array, solver: str) -> dict[str, NDArray[Any]]:
-    """Masks and indices of a batch (N, 3) of poses; never raises on a bad pose.
+def _empty(n: int) -> dict[str, NDArray[Any]]:
+    """The per-pose DME fields of n poses, all NaN."""
+    return {
+        "omega_r": np.full(n, np.nan), "omega_t": np.full(n, np.nan),
+        "axes_r": np.full((n, 3, 3), np.nan), "axes_t": np.full((n, 3, 3), np.nan),
+        "sigma_r": np.full((n, 3), np.nan), "sigma_t": np.full((n, 3), np.nan),
+        "actuator_inertia": np.full((n, 3, 3), np.nan), "reduced_inertia": np.full((n, 3, 3), np.nan),
+        "rank_defect": np.full(n, np.nan), "degeneracy": np.full(n, np.nan),
+    }  # fmt: skip
 
-    Returns a dict of (N, ...) arrays: every :func:`_indices` field (NaN where masked),
-    ``reachable``, ``mask`` and ``reason``.
-    """
+
+def _workspace(params: Parameters, eta: Array) -> tuple[NDArray[np.bool_], NDArray[np.object_], NDArray[np.bool_]]:
+    """Stage 1 of a map: (N,) reachable, (N,) reason so far, (N,) ok (reachable and regular)."""
     n = eta.shape[0]
     rep = kin.check(params.geometry, eta, params.limits)
     reachable = np.asarray(rep.reachable, dtype=bool).reshape(n)
@@ -430,53 +446,82 @@ def _evaluate(params: Parameters, eta: Array, solver: str) -> dict[str, NDArray[
     actuator = np.asarray(rep.actuator_condition, dtype=float).reshape(n) > rep.limit
     reason[singular & actuator] = "singular (actuator)"
     reason[singular & ~actuator] = "singular (parallel)"
-    ok = reachable & ~singular
-    nan: dict[str, NDArray[Any]] = {
-        "omega_r": np.full(n, np.nan), "omega_t": np.full(n, np.nan),
-        "axes_r": np.full((n, 3, 3), np.nan), "axes_t": np.full((n, 3, 3), np.nan),
-        "sigma_r": np.full((n, 3), np.nan), "sigma_t": np.full((n, 3), np.nan),
-        "actuator_inertia": np.full((n, 3, 3), np.nan), "reduced_inertia": np.full((n, 3, 3), np.nan),
-        "rank_defect": np.full(n, np.nan), "degeneracy": np.full(n, np.nan),
-    }  # fmt: skip
+    return reachable, reason, reachable & ~singular
+
+
+def _dme_fields(params: Parameters, eta: Array, M: Array, refused: NDArray[np.bool_]) -> dict[str, NDArray[Any]]:
+    """Stage 3 of a map: every :func:`_indices` field of regular poses (N, 3), and their ``status``."""
+    Jd, Je = kin.actuator_jacobian(params.geometry, eta), kin.twist_jacobian(eta)
+    ind: dict[str, NDArray[Any]] = dict(_indices(Jd, Je, M))
+    ind["reduced_inertia"] = M
+    status = _status(ind)
+    status[refused] = "singular (solver)"
+    ind["status"] = status
+    return ind
+
+
+def _parallel(fn: Callable[[int, int], dict[str, NDArray[Any]]], n: int) -> dict[str, NDArray[Any]]:
+    """``fn(start, stop)`` over [0, n) in chunks of :data:`_CHUNK`, the results concatenated.
+
+    The chunks are pure numpy (which releases the GIL) and never call the screw kernel, so they
+    can share the kernel's helper threads (:mod:`pru_upr.screw._kernel`) without waiting on them:
+    the calling thread takes one share of the chunks, the helpers the others. There is no second
+    thread pool.
+    """
+    starts = list(range(0, n, _CHUNK))
+    if len(starts) <= 1:
+        return fn(0, n)
+    from pru_upr.screw import _kernel
+
+    workers = min(_kernel._threads(), len(starts))
+    groups = [starts[g::workers] for g in range(workers)]
+
+    def run(group: list[int]) -> list[tuple[int, dict[str, NDArray[Any]]]]:
+        return [(i, fn(i, min(i + _CHUNK, n))) for i in group]
+
+    if workers > 1:
+        pool = _kernel._pool(_kernel._threads() - 1)
+        futures = [pool.submit(run, g) for g in groups[1:]]
+        done = run(groups[0])
+        for f in futures:
+            done += f.result()
+    else:
+        done = run(groups[0])
+    parts = [d for _, d in sorted(done, key=lambda x: x[0])]
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def _evaluate(
+    params: Parameters, eta: Array, solver: str, model: ClosedLoopModel | None = None
+) -> dict[str, NDArray[Any]]:
+    """Masks and indices of a batch (N, 3) of poses; never raises on a bad pose.
+
+    Three stages: the workspace and singularity checks (numpy, in chunks on the kernel's
+    threads), the reduced inertia of the regular poses (one batched solver call, which the
+    compiled screw kernel parallelises itself; Pinocchio runs in this thread), then the indices
+    (numpy, in chunks on the kernel's threads).
+
+    Returns a dict of (N, ...) arrays: every :func:`_indices` field (NaN where masked),
+    ``reachable``, ``mask`` and ``reason``.
+    """
+    n = eta.shape[0]
+    ws = _parallel(lambda i, j: dict(zip(("reachable", "reason", "ok"), _workspace(params, eta[i:j]), strict=True)), n)
+    reachable, reason, ok = ws["reachable"], ws["reason"], ws["ok"]
+    out = _empty(n)
     idx = np.flatnonzero(ok)
     if idx.size:
         e = eta[idx]
-        M, refused = _guarded_reduced_inertia(params, e, solver)
-        ind = _indices(kin.actuator_jacobian(params.geometry, e), kin.twist_jacobian(e), M)
-        ind["reduced_inertia"] = M
-        status = _status(ind)
-        status[refused] = "singular (solver)"
+        M, refused = _guarded_reduced_inertia(params, e, solver, model)
+        ind = _parallel(lambda i, j: _dme_fields(params, e[i:j], M[i:j], refused[i:j]), idx.size)
+        status = ind.pop("status")
         for key, val in ind.items():
-            nan[key][idx] = val
+            out[key][idx] = val
         reason[idx] = status
     mask = reason != ""
     for key in ("omega_r", "omega_t", "axes_r", "axes_t", "sigma_r", "sigma_t"):
-        nan[key][mask] = np.nan
-    nan.update(reachable=reachable, mask=mask, reason=reason.astype(str))
-    return nan
-
-
-def _evaluate_chunked(params: Parameters, eta: Array, solver: str) -> dict[str, NDArray[Any]]:
-    """:func:`_evaluate` in chunks; the screw solver's chunks run in worker threads.
-
-    Everything below is numpy on whole arrays, which releases the GIL, so two threads on two
-    cores nearly halve the time of a 161 x 161 map; chunks of a few thousand poses also keep
-    the solvers' per-pose temporaries in cache. Each chunk is still one batched call.
-    """
-    n = eta.shape[0]
-    if n <= _CHUNK:
-        return _evaluate(params, eta, solver)
-    starts = range(0, n, _CHUNK)
-
-    def run(i: int) -> dict[str, NDArray[Any]]:
-        return _evaluate(params, eta[i : i + _CHUNK], solver)
-
-    if solver == "screw" and _WORKERS > 1:
-        with ThreadPoolExecutor(max_workers=_WORKERS) as pool:
-            parts = list(pool.map(run, starts))
-    else:
-        parts = [run(i) for i in starts]
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        out[key][mask] = np.nan
+    out.update(reachable=reachable, mask=mask, reason=reason.astype(str))
+    return out
 
 
 def _readonly(*arrays: Any) -> None:
@@ -494,6 +539,7 @@ def manipulability(
     solver: str = "screw",
     *,
     m_eta: ArrayLike | None = None,
+    model: ClosedLoopModel | None = None,
 ) -> Manipulability:
     """Dynamic manipulability indices and ellipsoids of one pose or a batch (eqs. 52-55).
 
@@ -503,6 +549,8 @@ def manipulability(
         solver: "screw" or "pinocchio": which model supplies M_eta.
         m_eta: Optional reduced inertia (3, 3) or (N, 3, 3) to use instead of a solver's
             (then ``solver`` is reported as "given").
+        model: The Pinocchio model of ``params`` for ``solver="pinocchio"``; ``None`` builds one
+            for this call.
 
     Returns:
         A :class:`Manipulability`: scalars and (3, 3) arrays for a single pose.
@@ -535,7 +583,7 @@ def manipulability(
             index=i if not single else None,
         )
     if m_eta is None:
-        M = _raw_reduced_inertia(params, e, solver)
+        M = _raw_reduced_inertia(params, e, solver, model)
         used = solver
     else:
         M = np.array(m_eta, dtype=np.float64)
@@ -615,6 +663,8 @@ def dme_map(
     alpha: ArrayLike | None = None,
     beta: ArrayLike | None = None,
     solver: str = "screw",
+    *,
+    model: ClosedLoopModel | None = None,
 ) -> DmeMap:
     """omega_T and omega_R over alpha x beta at height z (the paper's Figs. 3 and 4).
 
@@ -624,6 +674,8 @@ def dme_map(
         alpha: (K,) angles (rad); default 161 values over +-40 deg.
         beta: (L,) angles (rad); default as alpha.
         solver: "screw" or "pinocchio".
+        model: The Pinocchio model of ``params`` for ``solver="pinocchio"``; ``None`` builds one
+            for this call.
 
     Returns:
         A :class:`DmeMap`; unreachable, out-of-limit and singular poses are masked with a reason.
@@ -640,7 +692,7 @@ def dme_map(
             f"a {a.size} x {b.size} map has {a.size * b.size} poses; at most {MAX_MAP_POSES} are mapped at once",
             name="alpha",
         )
-    res = _evaluate_chunked(params, _grid(zf, a, b), solver)
+    res = _evaluate(params, _grid(zf, a, b), solver, model)
     shape = (a.size, b.size)
     mask = res["mask"].reshape(shape)
     om_t = np.ma.masked_array(res["omega_t"].reshape(shape), mask=mask.copy())
@@ -670,6 +722,8 @@ def dme_maps(
     beta: ArrayLike | None = None,
     solver: str = "screw",
     progress: bool | None = None,
+    *,
+    model: ClosedLoopModel | None = None,
 ) -> tuple[DmeMap, ...]:
     """One :func:`dme_map` per height, with a progress bar.
 
@@ -680,6 +734,8 @@ def dme_maps(
         beta: (L,) angles (rad), default as alpha.
         solver: "screw" or "pinocchio".
         progress: Show a tqdm bar on stderr; ``None`` shows it only when stderr is a terminal.
+        model: The Pinocchio model of ``params`` for ``solver="pinocchio"``; ``None`` builds one
+            (once for all the heights).
 
     Raises:
         InputError: Bad heights, angles or solver.
@@ -691,7 +747,9 @@ def dme_maps(
         raise InputError("zs must list at least one height", name="zs")
     show = sys.stderr.isatty() if progress is None else bool(progress)
     bar = tqdm(heights, desc="DME maps", unit="map", disable=not show, file=sys.stderr)
-    return tuple(dme_map(params, z, alpha, beta, solver) for z in bar)
+    if solver == "pinocchio":
+        model = _pinocchio_model(params, model)
+    return tuple(dme_map(params, z, alpha, beta, solver, model=model) for z in bar)
 
 
 # --------------------------------------------------------------------------------------------
@@ -788,236 +846,29 @@ def dme_statistics(m: DmeMap, threshold: float = COLLAPSE_THRESHOLD) -> DmeStati
     )
 
 
-def _fmt(x: float | None, spec: str) -> str:
-    return "-" if x is None else format(x, spec)
-
-
-def statistics_table(stats: Sequence[DmeStatistics]) -> str:
-    """A Markdown table of :func:`dme_statistics` results, one row per height and index."""
-    head = (
-        "| z [m] | index | max | at (alpha, beta) [deg] | max asym. alpha | max asym. beta "
-        "| share < {thr} | collapse |alpha| at beta=0 [deg] | collapse beta at alpha=0 [deg] | valid |"
-    )
-    thr = stats[0].omega_t.threshold if stats else COLLAPSE_THRESHOLD
-    lines = [head.format(thr=thr), "|" + "---|" * 10]
-    for s in stats:
-        for name, st in (("omega_T", s.omega_t), ("omega_R", s.omega_r)):
-            lo, hi = st.collapse_beta_deg
-            lines.append(
-                f"| {s.z:.2f} | {name} | {_fmt(st.maximum, '.3f')} "
-                f"| ({_fmt(st.argmax_alpha_deg, '.1f')}, {_fmt(st.argmax_beta_deg, '.1f')}) "
-                f"| {_fmt(st.alpha_asymmetry, '.1e')} | {_fmt(st.beta_asymmetry, '.3f')} "
-                f"| {_fmt(None if st.collapsed_fraction is None else 100 * st.collapsed_fraction, '.1f')} % "
-                f"| {_fmt(st.collapse_alpha_deg, '.1f')} | {_fmt(lo, '.1f')} / {_fmt(hi, '.1f')} "
-                f"| {100 * s.valid_fraction:.1f} % |"
-            )
-    return "\n".join(lines) + "\n"
-
-
 # --------------------------------------------------------------------------------------------
-# Figure and CSV
+# Names that moved out (presentation): kept for one release, with a DeprecationWarning
 # --------------------------------------------------------------------------------------------
-def _row_scale(maps: Sequence[DmeMap], key: str) -> float:
-    top = max((float(getattr(m, key).max()) for m in maps if getattr(m, key).count()), default=1.0)
-    return float(min(1.0, max(0.1, np.ceil(top * 10.0 - 1e-9) / 10.0)))
+_MOVED: dict[str, tuple[str, str]] = {
+    "statistics_table": ("pru_upr.reports", "statistics_table"),
+    "write_csv": ("pru_upr.reports", "write_dme_csv"),
+    "CSV_COLUMNS": ("pru_upr.reports", "DME_CSV_COLUMNS"),
+    "DmeOutputs": ("pru_upr.reports", "DmeOutputs"),
+    "write_dme_outputs": ("pru_upr.reports", "write_dme_outputs"),
+    "plot_dme_maps": ("pru_upr.plots", "plot_dme_maps"),
+    "run_dme": ("pru_upr.cli.dme", "run"),
+    "add_dme_subcommand": ("pru_upr.cli.dme", "add_dme_subcommand"),
+}
 
 
-def plot_dme_maps(maps: Sequence[DmeMap], title: str | None = None) -> Figure:
-    """The paper's Figs. 3 and 4 in one figure: rows omega_T and omega_R, one column per height.
-
-    Filled contours with labelled contour lines, alpha on the horizontal axis and beta on the
-    vertical one (deg), one colour scale per row from 0 to the row's maximum rounded up to 0.1;
-    masked poses are grey and hatched. The figure is a bare :class:`matplotlib.figure.Figure`
-    (Agg canvas, no pyplot state).
-
-    Raises:
-        InputError: No maps.
-    """
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Patch, Rectangle
-
-    if not maps:
-        raise InputError("plot_dme_maps needs at least one map", name="maps")
-    ncol = len(maps)
-    fig = Figure(figsize=(3.6 * ncol + 1.4, 7.4), layout="constrained")
-    axes = fig.subplots(2, ncol, sharex=True, sharey=True, squeeze=False)
-    letters = "abcdefghijklmnopqrstuvwxyz"
-    rows = (("omega_t", r"$\omega_T$", "translation (eq. 55)"), ("omega_r", r"$\omega_R$", "rotation (eq. 54)"))
-    hatch: dict[str, Any] = {"facecolor": "0.82", "edgecolor": "0.55", "hatch": "////", "linewidth": 0.0}
-    for r, (key, sym, what) in enumerate(rows):
-        vmax = _row_scale(maps, key)
-        levels = np.linspace(0.0, vmax, 21)
-        lines = np.round(np.arange(0.1, vmax + 1e-9, 0.1), 10)
-        cs = None
-        for c, m in enumerate(maps):
-            ax = axes[r, c]
-            a, b = m.alpha_deg, m.beta_deg
-            ax.add_patch(Rectangle((a[0], b[0]), a[-1] - a[0], b[-1] - b[0], zorder=0, **hatch))
-            w = getattr(m, key)
-            if w.count():
-                # rows of the map are alpha: transpose so that alpha runs along x
-                cs = ax.contourf(a, b, w.T, levels=levels, cmap="viridis", extend="neither", zorder=1)
-                if w.count() > 3:
-                    cl = ax.contour(a, b, w.T, levels=lines, colors="k", linewidths=0.6, zorder=2)
-                    ax.clabel(cl, fmt="%.1f", fontsize=7, inline=True)
-                i, j = np.unravel_index(int(np.ma.argmax(w)), w.shape)
-                ax.plot(a[i], b[j], marker="+", color="w", markersize=9, mew=1.6, zorder=3)
-                below = b[j] > 0.5 * (b[0] + b[-1])
-                box = {"boxstyle": "round,pad=0.2", "facecolor": "k", "alpha": 0.5, "linewidth": 0}
-                ax.annotate(f"max {float(w[i, j]):.2f}", (a[i], b[j]), xytext=(6, -13 if below else 5),
-                            textcoords="offset points", color="w", fontsize=7, zorder=4, bbox=box)  # fmt: skip
-            ax.set_xlim(a[0], a[-1])
-            ax.set_ylim(b[0], b[-1])
-            ax.set_title(f"({letters[r * ncol + c]}) {sym}, z = {m.z:.2f} m", fontsize=10)
-            if r == 1:
-                ax.set_xlabel(r"$\alpha$ [deg]")
-            if c == 0:
-                ax.set_ylabel(r"$\beta$ [deg]")
-        if cs is not None:
-            cb = fig.colorbar(cs, ax=list(axes[r, :]), shrink=0.92, pad=0.01)
-            cb.set_label(f"{sym}: {what}")
-            cb.set_ticks(np.round(np.arange(0.0, vmax + 1e-9, 0.1), 10).tolist())
-    first = maps[0]
-    fig.suptitle(
-        title
-        or f"Dynamic manipulability indices, parameter set '{first.params_name}', M_eta from the {first.solver} solver",
-        fontsize=11,
-    )
-    fig.legend(
-        handles=[Patch(label="masked: out of reach, outside the actuator limits, or singular", **hatch)],
-        loc="outside lower center",
-        frameon=False,
-        fontsize=9,
-    )
-    return fig
-
-
-CSV_COLUMNS: tuple[str, ...] = ("z", "alpha_deg", "beta_deg", "omega_t", "omega_r", "reachable", "reason")
-
-
-def write_csv(maps: Sequence[DmeMap], path: str | Path) -> Path:
-    """Write every map as rows ``z, alpha_deg, beta_deg, omega_t, omega_r, reachable, reason``.
-
-    Masked poses have empty ``omega_t`` and ``omega_r`` and a non-empty ``reason``.
-    """
-    path = Path(path)
-    with path.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(CSV_COLUMNS)
-        for m in maps:
-            ot, orr = m.omega_t.filled(np.nan), m.omega_r.filled(np.nan)
-            for i, a in enumerate(m.alpha_deg):
-                for j, b in enumerate(m.beta_deg):
-                    valid = not m.mask[i, j]
-                    w.writerow((
-                        f"{m.z:.6g}", f"{a:.6g}", f"{b:.6g}",
-                        f"{ot[i, j]:.12g}" if valid else "", f"{orr[i, j]:.12g}" if valid else "",
-                        int(m.reachable[i, j]), m.reason[i, j],
-                    ))  # fmt: skip
-    return path
-
-
-class DmeOutputs(NamedTuple):
-    """Files written by :func:`write_dme_outputs`."""
-
-    figure: Path
-    csv: Path
-    statistics: Path
-
-
-def write_dme_outputs(maps: Sequence[DmeMap], out_dir: str | Path, stem: str = "dme") -> DmeOutputs:
-    """Write the figure (PNG), the data (CSV) and the statistics table (Markdown) of some maps.
-
-    Args:
-        maps: The maps, one per height (the figure has one column per map).
-        out_dir: Output folder (created if needed).
-        stem: File name stem: ``<stem>_maps.png``, ``<stem>_maps.csv``, ``<stem>_statistics.md``.
-
-    Returns:
-        The three paths.
-
-    Raises:
-        InputError: No maps.
-        PruUprError: The folder cannot be written (``OSError`` is wrapped).
-    """
-    if not maps:
-        raise InputError("write_dme_outputs needs at least one map", name="maps")
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        fig = plot_dme_maps(maps)
-        png = out / f"{stem}_maps.png"
-        fig.savefig(png, dpi=150)
-        csv_path = write_csv(maps, out / f"{stem}_maps.csv")
-        md = out / f"{stem}_statistics.md"
-        md.write_text(statistics_table([dme_statistics(m) for m in maps]), encoding="utf-8")
-    except OSError as exc:
-        raise PruUprError(f"cannot write the DME outputs to {out}: {exc}") from exc
-    logger.info("wrote %s, %s, %s", png, csv_path, md)
-    return DmeOutputs(png, csv_path, md)
-
-
-# --------------------------------------------------------------------------------------------
-# Benchmark and command line
-# --------------------------------------------------------------------------------------------
-def time_map(
-    params: Parameters | None = None,
-    *,
-    z: float = 0.14,
-    samples: int = PAPER_SAMPLES,
-    solver: str = "screw",
-    repeat: int = 3,
-) -> float:
-    """Best wall-clock time (s) of one ``samples x samples`` :func:`dme_map` over ``repeat`` runs."""
-    p = params if params is not None else Parameters.paper()
-    ang = default_angles(samples)
-    dme_map(p, z, ang[:3], ang[:3], solver)  # warm-up: imports, model build
-    best = float("inf")
-    for _ in range(max(1, int(repeat))):
-        t0 = time.perf_counter()
-        dme_map(p, z, ang, ang, solver)
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
-def run_dme(args: argparse.Namespace) -> int:
-    """The ``pru-upr dme`` command: maps at the requested heights, written to ``--out``."""
-    params_file = getattr(args, "params", None)
-    params = Parameters.from_toml(params_file) if params_file else Parameters.paper()
-    ang = default_angles(args.samples, args.range)
-    maps = dme_maps(params, args.z, ang, ang, args.solver, progress=False if args.no_progress else None)
-    paths = write_dme_outputs(maps, args.out)
-    sys.stdout.write(statistics_table([dme_statistics(m) for m in maps]))
-    for p in paths:
-        sys.stdout.write(f"wrote {p}\n")
-    return 0
-
-
-def add_dme_subcommand(
-    subparsers: Any,
-    parents: Sequence[argparse.ArgumentParser] = (),
-    func: Callable[[argparse.Namespace], int] = run_dme,
-) -> argparse.ArgumentParser:
-    """Add ``dme`` to an argparse sub-parser set (``pru-upr dme --z ... --out DIR``).
-
-    Args:
-        subparsers: The object returned by ``ArgumentParser.add_subparsers``.
-        parents: Parent parsers (e.g. the one adding ``--params``).
-        func: The function stored as ``args.func``.
-
-    Returns:
-        The new sub-parser.
-    """
-    s = subparsers.add_parser(
-        "dme", parents=list(parents), help="dynamic manipulability maps (the paper's Figs. 3 and 4)"
-    )
-    s.add_argument("--z", type=float, nargs="+", default=list(PAPER_HEIGHTS), metavar="Z",
-                   help="heights of the platform centre in m (default: %(default)s)")  # fmt: skip
-    s.add_argument("--out", default="out/dme", help="output folder (default: %(default)s)")
-    s.add_argument("--samples", type=int, default=PAPER_SAMPLES, help="samples per angle axis (default: %(default)s)")
-    s.add_argument("--range", type=float, default=PAPER_RANGE_DEG, metavar="DEG",
-                   help="alpha and beta span +-DEG (default: %(default)s)")  # fmt: skip
-    s.add_argument("--solver", choices=SOLVERS, default="screw", help="where M_eta comes from (default: %(default)s)")
-    s.add_argument("--no-progress", action="store_true", help="no progress bar")
-    s.set_defaults(func=func)
-    return s
+def __getattr__(name: str) -> Any:
+    """The moved presentation names, from their new modules, with a DeprecationWarning (PEP 562)."""
+    if name in _MOVED:
+        module, new = _MOVED[name]
+        warnings.warn(
+            f"pru_upr.manipulability.{name} moved to {module}.{new}; the old name goes in the next release",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return getattr(importlib.import_module(module), new)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -225,7 +225,7 @@ class Robot:
         _check_solver(solver)
         from pru_upr.manipulability import manipulability
 
-        return manipulability(self.params, eta, solver=solver)
+        return manipulability(self.params, eta, solver=solver, model=self.pinocchio if solver == "pinocchio" else None)
 
 
     def dme_map(
@@ -235,7 +235,7 @@ class Robot:
         _check_solver(solver)
         from pru_upr.manipulability import dme_map
 
-        return dme_map(self.params, z, alpha, beta, solver)
+        return dme_map(self.params, z, alpha, beta, solver, model=self.pinocchio if solver == "pinocchio" else None)
 
 
 def _check_solver(solver: str) -> None:

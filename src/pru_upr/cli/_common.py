@@ -1,0 +1,82 @@
+"""Helpers every command shares: the parameter set, the trajectory, numbers on the command line, errors."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+
+import numpy as np
+
+from pru_upr.errors import PruUprError
+from pru_upr.parameters import Parameters
+from pru_upr.robot import Robot
+from pru_upr.trajectory import Trajectory, paper_helix
+
+#: Exit status of a command that failed on bad input or an unwritable file.
+EXIT_ERROR = 2
+
+
+def load_params(args: argparse.Namespace) -> Parameters:
+    """The parameter set of ``--params FILE`` (TOML), or the paper's when the option is absent."""
+    path = getattr(args, "params", None)
+    return Parameters.from_toml(path) if path else Parameters.paper()
+
+
+def load_robot(args: argparse.Namespace) -> Robot:
+    """A :class:`~pru_upr.robot.Robot` of :func:`load_params`."""
+    return Robot(load_params(args))
+
+
+def helix(robot: Robot, samples: int) -> Trajectory:
+    """Eq. (48) for this robot: the tool point of a set with its own H still traces the helix."""
+    return paper_helix(samples=samples, H=robot.geometry.H)
+
+
+def load_trajectory(spec: str, samples: int, robot: Robot) -> Trajectory:
+    """``"paper"``: eq. (48) with ``samples`` samples; anything else: a trajectory CSV file."""
+    if spec == "paper":
+        return helix(robot, samples)
+    return Trajectory.from_csv(spec)
+
+
+def add_trajectory_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--trajectory paper|FILE`` and ``--samples N``, for :func:`load_trajectory`."""
+    parser.add_argument("--trajectory", default="paper", help="'paper' (eq. 48) or a CSV file")
+    parser.add_argument("--samples", type=int, default=601)
+
+
+def floats(text: str, n: int, name: str) -> np.ndarray:
+    """``n`` numbers from ``"a b c"`` or ``"a,b,c"``.
+
+    Raises:
+        argparse.ArgumentTypeError: Not numbers, or not ``n`` of them (reported like an input error).
+    """
+    try:
+        values = [float(x) for x in text.replace(",", " ").split()]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{name}: expected {n} numbers, got {text!r}") from exc
+    if len(values) != n:
+        raise argparse.ArgumentTypeError(f"{name}: expected {n} numbers, got {len(values)}")
+    return np.array(values)
+
+
+def run_reporting_errors(command: str, func: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
+    """Run one command; errors of the package, of the arguments and of the file system become one line.
+
+    Returns:
+        The command's exit status; :data:`EXIT_ERROR` after an error of the package's exception
+        tree, a bad number on the command line or a file that cannot be written; 0 when the
+        reader of stdout went away (``| head``).
+    """
+    try:
+        return int(func(args))
+    except (PruUprError, argparse.ArgumentTypeError) as exc:
+        print(f"pru-upr {command}: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except BrokenPipeError:  # the reader went away (e.g. `| head`): stop quietly
+        sys.stderr.close()
+        return 0
+    except OSError as exc:  # an output folder or file that cannot be written
+        print(f"pru-upr {command}: error: {exc.strerror or exc}: {exc.filename or ''}", file=sys.stderr)
+        return EXIT_ERROR

@@ -1,0 +1,131 @@
+"""Figures of the package's results, drawn on bare :class:`matplotlib.figure.Figure` objects.
+
+No function here touches pyplot's global state or picks a backend (``matplotlib.use``): each
+builds a :class:`~matplotlib.figure.Figure` and returns it (or saves it, for the ``plot_*``
+functions that take a path), so the caller decides where it goes and nothing is left open.
+A bare ``Figure`` saves to PNG/PDF/SVG on its own and shows itself as a notebook cell's value.
+
+- :func:`plot_dme_maps`: the paper's Figs. 3 and 4 (dynamic manipulability maps).
+- :func:`forces_figure`, :func:`plot_forces`: the paper's Fig. 2 (actuator forces of both
+  solvers along a trajectory, and their difference).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from pru_upr.errors import InputError
+
+if TYPE_CHECKING:
+    from pru_upr.compare import Comparison
+    from pru_upr.manipulability import DmeMap
+
+__all__ = ["forces_figure", "plot_dme_maps", "plot_forces"]
+
+
+def _row_scale(maps: Sequence[DmeMap], key: str) -> float:
+    top = max((float(getattr(m, key).max()) for m in maps if getattr(m, key).count()), default=1.0)
+    return float(min(1.0, max(0.1, np.ceil(top * 10.0 - 1e-9) / 10.0)))
+
+
+def plot_dme_maps(maps: Sequence[DmeMap], title: str | None = None) -> Figure:
+    """The paper's Figs. 3 and 4 in one figure: rows omega_T and omega_R, one column per height.
+
+    Filled contours with labelled contour lines, alpha on the horizontal axis and beta on the
+    vertical one (deg), one colour scale per row from 0 to the row's maximum rounded up to 0.1;
+    masked poses are grey and hatched. The figure is a bare :class:`matplotlib.figure.Figure`
+    (no pyplot state): save it with ``fig.savefig(path)`` or show it as a notebook cell's value.
+
+    Raises:
+        InputError: No maps.
+    """
+    from matplotlib.patches import Patch, Rectangle
+
+    if not maps:
+        raise InputError("plot_dme_maps needs at least one map", name="maps")
+    ncol = len(maps)
+    fig = Figure(figsize=(3.6 * ncol + 1.4, 7.4), layout="constrained")
+    axes = fig.subplots(2, ncol, sharex=True, sharey=True, squeeze=False)
+    letters = "abcdefghijklmnopqrstuvwxyz"
+    rows = (("omega_t", r"$\omega_T$", "translation (eq. 55)"), ("omega_r", r"$\omega_R$", "rotation (eq. 54)"))
+    hatch: dict[str, Any] = {"facecolor": "0.82", "edgecolor": "0.55", "hatch": "////", "linewidth": 0.0}
+    for r, (key, sym, what) in enumerate(rows):
+        vmax = _row_scale(maps, key)
+        levels = np.linspace(0.0, vmax, 21)
+        lines = np.round(np.arange(0.1, vmax + 1e-9, 0.1), 10)
+        cs = None
+        for c, m in enumerate(maps):
+            ax = axes[r, c]
+            a, b = m.alpha_deg, m.beta_deg
+            ax.add_patch(Rectangle((a[0], b[0]), a[-1] - a[0], b[-1] - b[0], zorder=0, **hatch))
+            w = getattr(m, key)
+            if w.count():
+                # rows of the map are alpha: transpose so that alpha runs along x
+                cs = ax.contourf(a, b, w.T, levels=levels, cmap="viridis", extend="neither", zorder=1)
+                if w.count() > 3:
+                    cl = ax.contour(a, b, w.T, levels=lines, colors="k", linewidths=0.6, zorder=2)
+                    ax.clabel(cl, fmt="%.1f", fontsize=7, inline=True)
+                i, j = np.unravel_index(int(np.ma.argmax(w)), w.shape)
+                ax.plot(a[i], b[j], marker="+", color="w", markersize=9, mew=1.6, zorder=3)
+                below = b[j] > 0.5 * (b[0] + b[-1])
+                box = {"boxstyle": "round,pad=0.2", "facecolor": "k", "alpha": 0.5, "linewidth": 0}
+                ax.annotate(f"max {float(w[i, j]):.2f}", (a[i], b[j]), xytext=(6, -13 if below else 5),
+                            textcoords="offset points", color="w", fontsize=7, zorder=4, bbox=box)  # fmt: skip
+            ax.set_xlim(a[0], a[-1])
+            ax.set_ylim(b[0], b[-1])
+            ax.set_title(f"({letters[r * ncol + c]}) {sym}, z = {m.z:.2f} m", fontsize=10)
+            if r == 1:
+                ax.set_xlabel(r"$\alpha$ [deg]")
+            if c == 0:
+                ax.set_ylabel(r"$\beta$ [deg]")
+        if cs is not None:
+            cb = fig.colorbar(cs, ax=list(axes[r, :]), shrink=0.92, pad=0.01)
+            cb.set_label(f"{sym}: {what}")
+            cb.set_ticks(np.round(np.arange(0.0, vmax + 1e-9, 0.1), 10).tolist())
+    first = maps[0]
+    fig.suptitle(
+        title
+        or f"Dynamic manipulability indices, parameter set '{first.params_name}', M_eta from the {first.solver} solver",
+        fontsize=11,
+    )
+    fig.legend(
+        handles=[Patch(label="masked: out of reach, outside the actuator limits, or singular", **hatch)],
+        loc="outside lower center",
+        frameon=False,
+        fontsize=9,
+    )
+    return fig
+
+
+def forces_figure(c: Comparison) -> Figure:
+    """The paper's Fig. 2: tau1..tau3 against t for both solvers, and a panel for their difference."""
+    t = c.trajectory.t
+    colours = ("tab:blue", "tab:orange", "tab:green")
+    fig = Figure(figsize=(8, 7), layout="constrained")
+    ax, axd = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.4]})
+    for i, col in enumerate(colours):
+        ax.plot(t, c.tau_pinocchio[:, i], color=col, lw=3.5, alpha=0.35, label=f"tau{i + 1}  Pinocchio")
+        ax.plot(t, c.tau_screw[:, i], color=col, lw=1.2, ls="--", label=f"tau{i + 1}  screw theory")
+        axd.plot(t, c.difference[:, i], color=col, lw=1.0, label=f"tau{i + 1}")
+    ax.set_ylabel("actuator force [N]")
+    ax.set_title("Driving forces along the paper's helix (eq. 48): screw theory vs Pinocchio")
+    ax.grid(alpha=0.3)
+    ax.legend(ncol=3, fontsize=8, loc="best")
+    axd.set_xlabel("t [s]")
+    axd.set_ylabel("screw - Pinocchio [N]")
+    axd.set_title(f"difference (max |delta tau| = {c.max_difference:.2e} N)", fontsize=10)
+    axd.ticklabel_format(axis="y", style="sci", scilimits=(0, 0))
+    axd.grid(alpha=0.3)
+    return fig
+
+
+def plot_forces(c: Comparison, path: str | Path) -> Path:
+    """Draw :func:`forces_figure` and save it to ``path`` (PNG at 120 dpi for a ``.png`` name)."""
+    path = Path(path)
+    forces_figure(c).savefig(path, dpi=120)
+    return path
