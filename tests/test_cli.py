@@ -114,7 +114,7 @@ def test_dme_command(tmp_path, capsys):
 def test_inverse_dynamics_of_the_paper_helix(capsys):
     assert main(["inverse-dynamics", "--input", "paper", "--samples", "601"]) == 0
     out = capsys.readouterr().out
-    assert "601 samples, solver pinocchio" in out
+    assert "601 samples, solver screw" in out
     row = next(line for line in out.splitlines() if line.strip().startswith("0.300"))
     tau = np.array([float(x) for x in row.split()[1:]])
     assert np.abs(tau - np.array([-206.0428356, -180.3019386, 65.4382875])).max() < TAU_REFERENCE

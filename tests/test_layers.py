@@ -93,7 +93,6 @@ def test_core_module_brings_no_presentation(module):
     assert [m for m in added if m in PRESENTATION] == []
 
 
-@pytest.mark.xfail(strict=True, reason="issue 10: manipulability's CLI wiring (argparse) moves to pru_upr.cli")
 def test_manipulability_brings_no_presentation():
     assert _added("pru_upr.manipulability", (), PRESENTATION) == []
 

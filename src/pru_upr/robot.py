@@ -269,7 +269,7 @@ class Robot:
         check_solver(solver)
         from pru_upr.manipulability import manipulability
 
-        return manipulability(self.params, eta, solver=solver)
+        return manipulability(self.params, eta, solver=solver, model=self.pinocchio if solver == "pinocchio" else None)
 
     def dme_map(
         self,
@@ -283,4 +283,4 @@ class Robot:
         check_solver(solver)
         from pru_upr.manipulability import dme_map
 
-        return dme_map(self.params, z, alpha, beta, solver)
+        return dme_map(self.params, z, alpha, beta, solver, model=self.pinocchio if solver == "pinocchio" else None)
