@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 
 import pru_upr
-from pru_upr import cli, viewer
+from pru_upr import viewer
+from pru_upr.cli import dynamics as cli_dynamics
+from pru_upr.cli import kinematics as cli_kinematics
 from pru_upr.cli import main
 
 HELIX = pru_upr.paper_helix(samples=61)
@@ -107,7 +109,7 @@ def test_ctrl_c_in_any_command_is_one_line_and_130(monkeypatch, capsys):
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "cmd_kinematics", interrupted)
+    monkeypatch.setattr(cli_kinematics, "run", interrupted)
     assert main(["kinematics"]) == 130
     err = capsys.readouterr().err
     assert err == "pru-upr kinematics: interrupted (Ctrl-C)\n"
@@ -136,16 +138,16 @@ def test_ctrl_c_during_dme(tmp_path):
 
 
 def test_inverse_dynamics_in_chunks_with_progress(robot, monkeypatch, capsys):
-    monkeypatch.setattr(cli, "PROGRESS_CHUNK", 25)
+    monkeypatch.setattr(cli_dynamics, "PROGRESS_CHUNK", 25)
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
-    tau = cli._forces_with_progress(robot, HELIX, "screw", None)
+    tau = cli_dynamics.forces_with_progress(robot, HELIX, "screw", None)
     assert np.array_equal(tau, robot.inverse_dynamics(HELIX.eta, HELIX.eta_dot, HELIX.eta_ddot, solver="screw"))
     assert "inverse dynamics" in capsys.readouterr().err and tau.shape == (61, 3)
     bad = np.array(HELIX.eta)
     bad[40, 2] = 1.2  # the other assembly mode, in the second chunk
     traj = pru_upr.Trajectory(HELIX.t, bad, HELIX.eta_dot, HELIX.eta_ddot)
     with pytest.raises(pru_upr.SingularityError) as e:
-        cli._forces_with_progress(robot, traj, "pinocchio", None)
+        cli_dynamics.forces_with_progress(robot, traj, "pinocchio", None)
     assert e.value.index == 40
 
 

@@ -26,32 +26,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import _jets as J
+from pru_upr import topology as T
 from pru_upr.errors import ConvergenceError, InputError, SingularityError, WorkspaceError
 from pru_upr.parameters import ACTUATOR_CONDITION_LIMIT, Geometry, Limits
+from pru_upr.topology import ACTUATED_INDICES, JOINT_LIMB, TREE_JOINT_NAMES
 
 Array = NDArray[np.float64]
 #: One workspace condition over a batch: ``(bad_mask, condition, limb, values, limit, description)``.
 WorkspaceCheck = tuple[NDArray[np.bool_], str, int | None, Array, float | tuple[float, float], str]
-
-#: The 12 joints of the URDF tree, in the order of every (N, 12) tree array of this package.
-TREE_JOINT_NAMES: tuple[str, ...] = (
-    "slider_1_joint",
-    "link_1_joint",
-    "u_1a_joint",
-    "u_1b_joint",
-    "slider_2_joint",
-    "link_2_joint",
-    "u_2a_joint",
-    "u_2b_joint",
-    "u_3a_joint",
-    "u_3b_joint",
-    "piston_3_joint",
-    "platform_joint",
-)
-#: Indices of q1, q2, q3 in the tree arrays.
-ACTUATED_INDICES: tuple[int, int, int] = (0, 4, 10)
-#: Limb (1, 2, 3) of each tree joint.
-JOINT_LIMB: tuple[int, ...] = (1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3)
 
 #: Condition number (2-norm) of the 6x6 wrench matrix beyond which a pose is called a parallel
 #: singularity. J_d has its own limit, :attr:`pru_upr.Limits.actuator_condition`, in the
@@ -347,13 +329,13 @@ def workspace_violations(
     assert r.tree is not None  # reach() fills the tree values by default
     checks: list[WorkspaceCheck] = []
     half_pi = np.pi / 2
-    checks.append((np.abs(eta[:, 1]) >= half_pi, "alpha_range", None, eta[:, 1], half_pi, "|alpha| < pi/2"))
-    checks.append((np.abs(eta[:, 2]) >= half_pi, "beta_range", None, eta[:, 2], half_pi, "|beta| < pi/2"))
+    checks.append((np.abs(eta[:, 1]) >= half_pi, T.ALPHA_RANGE, None, eta[:, 1], half_pi, "|alpha| < pi/2"))
+    checks.append((np.abs(eta[:, 2]) >= half_pi, T.BETA_RANGE, None, eta[:, 2], half_pi, "|beta| < pi/2"))
     for i, (l_i, name) in enumerate(((geometry.l1, "l1"), (geometry.l2, "l2"))):
         checks.append(
             (
                 ~(r.radicands[:, i] > 0.0),
-                "reach",
+                T.REACH,
                 i + 1,
                 np.abs(r.anchor_heights[:, i]),
                 l_i,
@@ -364,7 +346,7 @@ def workspace_violations(
         checks.append(
             (
                 ~(r.anchor_heights[:, i] > 0.0),
-                "anchor_below_base",
+                T.ANCHOR_BELOW_BASE,
                 i + 1,
                 r.anchor_heights[:, i],
                 0.0,
@@ -372,7 +354,7 @@ def workspace_violations(
             )
         )
     checks.append(
-        (~(r.limb3_height > 0.0), "limb3_direction", 3, r.limb3_height, 0.0, "limb 3 must point upward")
+        (~(r.limb3_height > 0.0), T.LIMB3_DIRECTION, 3, r.limb3_height, 0.0, "limb 3 must point upward")
     )
     if limits is not None:
         lo, hi = np.asarray(limits.actuator_lower), np.asarray(limits.actuator_upper)
@@ -380,7 +362,7 @@ def workspace_violations(
             qi = r.q[:, i]
             bad = (qi < lo[i]) | (qi > hi[i])
             checks.append(
-                (bad, "actuator_limit", i + 1, qi, (lo[i], hi[i]), f"q{i + 1} within its actuator limits")
+                (bad, T.ACTUATOR_LIMIT, i + 1, qi, (lo[i], hi[i]), f"q{i + 1} within its actuator limits")
             )
         for name, (plo, phi) in limits.passive.items():
             k = TREE_JOINT_NAMES.index(name)
@@ -388,7 +370,7 @@ def workspace_violations(
             checks.append(
                 (
                     (val < plo) | (val > phi),
-                    "passive_limit",
+                    T.PASSIVE_LIMIT,
                     JOINT_LIMB[k],
                     val,
                     (plo, phi),
@@ -497,6 +479,13 @@ def joint_positions(geometry: Geometry, eta: ArrayLike, limits: Limits | None = 
     return _out(r.tree, single)
 
 
+def joint_positions_batch(geometry: Geometry, eta: Array) -> Array:
+    """:func:`joint_positions` of a checked batch (N, 3) (:func:`check_batch`), no validation."""
+    tree = reach(geometry, eta).tree
+    assert tree is not None  # reach() fills the tree values by default
+    return tree
+
+
 # --------------------------------------------------------------------------------------------
 # Rates: jets
 # --------------------------------------------------------------------------------------------
@@ -518,12 +507,42 @@ def _stack_part(jets: list[Any], part: str, n: int, width: int) -> Array:
     return np.stack([np.broadcast_to(getattr(j, part), (n, width)) for j in jets], axis=1)
 
 
-def _checked(geometry: Geometry, eta: ArrayLike, limits: Limits | None) -> tuple[Array, bool]:
-    e, single = as_batch(eta, "eta")
+def check_batch(
+    geometry: Geometry, eta: ArrayLike, limits: Limits | None = None, name: str = "eta"
+) -> tuple[Array, bool]:
+    """The boundary check of poses: :func:`as_batch`, then every workspace condition.
+
+    The functions named ``*_batch`` take the checked (N, 3) array this returns and validate
+    nothing again, so that a caller checks its inputs once.
+
+    Args:
+        geometry: The robot's lengths.
+        eta: (3,) or (N, 3) poses.
+        limits: Limits to enforce, or None for reachability alone.
+        name: Name of the argument in error messages.
+
+    Returns:
+        The read-only (N, 3) poses and whether a single pose was given.
+
+    Raises:
+        InputError: Bad shape or non-finite values.
+        WorkspaceError: The first pose out of reach (or outside ``limits``).
+    """
+    e, single = as_batch(eta, name)
     err = first_violation(geometry, e, limits)
     if err is not None:
         raise err
     return e, single
+
+
+def matching(x: ArrayLike, ref: Array, name: str) -> Array:
+    """Rates or accelerations (3,) or (N, 3) checked against the checked poses ``ref`` (N, 3).
+
+    One row is broadcast to N. Raises :class:`~pru_upr.errors.InputError` on a bad shape, a
+    non-finite value or a different number of samples.
+    """
+    return _matching(x, ref, name)
+
 
 
 def actuator_jacobian(geometry: Geometry, eta: ArrayLike) -> Array:
@@ -532,7 +551,7 @@ def actuator_jacobian(geometry: Geometry, eta: ArrayLike) -> Array:
     Raises:
         WorkspaceError: A pose is out of reach.
     """
-    e, single = _checked(geometry, eta, None)
+    e, single = check_batch(geometry, eta, None)
     z, a, b = _seed_jacobian(e)
     qj = _q_from_terms(_terms(geometry, z, a, b))
     return _out(_stack_part(qj, "da", e.shape[0], 3), single)
@@ -540,7 +559,7 @@ def actuator_jacobian(geometry: Geometry, eta: ArrayLike) -> Array:
 
 def actuator_jacobian_dot(geometry: Geometry, eta: ArrayLike, eta_dot: ArrayLike) -> Array:
     """Time derivative of J_d along eta_dot (N, 3, 3)."""
-    e, single = _checked(geometry, eta, None)
+    e, single = check_batch(geometry, eta, None)
     ed = _matching(eta_dot, e, "eta_dot")
     z, a, b = _seed_jacobian_dot(e, ed)
     qj = _q_from_terms(_terms(geometry, z, a, b))
@@ -549,15 +568,20 @@ def actuator_jacobian_dot(geometry: Geometry, eta: ArrayLike, eta_dot: ArrayLike
 
 def tree_jacobian(geometry: Geometry, eta: ArrayLike) -> Array:
     """G = d(tree q)/d(eta) (N, 12, 3): tree velocities are v = G eta_dot."""
-    e, single = _checked(geometry, eta, None)
-    z, a, b = _seed_jacobian(e)
+    e, single = check_batch(geometry, eta, None)
+    return _out(tree_jacobian_batch(geometry, e), single)
+
+
+def tree_jacobian_batch(geometry: Geometry, eta: Array) -> Array:
+    """:func:`tree_jacobian` of a checked batch (N, 3) (:func:`check_batch`), no validation."""
+    z, a, b = _seed_jacobian(eta)
     tree = _tree_from_terms(_terms(geometry, z, a, b), a, b)
-    return _out(_stack_part(tree, "da", e.shape[0], 3), single)
+    return _stack_part(tree, "da", eta.shape[0], 3)
 
 
 def tree_jacobian_dot(geometry: Geometry, eta: ArrayLike, eta_dot: ArrayLike) -> Array:
     """Time derivative of G along eta_dot (N, 12, 3): a = G eta_ddot + G_dot eta_dot."""
-    e, single = _checked(geometry, eta, None)
+    e, single = check_batch(geometry, eta, None)
     ed = _matching(eta_dot, e, "eta_dot")
     z, a, b = _seed_jacobian_dot(e, ed)
     tree = _tree_from_terms(_terms(geometry, z, a, b), a, b)
@@ -590,16 +614,20 @@ def joint_motion(
     limits: Limits | None = None,
 ) -> JointMotion:
     """Exact tree motion from a platform motion: q(eta), v = G eta_dot, a = G eta_ddot + G_dot eta_dot."""
-    e, single = _checked(geometry, eta, limits)
-    ed = _matching(eta_dot, e, "eta_dot")
-    edd = _matching(eta_ddot, e, "eta_ddot")
-    z, a, b = (J.Jet(e[:, k], ed[:, k], ed[:, k], edd[:, k]) for k in range(3))
+    e, single = check_batch(geometry, eta, limits)
+    m = joint_motion_batch(geometry, e, _matching(eta_dot, e, "eta_dot"), _matching(eta_ddot, e, "eta_ddot"))
+    return JointMotion(_out(m.q, single), _out(m.v, single), _out(m.a, single))
+
+
+def joint_motion_batch(geometry: Geometry, eta: Array, eta_dot: Array, eta_ddot: Array) -> JointMotion:
+    """:func:`joint_motion` of checked (N, 3) arrays (:func:`check_batch`, :func:`matching`), no validation."""
+    z, a, b = (J.Jet(eta[:, k], eta_dot[:, k], eta_dot[:, k], eta_ddot[:, k]) for k in range(3))
     tree = _tree_from_terms(_terms(geometry, z, a, b), a, b)
-    n = e.shape[0]
+    n = eta.shape[0]
     qt = np.stack([np.broadcast_to(j.x, (n,)) for j in tree], axis=-1)
     vt = np.stack([np.broadcast_to(j.da, (n,)) for j in tree], axis=-1)
     at = np.stack([np.broadcast_to(j.dab, (n,)) for j in tree], axis=-1)
-    return JointMotion(_out(qt, single), _out(vt, single), _out(at, single))
+    return JointMotion(qt, vt, at)
 
 
 def actuator_motion(
@@ -613,7 +641,7 @@ def actuator_motion(
 
     q_dot = J_d eta_dot and q_ddot = J_d eta_ddot + J_d_dot eta_dot (eq. 8 on hyper-dual numbers).
     """
-    e, single = _checked(geometry, eta, limits)
+    e, single = check_batch(geometry, eta, limits)
     ed = _matching(eta_dot, e, "eta_dot")
     edd = _matching(eta_ddot, e, "eta_ddot")
     z, a, b = (J.Jet(e[:, k], ed[:, k], ed[:, k], edd[:, k]) for k in range(3))
@@ -681,6 +709,37 @@ def platform_acceleration(eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLik
 # --------------------------------------------------------------------------------------------
 # Singularities
 # --------------------------------------------------------------------------------------------
+def eta_from_platform(R: Array, p: Array) -> Array:
+    """Platform coordinates from the platform pose, R = Rx(-alpha) Ry(beta).
+
+    With R = [[cb, 0, sb], [-sa sb, ca, sa cb], [-ca sb, -sa, ca cb]]:
+    z = p_z, alpha = atan2(-R[2, 1], R[1, 1]), beta = atan2(R[0, 2], R[0, 0]).
+
+    Args:
+        R: (N, 3, 3) or (3, 3) orientation of the platform frame.
+        p: (N, 3) or (3,) position of the platform centre o (m).
+
+    Returns:
+        (N, 3) or (3,) eta = (z, alpha, beta).
+    """
+    R = np.asarray(R, dtype=np.float64)
+    p = np.asarray(p, dtype=np.float64)
+    return np.stack(
+        [p[..., 2], np.arctan2(-R[..., 2, 1], R[..., 1, 1]), np.arctan2(R[..., 0, 2], R[..., 0, 0])], axis=-1
+    )
+
+
+def eta_dot_from_twist(eta: Array, omega: Array, v_o: Array) -> Array:
+    """Rates of eta from the platform twist (omega, v_o) in the fixed frame.
+
+    omega = (-alpha_dot, beta_dot ca, -beta_dot sa) and v_o,z = z_dot (conventions, section 1),
+    so alpha_dot = -omega_x, beta_dot = omega_y ca - omega_z sa, z_dot = v_o,z.
+    """
+    a = eta[..., 1]
+    ca, sa = np.cos(a), np.sin(a)
+    return np.stack([v_o[..., 2], -omega[..., 0], omega[..., 1] * ca - omega[..., 2] * sa], axis=-1)
+
+
 def wrench_matrix(geometry: Geometry, eta: ArrayLike) -> Array:
     """Unit actuation and constraint wrenches (N, 6, 6), rows (f; m/L), L = l1.
 
@@ -989,16 +1048,20 @@ def compiled_tree_motion(
     """
     n = eta.shape[0]
     rows = []
-    for x, name in ((eta_dot, "eta_dot"), (eta_ddot, "eta_ddot")):
+    for x, name in ((eta, "eta"), (eta_dot, "eta_dot"), (eta_ddot, "eta_ddot")):
         a, _ = as_batch(x, name)
         if a.shape[0] not in (1, n):
             raise InputError(f"{name} has {a.shape[0]} samples but eta has {n}", name=name, shape=a.shape)
+        if not a.flags.c_contiguous:  # one compiled signature: C-contiguous, read-only
+            broadcast_row = name != "eta" and a.strides[0] == 0
+            a = a[:1] if broadcast_row else np.ascontiguousarray(a)  # the kernel broadcasts one row itself
+            a.setflags(write=False)
         rows.append(a)
     kernel = _tree_kernel()
     if kernel is None:
         return None
     k, lo, hi, has_passive = _tree_tables(geometry, limits)
-    q, v, a, G, Jinv, flags = kernel.motion_batch(eta, rows[0], rows[1], k, lo, hi, has_passive)
+    q, v, a, G, Jinv, flags = kernel.motion_batch(rows[0], rows[1], rows[2], k, lo, hi, has_passive)
     if flags.any():
         return None
     return q, v, a, G, Jinv
@@ -1085,7 +1148,7 @@ def forward_kinematics(
                 f"q{j + 1} = {qq[i, j]:.6g} m (sample {i}) is outside its actuator limits "
                 f"[{lo[j]:.6g}, {hi[j]:.6g}] m",
                 limb=int(j) + 1,
-                condition="actuator_limit",
+                condition=T.ACTUATOR_LIMIT,
                 value=float(qq[i, j]),
                 limit=(float(lo[j]), float(hi[j])),
                 index=int(i),
