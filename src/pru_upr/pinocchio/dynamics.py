@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as kin
 from pru_upr.pinocchio.closures import RANK_TOLERANCE, constraint_jacobian, weld_rotations
@@ -57,8 +57,17 @@ def tree_forces(m: ClosedLoopModel, q: Array, v: Array, a: Array, w: Array | Non
     return out
 
 
+#: The compiled kernel's (q, v, a, G, J_d^-1), TREE_JOINT_NAMES order (:func:`pru_upr.kinematics.compiled_tree_motion`).
+CompiledMotion = tuple[Array, Array, Array, Array, Array]
+
+
 def solve_tau(
-    m: ClosedLoopModel, eta: Array, eta_dot: Array, eta_ddot: Array, wrench: Array | None
+    m: ClosedLoopModel,
+    eta: Array,
+    eta_dot: ArrayLike,
+    eta_ddot: ArrayLike,
+    wrench: Array | None,
+    motion: CompiledMotion | None = None,
 ) -> tuple[Array, Array, Array, Array]:
     """Actuator forces (N, 3) from ``J_d^T tau = G^T f``; returns (tau, f, q, v), f = :func:`tree_forces`.
 
@@ -71,7 +80,9 @@ def solve_tau(
             assembly mode.
         InputError: The forces would not be finite (rates too large for float64).
     """
-    fast = kin.compiled_tree_motion(m.geometry, m.params.limits, eta, eta_dot, eta_ddot)
+    fast = motion
+    if fast is None:
+        fast = kin.compiled_tree_motion(m.geometry, m.params.limits, eta, eta_dot, eta_ddot)
     nq, nv = m.model.nq, m.model.nv
     if fast is not None:  # a few microseconds a sample instead of hundreds of numpy calls a batch
         qt, vt, at, Gt, Jd_inv = fast
@@ -79,7 +90,7 @@ def solve_tau(
         G = m.rows_to_pinocchio(Gt)
     else:
         with np.errstate(over="ignore", invalid="ignore"):
-            q, v, a = m.tree_motion(eta, eta_dot, eta_ddot)
+            q, v, a = m.tree_motion(eta, np.asarray(eta_dot, dtype=np.float64), np.asarray(eta_ddot, dtype=np.float64))
         G = m.rows_to_pinocchio(kin.tree_jacobian_batch(m.geometry, eta))
         Jd = kin.require_regular(m.geometry, eta, m.params.limits.actuator_condition)
         Jd_inv = kin.inverse_and_condition(Jd)[0]
@@ -88,17 +99,23 @@ def solve_tau(
         gen = np.einsum("nij,ni->nj", G, f)  # G^T f
         tau = np.einsum("nji,nj->ni", Jd_inv, gen)  # J_d^-T G^T f
     if not np.isfinite(tau).all():
-        inputs = {"eta_dot": eta_dot, "eta_ddot": eta_ddot} if wrench is None else {
-            "eta_dot": eta_dot, "eta_ddot": eta_ddot, "wrench": wrench}  # fmt: skip
+        inputs = {"eta_dot": kin.as_batch(eta_dot, "eta_dot")[0], "eta_ddot": kin.as_batch(eta_ddot, "eta_ddot")[0]}
+        if wrench is not None:
+            inputs["wrench"] = wrench
         kin.require_finite(tau, "actuator forces", inputs)
     return tau, f, q, v
 
 
 def inverse_dynamics(
-    m: ClosedLoopModel, eta: Array, eta_dot: Array, eta_ddot: Array, wrench: Array | None
+    m: ClosedLoopModel,
+    eta: Array,
+    eta_dot: ArrayLike,
+    eta_ddot: ArrayLike,
+    wrench: Array | None,
+    motion: CompiledMotion | None = None,
 ) -> InverseDynamics:
-    """Actuator forces, tree forces and actuator power of checked (N, 3) arrays."""
-    tau, f, _, v = solve_tau(m, eta, eta_dot, eta_ddot, wrench)
+    """Actuator forces, tree forces and actuator power of checked (N, 3) arrays (or of ``motion``)."""
+    tau, f, _, v = solve_tau(m, eta, eta_dot, eta_ddot, wrench, motion)
     power = np.einsum("ni,ni->n", tau, v[:, m.act_v])
     _readonly(tau, f, power)
     return InverseDynamics(tau, f, power)

@@ -379,9 +379,31 @@ class ClosedLoopModel:
             WorkspaceError: A pose is out of reach or outside the limits.
             SingularityError: J_d is singular at a pose.
         """
-        e, ed, edd, single = self.check_motion(eta, eta_dot, eta_ddot)
-        r = dynamics.inverse_dynamics(self, e, ed, edd, self.check_wrench(wrench, e.shape[0]))
+        fast = self._compiled_motion(eta, eta_dot, eta_ddot)
+        if fast is not None:  # the kernel checked what check_motion checks: skip the numpy pass
+            e, single, motion = fast
+            r = dynamics.inverse_dynamics(self, e, eta_dot, eta_ddot, self.check_wrench(wrench, e.shape[0]), motion)
+        else:
+            e, ed, edd, single = self.check_motion(eta, eta_dot, eta_ddot)
+            r = dynamics.inverse_dynamics(self, e, ed, edd, self.check_wrench(wrench, e.shape[0]))
         return InverseDynamics(_one(r.tau, single), _one(r.tree_forces, single), _one(r.power, single))
+
+    def _compiled_motion(
+        self, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike
+    ) -> tuple[Array, bool, dynamics.CompiledMotion] | None:
+        """(eta (N, 3), single, the compiled tree motion) when the compiled kernel accepts every sample.
+
+        The kernel evaluates every condition of :meth:`check_motion` (workspace, actuator and
+        passive limits) plus the singularity check, each with a small band; None sends the
+        caller to :meth:`check_motion` and the numpy path, which raise the usual errors in the
+        usual order.
+        """
+        try:
+            e, single = kin.as_batch(eta, "eta")
+            motion = kin.compiled_tree_motion(self.geometry, self.params.limits, e, eta_dot, eta_ddot)
+        except InputError:
+            return None
+        return None if motion is None else (e, single, motion)
 
     def reactions(
         self,
