@@ -176,3 +176,11 @@ def test_viewer_refuses_what_the_solvers_refuse(tmp_path):
     with pytest.raises(pru_upr.SingularityError, match=r"sample 30 \(t = 0\.3 s\)") as e:
         viewer.export_html(traj, tmp_path / "v.html")
     assert e.value.index == 30 and e.value.kind == "crossing"
+
+
+@pytest.mark.parametrize("speed", ["1e-9", "1e-5", "5000"])
+def test_cli_view_refuses_a_speed_at_once(capsys, speed):
+    t0 = time.perf_counter()
+    assert main(["view", "--speed", speed, "--no-wait", "--samples", "11"]) == 2
+    assert "--speed must lie in (0.001, 1000)" in capsys.readouterr().err
+    assert time.perf_counter() - t0 < 30.0

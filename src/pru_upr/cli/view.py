@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from pru_upr.cli._common import add_trajectory_arguments, load_robot, load_trajectory
+from pru_upr.errors import InputError
 
 log = logging.getLogger("pru_upr")
 
@@ -40,6 +41,9 @@ def run(args: argparse.Namespace) -> int:
     """Show a trajectory in the browser (live), or write it as one offline HTML file (--export)."""
     from pru_upr import viewer
 
+    lo, hi = viewer.SPEED_RANGE
+    if not lo < args.speed < hi:  # refused before any trajectory is solved
+        raise InputError(f"--speed must lie in ({lo:g}, {hi:g}) times real time, got {args.speed:g}", name="speed")
     robot = load_robot(args)
     traj = load_trajectory(args.trajectory, args.samples, robot)
     robot.check_trajectory(traj)  # refuse a bad trajectory before any server starts
