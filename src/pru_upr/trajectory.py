@@ -190,8 +190,12 @@ def _read_header(p: Path) -> list[str]:
 
 def _read_columns_fast(p: Path, width: int, idx: list[int]) -> tuple[Array, Array, Array, Array] | None:
     """The columns t (N,), eta, eta_dot, eta_ddot (N, 3) by pyarrow; None when pyarrow refuses the file."""
-    import pyarrow as pa
-    import pyarrow.csv as pacsv
+    try:
+        import pyarrow as pa
+        import pyarrow.csv as pacsv
+    except ImportError:  # a dependency, but the line reader still works without it
+        logger.warning("pyarrow is not installed: reading %s line by line (slow)", p)
+        return None
 
     names = [f"c{k}" for k in range(width)]
     wanted = [names[k] for k in idx]
