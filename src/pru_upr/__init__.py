@@ -23,6 +23,7 @@ from pru_upr.errors import (
 from pru_upr.kinematics import TREE_JOINT_NAMES, PoseReport
 from pru_upr.parameters import Bodies, BodyInertia, Geometry, Limits, Parameters
 from pru_upr.robot import Robot
+from pru_upr.sizing import DriveSizing, LimitCheck, MotorLoads
 from pru_upr.trajectory import Trajectory, paper_helix, quintic, tool_path
 
 __version__ = "0.1.0"
@@ -54,9 +55,12 @@ __all__ = [
     "ConvergenceError",
     "DescriptionError",
     "Drive",
+    "DriveSizing",
     "Geometry",
     "InputError",
+    "LimitCheck",
     "Limits",
+    "MotorLoads",
     "ParameterError",
     "Parameters",
     "PinocchioDescription",

@@ -40,40 +40,53 @@ class Jet:
         self.dab = dab
 
     # Arithmetic ------------------------------------------------------------------------------
+    def _same(self, o: Jet | None = None) -> bool:
+        """Whether da and db are one object (here and in o): then db's arithmetic repeats da's."""
+        return self.db is self.da and (o is None or o.db is o.da)
+
     def __add__(self, o: Number) -> Jet:
         if isinstance(o, Jet):
-            return Jet(self.x + o.x, self.da + o.da, self.db + o.db, self.dab + o.dab)
+            da = self.da + o.da
+            return Jet(self.x + o.x, da, da if self._same(o) else self.db + o.db, self.dab + o.dab)
         return Jet(self.x + o, self.da, self.db, self.dab)
 
     __radd__ = __add__
 
     def __neg__(self) -> Jet:
-        return Jet(-self.x, -self.da, -self.db, -self.dab)
+        da = -self.da
+        return Jet(-self.x, da, da if self._same() else -self.db, -self.dab)
 
     def __sub__(self, o: Number) -> Jet:
         if isinstance(o, Jet):
-            return Jet(self.x - o.x, self.da - o.da, self.db - o.db, self.dab - o.dab)
+            da = self.da - o.da
+            return Jet(self.x - o.x, da, da if self._same(o) else self.db - o.db, self.dab - o.dab)
         return Jet(self.x - o, self.da, self.db, self.dab)
 
     def __rsub__(self, o: Number) -> Jet:
-        return Jet(o - self.x, -self.da, -self.db, -self.dab)
+        da = -self.da
+        return Jet(o - self.x, da, da if self._same() else -self.db, -self.dab)
 
     def __mul__(self, o: Number) -> Jet:
         if isinstance(o, Jet):
+            da = self.da * o.x + self.x * o.da
+            if self._same(o):
+                return Jet(self.x * o.x, da, da, self.dab * o.x + 2.0 * (self.da * o.da) + self.x * o.dab)
             return Jet(
                 self.x * o.x,
-                self.da * o.x + self.x * o.da,
+                da,
                 self.db * o.x + self.x * o.db,
                 self.dab * o.x + self.da * o.db + self.db * o.da + self.x * o.dab,
             )
-        return Jet(self.x * o, self.da * o, self.db * o, self.dab * o)
+        da = self.da * o
+        return Jet(self.x * o, da, da if self._same() else self.db * o, self.dab * o)
 
     __rmul__ = __mul__
 
     def __truediv__(self, o: Number) -> Jet:
         if isinstance(o, Jet):
             return self * reciprocal(o)
-        return Jet(self.x / o, self.da / o, self.db / o, self.dab / o)
+        da = self.da / o
+        return Jet(self.x / o, da, da if self._same() else self.db / o, self.dab / o)
 
     def __rtruediv__(self, o: Number) -> Jet:
         return reciprocal(self) * o
@@ -89,7 +102,10 @@ Number = Union[Jet, float, "NDArray[np.float64]"]
 
 def _unary(j: Jet, f: Any, f1: Any, f2: Any) -> Jet:
     """Apply a scalar function with value f, first derivative f1 and second derivative f2."""
-    return Jet(f, f1 * j.da, f1 * j.db, f1 * j.dab + f2 * j.da * j.db)
+    da = f1 * j.da
+    if j._same():
+        return Jet(f, da, da, f1 * j.dab + f2 * j.da * j.da)
+    return Jet(f, da, f1 * j.db, f1 * j.dab + f2 * j.da * j.db)
 
 
 def reciprocal(j: Jet) -> Jet:

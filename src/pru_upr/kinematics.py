@@ -528,7 +528,8 @@ def joint_motion(
     e, single = _checked(geometry, eta, limits)
     ed = _matching(eta_dot, e, "eta_dot")
     edd = _matching(eta_ddot, e, "eta_ddot")
-    z, a, b = (J.Jet(e[:, k], ed[:, k], ed[:, k], edd[:, k]) for k in range(3))
+    # da and db one object: the jets then skip db's arithmetic, which would repeat da's
+    z, a, b = (J.Jet(e[:, k], v, v, edd[:, k]) for k, v in ((k, ed[:, k]) for k in range(3)))
     tree = _tree_from_terms(_terms(geometry, z, a, b), a, b)
     n = e.shape[0]
     qt = np.stack([np.broadcast_to(j.x, (n,)) for j in tree], axis=-1)
@@ -543,15 +544,20 @@ def actuator_motion(
     eta_dot: ArrayLike,
     eta_ddot: ArrayLike,
     limits: Limits | None = None,
+    *,
+    check: bool = True,
 ) -> tuple[Array, Array, Array]:
     """Exact actuator motion (q, q_dot, q_ddot) of a platform motion, each shaped like eta.
 
     q_dot = J_d eta_dot and q_ddot = J_d eta_ddot + J_d_dot eta_dot (eq. 8 on hyper-dual numbers).
+    ``check=False`` skips the workspace check, for callers that have just made it (the inverse
+    dynamics does); eta must then be reachable.
     """
-    e, single = _checked(geometry, eta, limits)
+    e, single = _checked(geometry, eta, limits) if check else as_batch(eta, "eta")
     ed = _matching(eta_dot, e, "eta_dot")
     edd = _matching(eta_ddot, e, "eta_ddot")
-    z, a, b = (J.Jet(e[:, k], ed[:, k], ed[:, k], edd[:, k]) for k in range(3))
+    # da and db one object: the jets then skip db's arithmetic, which would repeat da's
+    z, a, b = (J.Jet(e[:, k], v, v, edd[:, k]) for k, v in ((k, ed[:, k]) for k in range(3)))
     qs = _q_from_terms(_terms(geometry, z, a, b))
     n = e.shape[0]
     parts = [np.stack([np.broadcast_to(getattr(j, part), (n,)) for j in qs], axis=-1) for part in ("x", "da", "dab")]

@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     from pru_upr.manipulability import DmeMap, Manipulability
     from pru_upr.model import ClosedLoopModel, Mobility, Reactions, Simulation
     from pru_upr.screw.reactions import ScrewReactions
+    from pru_upr.sizing import DriveSizing, MotorLoads
     from pru_upr.trajectory import Trajectory
 
 Array = NDArray[np.float64]
@@ -201,6 +202,41 @@ class Robot:
     def _drive_force(self, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike) -> Array:
         _, qd, qdd = self.actuator_motion(eta, eta_dot, eta_ddot)
         return drive_force(self.drive_arrays, qd, qdd)
+
+    def motor_loads(
+        self,
+        trajectory: Trajectory,
+        *,
+        solver: str = "screw",
+        wrench: ArrayLike | None = None,
+        backend: str = "auto",
+    ) -> MotorLoads:
+        """Motor-side loads per sample and actuator: F, F_total, torque, speed, power.
+
+        See :func:`pru_upr.sizing.motor_loads`; both solvers give the same loads.
+        """
+        from pru_upr.sizing import motor_loads
+
+        return motor_loads(self, trajectory, solver=solver, wrench=wrench, backend=backend)
+
+    def size_drives(
+        self,
+        trajectory: Trajectory,
+        *,
+        solver: str = "screw",
+        wrench: ArrayLike | None = None,
+        inertia_ratio_limit: float = 10.0,
+        backend: str = "auto",
+    ) -> DriveSizing:
+        """Servo sizing report: peak/RMS torque, speed, inertia ratio, margins, largest speed-up.
+
+        See :func:`pru_upr.sizing.size_drives`.
+        """
+        from pru_upr.sizing import size_drives
+
+        return size_drives(
+            self, trajectory, solver=solver, wrench=wrench, inertia_ratio_limit=inertia_ratio_limit, backend=backend
+        )
 
     def reactions(
         self,
