@@ -291,3 +291,19 @@ REACTION_AGREEMENT = 1e-9
 REACTION_RESIDUAL = 1e-10
 #: Screw-built weld constraint Jacobian against Pinocchio's, entries (m, dimensionless).
 CONSTRAINT_JACOBIAN_MATCH = 1e-12
+
+# --- drive loads and the sizing report (test_sizing.py) -----------------------------------------
+#: motor_loads against the section-7 formula written out by hand, absolute (N m, rad/s, W).
+DRIVES_FORMULA = 1e-10
+#: Motor torque from the two solvers' forces, absolute (N m): SOLVER_AGREEMENT through the screw.
+DRIVES_SOLVER_AGREEMENT = 1e-10
+#: Step of the central difference of the energies in the power balance (s).
+DRIVES_POWER_STEP = 1e-6
+#: Motor power = d(E_mech + E_drive)/dt + losses, relative to the largest motor power.
+DRIVES_POWER_BALANCE = 1e-6
+#: Worst limit use at the speed-up found, re-evaluated on the time-scaled trajectory, absolute.
+DRIVES_SPEED_UP_USE = 1e-9
+#: Relative step above the speed-up at which some limit must fail.
+DRIVES_SPEED_UP_STEP = 1e-6
+#: RMS torque of a non-uniformly sampled helix against a dense uniform one, relative.
+DRIVES_RMS_OVER_TIME = 1e-4

@@ -564,11 +564,13 @@ class _ScaleModel:
                 for k in _quadratic_roots(self.c2[b], self.c1[b], self.c0[b] - sign * peak):
                     ok = np.isfinite(k) & (k > 0.0)
                     kk = np.where(ok, k, 1.0)
-                    # keep a root only where its branch is the one the torque takes at k
+                    # keep a root only where the torque takes branch b at k (or, at a branch
+                    # change, where the other branch gives the same torque)
                     ft = (self.ft2 * kk + self.ft1) * kk + self.ft0
                     actual = np.where(ft * self.qd >= 0.0, 0, 1)
-                    tq = (self.c2[b] * kk + self.c1[b]) * kk + self.c0[b]
-                    ok &= (actual == b) | (np.abs(tq - sign * peak) <= 1e-9 * peak)
+                    o = 1 - b
+                    other = (self.c2[o] * kk + self.c1[o]) * kk + self.c0[o]
+                    ok &= (actual == b) | (np.abs(other - sign * peak) <= 1e-9 * peak)
                     best = np.minimum(best, np.where(ok, k, np.inf).min(axis=0))
         return best
 
