@@ -7,7 +7,8 @@ Targets (issue 4 and 6):
 - batched screw solver per sample at most 1.0x one ``pin.rnea`` call on the 12-dof tree;
 - Pinocchio closed-loop inverse dynamics per sample at most 15x one ``pin.rnea`` call;
 - screw solver latency for one sample (N = 1) at most 200 us;
-- one 161 x 161 manipulability map at most 1 s.
+- one 161 x 161 manipulability map at most 1 s;
+- ``Robot.motor_loads`` over 10,000 samples at most 2x the batched screw inverse dynamics (issue 11).
 """
 
 from __future__ import annotations
@@ -73,6 +74,10 @@ def main() -> int:
     t_numpy_batch = best_of(screw_id("numpy", eta, ed, edd), args.repeats) / len(eta)
     t_numpy_one = best_of(screw_id("numpy", e1, d1, dd1), args.repeats, inner=20)
 
+    # motor loads (screw forces + actuator motion + drive formulas) against the screw forces alone
+    robot.motor_loads(big)
+    t_loads = best_of(lambda: robot.motor_loads(big), args.repeats) / len(eta)
+
     helix = pru_upr.paper_helix()
     hargs = (helix.eta, helix.eta_dot, helix.eta_ddot)
     robot.inverse_dynamics(*hargs, solver="pinocchio")
@@ -98,8 +103,11 @@ def main() -> int:
           f"{t_screw_one / 200e-6:9.2f}x {'<= 1x':>10}")
     print(f"{'manipulability map 161 x 161 (screw M_eta)':<52} {t_map * 1e3:9.1f} ms {t_map / 1.0:9.2f}x "
           f"{'<= 1x':>10}")
+    print(f"{'motor_loads per sample, N = 10,000, against the screw':<52} {1e6 * t_loads:9.2f} us "
+          f"{t_loads / t_screw_batch:9.2f}x {'<= 2x':>10}")
     print(f"{'compiled screw backend, first call in a new process':<52} {t_first:9.2f} s")
     ok = t_screw_batch <= t_rnea and t_pin <= 15 * t_rnea and t_screw_one <= 200e-6 and t_map <= 1.0
+    ok = ok and t_loads <= 2.0 * t_screw_batch
     print("all targets met" if ok else "SOME TARGETS MISSED")
     return 0
 

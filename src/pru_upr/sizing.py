@@ -56,7 +56,8 @@ _SPEED_UP_CHECK = 1e-9
 
 
 def _frozen(a: ArrayLike) -> Array:
-    out = np.array(a, dtype=float)
+    """A read-only float array; callers pass arrays they own (no copy is made of a float array)."""
+    out = np.asarray(a, dtype=float)
     out.setflags(write=False)
     return out
 
@@ -376,7 +377,9 @@ class DriveSizing:
         ax_t.set_ylabel("motor torque [N m]")
         ax_s.set_ylabel("motor speed [rad/s]")
         ax_s.set_xlabel("t [s]")
-        title = "drive loads against their limits: " + ("every check passes" if self.passed else "some checks fail")
+        failed = sorted({c.name for c in self.checks if not c.passed.all()})
+        verdict = "every check passes" if not failed else "fails " + ", ".join(failed)
+        title = f"drive loads against their limits: {verdict}"
         if self.speed_up is not None and math.isfinite(self.speed_up):
             title += f"; largest uniform speed-up {self.speed_up:.3g}x"
         ax_t.set_title(title)
