@@ -363,3 +363,30 @@ def test_cli_drives_with_a_file_and_a_bad_one(tmp_path, capsys, params):
     err = capsys.readouterr().err
     first = int(np.argmax((pru_upr.Robot(params).inverse_kinematics(h.eta) > 0.31).any(axis=1)))
     assert f"line {first + 2}" in err and "Traceback" not in err
+
+
+def test_cli_drives_wrench(tmp_path, capsys, robot):
+    w = "0 0 -50 0 0 0"
+    assert main(["drives", "--samples", "41", "--wrench", w, "--out", str(tmp_path)]) == 0
+    rep = robot.size_drives(pru_upr.paper_helix(samples=41), wrench=[0, 0, -50, 0, 0, 0])
+    assert rep.table() in capsys.readouterr().out
+    assert main(["drives", "--samples", "41", "--wrench", "0 0 1", "--out", str(tmp_path)]) == 2
+    assert "expected 6 numbers" in capsys.readouterr().err
+
+
+def test_jets_that_share_da_and_db_give_the_same_numbers(params, rng):
+    """The jets skip db's arithmetic when db is da: bit for bit the result of separate copies."""
+    from pru_upr import _jets as J
+    from pru_upr import kinematics as K
+
+    traj = random_motion(rng, 30)
+    e, ed, edd = traj.eta, traj.eta_dot, traj.eta_ddot
+    shared = [J.Jet(e[:, k], v, v, edd[:, k]) for k, v in ((k, ed[:, k]) for k in range(3))]
+    apart = [J.Jet(e[:, k], ed[:, k].copy(), ed[:, k].copy(), edd[:, k]) for k in range(3)]
+    g = params.geometry
+    one = K._tree_from_terms(K._terms(g, *shared), shared[1], shared[2])
+    two = K._tree_from_terms(K._terms(g, *apart), apart[1], apart[2])
+    for a, b in zip(one, two, strict=True):
+        for part in ("x", "da", "db", "dab"):
+            x, y = (np.broadcast_to(getattr(j, part), (30,)) for j in (a, b))
+            np.testing.assert_array_equal(x, y)

@@ -70,7 +70,8 @@ class Jet:
         if isinstance(o, Jet):
             da = self.da * o.x + self.x * o.da
             if self._same(o):
-                return Jet(self.x * o.x, da, da, self.dab * o.x + 2.0 * (self.da * o.da) + self.x * o.dab)
+                cross = self.da * o.da  # added twice, in the general case's order: the same bits
+                return Jet(self.x * o.x, da, da, self.dab * o.x + cross + cross + self.x * o.dab)
             return Jet(
                 self.x * o.x,
                 da,

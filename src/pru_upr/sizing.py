@@ -24,9 +24,10 @@ import csv
 import io
 import logging
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -274,7 +275,7 @@ class DriveSizing:
     checks: tuple[LimitCheck, ...]
     speed_up: float | None
     speed_up_duration: float | None
-    speed_up_by_limit: dict[str, Array]
+    speed_up_by_limit: Mapping[str, Array]
     limiting: tuple[str, int] | None
     duration: float
     drives: DriveArrays
@@ -483,7 +484,7 @@ def size_drives(
         checks=checks,
         speed_up=speed_up,
         speed_up_duration=None if speed_up is None else duration / speed_up,
-        speed_up_by_limit={n: _frozen(by_limit[n]) for n in TIME_LIMITS},
+        speed_up_by_limit=MappingProxyType({n: _frozen(by_limit[n]) for n in TIME_LIMITS}),
         limiting=limiting,
         duration=duration,
         drives=d,
@@ -600,9 +601,10 @@ class _ScaleModel:
         lo = 0.0
         for m in range(events.size + 1):
             hi = float(events[m]) if m < events.size else np.inf
-            root = _first_root_in(coef, lo, hi)
-            if root is not None:
-                return self._polish_rms(j, root)
+            for root in _real_roots_in(coef, lo, hi):
+                k, residual = self._polish_rms(j, root)
+                if residual <= 1e-9 * target:  # not a complex pair grazing the axis
+                    return k
             if m < events.size:
                 i = who[m]
                 coef += w[i] * (quartic[1 - b[i], :, i] - quartic[b[i], :, i])
@@ -610,22 +612,33 @@ class _ScaleModel:
                 lo = hi
         return math.inf
 
-    def _polish_rms(self, j: int, k: float) -> float:
-        """Newton steps on the exact sum w tau(k)^2 - T rated^2 from a root of the piecewise quartic."""
+    def _polish_rms(self, j: int, k: float) -> tuple[float, float]:
+        """Newton steps on the exact sum w tau(k)^2 - T rated^2 from a root of the piecewise quartic.
+
+        Returns:
+            The polished k and |sum w tau(k)^2 - T rated^2| there.
+        """
         target = self.T * float(self.d.rated_torque[j]) ** 2
-        for _ in range(4):
+
+        def residual(k: float) -> tuple[float, float]:
             b = self.branch(k)[:, j]
             c2, c1, c0 = (np.take_along_axis(c[:, :, j], b[None], 0)[0] for c in (self.c2, self.c1, self.c0))
             tq = (c2 * k + c1) * k + c0
-            f = float(self.w @ (tq * tq)) - target
-            df = float(self.w @ (2.0 * tq * (2.0 * c2 * k + c1)))
-            if df == 0.0:
+            return float(self.w @ (tq * tq)) - target, float(self.w @ (2.0 * tq * (2.0 * c2 * k + c1)))
+
+        f, df = residual(k)
+        for _ in range(6):
+            if df == 0.0 or f == 0.0:
                 break
             step = f / df
-            k -= step
-            if abs(step) <= 1e-15 * k:
+            k_new = k - step
+            f_new, df_new = residual(k_new)
+            if abs(f_new) >= abs(f):
                 break
-        return float(k)
+            k, f, df = k_new, f_new, df_new
+            if abs(step) <= 1e-15 * abs(k):
+                break
+        return float(k), abs(f)
 
 
 def _quadratic_roots(a: Array, b: Array, c: Array, simple: bool = False) -> tuple[Array, Array]:
@@ -647,15 +660,15 @@ def _quadratic_roots(a: Array, b: Array, c: Array, simple: bool = False) -> tupl
     return r1, r2
 
 
-def _first_root_in(coef: Array, lo: float, hi: float) -> float | None:
-    """Smallest real root of the polynomial ``coef`` (highest power first) in (lo, hi]."""
+def _real_roots_in(coef: Array, lo: float, hi: float) -> list[float]:
+    """Real (or nearly real) roots of the polynomial ``coef`` (highest power first) in (lo, hi], ascending."""
     c = np.trim_zeros(coef, "f")
     if c.size <= 1:
-        return None
+        return []
     roots = np.roots(c)
     real = roots.real[np.abs(roots.imag) <= 1e-7 * (1.0 + np.abs(roots.real))]
     inside = real[(real > lo) & (real <= hi) & (real > 0.0)]
-    return float(inside.min()) if inside.size else None
+    return [float(x) for x in np.sort(inside)]
 
 
 # --------------------------------------------------------------------------------------------
@@ -674,8 +687,16 @@ def run_drives(args: argparse.Namespace) -> int:
         lines = list(range(2, len(traj) + 2))
     else:
         traj, lines = read_csv(args.trajectory)
+    wrench = None
+    if args.wrench:
+        try:
+            wrench = np.array([float(x) for x in args.wrench.replace(",", " ").split()])
+        except ValueError as exc:
+            raise InputError(f"--wrench: expected 6 numbers 'fx fy fz mx my mz', got {args.wrench!r}") from exc
+        if wrench.shape != (6,):
+            raise InputError(f"--wrench: expected 6 numbers 'fx fy fz mx my mz', got {wrench.size}")
     try:
-        report = robot.size_drives(traj, solver=args.solver, inertia_ratio_limit=args.inertia_ratio)
+        report = robot.size_drives(traj, solver=args.solver, wrench=wrench, inertia_ratio_limit=args.inertia_ratio)
     except (WorkspaceError, SingularityError) as exc:
         if exc.index is None:
             raise
@@ -708,6 +729,7 @@ def add_drives_subcommand(
     s.add_argument("--solver", choices=("screw", "pinocchio"), default="screw", help="default: %(default)s")
     s.add_argument("--inertia-ratio", type=float, default=INERTIA_RATIO_GUIDELINE,
                    help="inertia-ratio guideline (default: %(default)s)")  # fmt: skip
+    s.add_argument("--wrench", help="'fx fy fz mx my mz': load on the platform at the tool point (N, N m)")
     s.add_argument("--out", default="out/drives", help="output folder (default: %(default)s)")
     s.set_defaults(func=func)
     return s
