@@ -582,34 +582,60 @@ class _ScaleModel:
         return np.array([self._rms_crossing_of(j) for j in range(3)])
 
     def _rms_crossing_of(self, j: int) -> float:
-        """Smallest k > 0 with RMS torque(k) = rated torque of actuator j, scanning the branch changes."""
+        """Smallest k > 0 with RMS torque(k) = rated torque of actuator j (inf if never).
+
+        Between consecutive branch changes of the samples, sum w tau(k)^2 - T rated^2 is one
+        quartic; its coefficients on every interval are a cumulative sum of the changes, and
+        the roots of all the quartics come from one batched eigenvalue solve of their
+        companion matrices.
+        """
         w, target = self.w, self.T * float(self.d.rated_torque[j]) ** 2
         c2, c1, c0 = self.c2[:, :, j], self.c1[:, :, j], self.c0[:, :, j]  # (2, N)
         quartic = np.stack([c2 * c2, 2 * c2 * c1, c1 * c1 + 2 * c2 * c0, 2 * c1 * c0, c0 * c0], axis=1)  # (2, 5, N)
         # the branch changes: simple positive roots of F_total(k) where q_dot != 0
         r1, r2 = _quadratic_roots(self.ft2[:, j], self.ft1[:, j], self.ft0[:, j], simple=True)
-        moving = self.qd[:, j] != 0.0
+        moving = np.concatenate([self.qd[:, j] != 0.0] * 2)
         ks = np.concatenate([r1, r2])
         idx = np.concatenate([np.arange(len(w))] * 2)
-        keep = np.isfinite(ks) & (ks > 0.0) & np.concatenate([moving, moving])
+        keep = np.isfinite(ks) & (ks > 0.0) & moving
         order = np.argsort(ks[keep], kind="stable")
         events, who = ks[keep][order], idx[keep][order]
-        first = events[0] / 2.0 if events.size else 1.0
-        b = np.where(self.total(first)[:, j] * self.qd[:, j] >= 0.0, 0, 1)
-        coef = np.einsum("n,cn->c", w, np.take_along_axis(quartic, b[None, None, :], 0)[0])
-        coef[4] -= target
-        lo = 0.0
-        for m in range(events.size + 1):
-            hi = float(events[m]) if m < events.size else np.inf
-            for root in _real_roots_in(coef, lo, hi):
-                k, residual = self._polish_rms(j, root)
+        m = events.size
+        first = events[0] / 2.0 if m else 1.0
+        b0 = np.where(self.total(first)[:, j] * self.qd[:, j] >= 0.0, 0, 1)
+        coef0 = np.einsum("n,cn->c", w, np.take_along_axis(quartic, b0[None, None, :], 0)[0])
+        coef0[4] -= target
+        # the branch of each event's sample just before it: b0, flipped once by an earlier event
+        by_sample = np.argsort(who, kind="stable")
+        sw = who[by_sample]
+        starts = np.r_[True, sw[1:] != sw[:-1]] if m else np.zeros(0, dtype=bool)
+        pos = np.arange(m)
+        rank = pos - np.maximum.accumulate(np.where(starts, pos, 0)) if m else pos
+        prior = np.empty(m, dtype=np.intp)
+        prior[by_sample] = rank
+        before = b0[who] ^ (prior % 2)
+        delta = w[who][:, None] * (quartic[1 - before, :, who] - quartic[before, :, who])
+        coefs = np.vstack([coef0, coef0 + np.cumsum(delta, axis=0)])  # (m + 1, 5)
+        lo = np.r_[0.0, events]
+        hi = np.r_[events, np.inf]
+        # the quartic can reach 0 on [lo, hi] only where the sum of each monomial's larger end
+        # value is >= 0 (each monomial is monotone for k > 0); solve only those intervals
+        powers = np.arange(4, -1, -1)
+        with np.errstate(invalid="ignore", over="ignore"):
+            ends = np.maximum(coefs * lo[:, None] ** powers, coefs * hi[:, None] ** powers)
+        bound = np.where(np.isnan(ends), np.inf, ends).sum(axis=1)
+        maybe = np.flatnonzero((bound >= -1e-12 * target) | ~np.isfinite(hi))
+        # in order of k, a few intervals at a time: the first crossing is usually in the first
+        for start in range(0, maybe.size, 32):
+            rows = maybe[start : start + 32]
+            roots = _quartic_roots(coefs[rows])  # complex, NaN where absent
+            re = roots.real
+            lo_m, hi_m = lo[rows, None], hi[rows, None]
+            ok = (np.abs(roots.imag) <= 1e-7 * (1.0 + np.abs(re))) & (re > lo_m) & (re <= hi_m) & (re > 0)
+            for root in np.sort(re[ok]):
+                k, residual = self._polish_rms(j, float(root))
                 if residual <= 1e-9 * target:  # not a complex pair grazing the axis
                     return k
-            if m < events.size:
-                i = who[m]
-                coef += w[i] * (quartic[1 - b[i], :, i] - quartic[b[i], :, i])
-                b[i] = 1 - b[i]
-                lo = hi
         return math.inf
 
     def _polish_rms(self, j: int, k: float) -> tuple[float, float]:
@@ -660,15 +686,24 @@ def _quadratic_roots(a: Array, b: Array, c: Array, simple: bool = False) -> tupl
     return r1, r2
 
 
-def _real_roots_in(coef: Array, lo: float, hi: float) -> list[float]:
-    """Real (or nearly real) roots of the polynomial ``coef`` (highest power first) in (lo, hi], ascending."""
-    c = np.trim_zeros(coef, "f")
-    if c.size <= 1:
-        return []
-    roots = np.roots(c)
-    real = roots.real[np.abs(roots.imag) <= 1e-7 * (1.0 + np.abs(roots.real))]
-    inside = real[(real > lo) & (real <= hi) & (real > 0.0)]
-    return [float(x) for x in np.sort(inside)]
+def _quartic_roots(coefs: Array) -> NDArray[np.complex128]:
+    """Roots of each polynomial row of ``coefs`` (M, 5), highest power first: (M, 4), NaN-padded."""
+    out = np.full((coefs.shape[0], 4), np.nan, dtype=complex)
+    a4 = coefs[:, 0]
+    scale = np.abs(coefs).max(axis=1)
+    full = np.abs(a4) > 1e-14 * scale
+    if full.any():
+        p = coefs[full, 1:] / a4[full, None]
+        C = np.zeros((p.shape[0], 4, 4))
+        C[:, 0, :] = -p
+        C[:, 1, 0] = C[:, 2, 1] = C[:, 3, 2] = 1.0
+        out[full] = np.linalg.eigvals(C)
+    for i in np.flatnonzero(~full):  # degenerate rows (no quartic term): rare, one by one
+        c = np.trim_zeros(coefs[i], "f")
+        if c.size > 1:
+            r = np.roots(c)
+            out[i, : r.size] = r
+    return out
 
 
 # --------------------------------------------------------------------------------------------
