@@ -390,3 +390,46 @@ def test_jets_that_share_da_and_db_give_the_same_numbers(params, rng):
         for part in ("x", "da", "db", "dab"):
             x, y = (np.broadcast_to(getattr(j, part), (30,)) for j in (a, b))
             np.testing.assert_array_equal(x, y)
+
+
+def test_scale_model_first_crossings_against_a_scan(rng):
+    """Synthetic loads whose efficiency branch changes twice with k for many samples.
+
+    The first k at which each limit is reached, from the exact per-sample model on a fine grid
+    and bisection, against the root finding (quadratics, piecewise quartics).
+    """
+    from pru_upr.drives import DriveArrays, prototype_drive
+    from pru_upr.sizing import _ScaleModel, _trapezoid_weights
+
+    d = dataclasses.replace(prototype_drive(), efficiency=0.8, back_efficiency=0.5, coulomb=5.0, viscous=300.0,
+                            max_speed=1e5, rated_speed=1e4)  # fmt: skip
+    arrays = DriveArrays.of((d, d, d))
+    n = 80
+    qd = rng.choice([-1.0, 1.0], size=(n, 3)) * rng.uniform(0.02, 0.2, size=(n, 3))
+    # F_total(k) = B k^2 + viscous q_dot k + f0 with two positive roots on many samples
+    B = -np.sign(qd) * rng.uniform(1.0, 30.0, size=(n, 3)) * rng.choice([1, 1, -1], size=(n, 3))
+    A = np.sign(qd) * rng.uniform(1.0, 20.0, size=(n, 3)) - d.coulomb * np.sign(qd)
+    qdd = rng.normal(scale=0.5, size=(n, 3))
+    t = np.sort(rng.uniform(0, 1, n))
+    model = _ScaleModel(arrays, B, A, qd, qdd, _trapezoid_weights(t), t[-1] - t[0])
+    changes = 0
+    for i in range(n):
+        for j in range(3):
+            r = np.roots([B[i, j], d.viscous * qd[i, j], A[i, j] + d.coulomb * np.sign(qd[i, j])])
+            changes += int(((np.abs(r.imag) < 1e-12) & (r.real > 0)).sum())
+    assert changes > n  # many branch changes, some samples with two
+    assert model.quasi_static_use() < 1.0
+    found = model.first_crossings()
+    grid = np.linspace(1e-3, 12.0, 6001)
+    for name in ("peak torque", "RMS torque"):
+        for j in range(3):
+            uses = np.array([model.uses(k)[name][j] for k in grid])
+            above = np.flatnonzero(uses >= 1.0)
+            if above.size == 0:
+                assert found[name][j] > grid[-1]
+                continue
+            lo, hi = grid[above[0] - 1], grid[above[0]]
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if model.uses(mid)[name][j] < 1.0 else (lo, mid)
+            assert found[name][j] == pytest.approx(hi, rel=1e-9), (name, j)
