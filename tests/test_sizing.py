@@ -406,21 +406,27 @@ def test_scale_model_first_crossings_against_a_scan(rng):
     arrays = DriveArrays.of((d, d, d))
     n = 80
     qd = rng.choice([-1.0, 1.0], size=(n, 3)) * rng.uniform(0.02, 0.2, size=(n, 3))
-    # F_total(k) = B k^2 + viscous q_dot k + f0 with two positive roots on many samples
-    B = -np.sign(qd) * rng.uniform(1.0, 30.0, size=(n, 3)) * rng.choice([1, 1, -1], size=(n, 3))
-    A = np.sign(qd) * rng.uniform(1.0, 20.0, size=(n, 3)) - d.coulomb * np.sign(qd)
+    # F_total(k) = B k^2 + viscous q_dot k + f0: one sign change where f0 pushes along q_dot and B
+    # against it; two where both are against it (then viscous q_dot k crosses them twice)
+    s = np.sign(qd)
+    twice = rng.uniform(size=(n, 3)) < 0.4
+    f0 = np.where(twice, -s * rng.uniform(1.0, 5.0, size=(n, 3)), s * rng.uniform(1.0, 20.0, size=(n, 3)))
+    B = np.where(twice, -s * rng.uniform(1.0, 10.0, size=(n, 3)), -s * rng.uniform(1.0, 30.0, size=(n, 3)))
+    A = f0 - d.coulomb * s
     qdd = rng.normal(scale=0.5, size=(n, 3))
     t = np.sort(rng.uniform(0, 1, n))
     model = _ScaleModel(arrays, B, A, qd, qdd, _trapezoid_weights(t), t[-1] - t[0])
-    changes = 0
+    changes = np.zeros((n, 3), dtype=int)
     for i in range(n):
         for j in range(3):
             r = np.roots([B[i, j], d.viscous * qd[i, j], A[i, j] + d.coulomb * np.sign(qd[i, j])])
-            changes += int(((np.abs(r.imag) < 1e-12) & (r.real > 0)).sum())
-    assert changes > n  # many branch changes, some samples with two
+            changes[i, j] = int(((np.abs(r.imag) < 1e-12) & (r.real > 0)).sum())
+    # many branch changes, on every actuator some samples with two
+    assert changes.sum() > n and ((changes == 2).sum(axis=0) >= 5).all()
     assert model.quasi_static_use() < 1.0
     found = model.first_crossings()
     grid = np.linspace(1e-3, 12.0, 6001)
+    assert (found["RMS torque"] < grid[-1]).all() and (found["peak torque"] < grid[-1]).all()
     for name in ("peak torque", "RMS torque"):
         for j in range(3):
             uses = np.array([model.uses(k)[name][j] for k in grid])
