@@ -25,6 +25,7 @@ from pru_upr.options import DEFAULT_SOLVER, Backend, Solver
 from pru_upr.parameters import Bodies, BodyInertia, Geometry, Limits, Parameters
 from pru_upr.results import InverseDynamics, Mobility, Reactions, Simulation, TreeMotion
 from pru_upr.robot import Robot
+from pru_upr.sizing import DriveSizing, LimitCheck, MotorLoads
 from pru_upr.topology import TREE_JOINT_NAMES
 from pru_upr.trajectory import Trajectory, paper_helix, quintic, tool_path
 
@@ -61,11 +62,14 @@ __all__ = [
     "ConvergenceError",
     "DescriptionError",
     "Drive",
+    "DriveSizing",
     "Geometry",
     "InputError",
     "InverseDynamics",
+    "LimitCheck",
     "Limits",
     "Mobility",
+    "MotorLoads",
     "ParameterError",
     "Parameters",
     "PinocchioDescription",

@@ -12,6 +12,7 @@ A bare ``Figure`` saves to PNG/PDF/SVG on its own and shows itself as a notebook
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -24,6 +25,7 @@ from pru_upr.errors import InputError
 if TYPE_CHECKING:
     from pru_upr.compare import Comparison
     from pru_upr.manipulability import DmeMap
+    from pru_upr.sizing import DriveSizing
 
 __all__ = ["forces_figure", "plot_dme_maps", "plot_forces"]
 
@@ -129,3 +131,39 @@ def plot_forces(c: Comparison, path: str | Path) -> Path:
     path = Path(path)
     forces_figure(c).savefig(path, dpi=120)
     return path
+
+
+def plot_drive_sizing(report: DriveSizing) -> Figure:
+    """Motor torque and speed of each actuator over time against their limits (``pru-upr drives``).
+
+    Args:
+        report: A sizing report (:meth:`pru_upr.robot.Robot.size_drives`).
+    """
+    fig = Figure(figsize=(9.0, 6.5), layout="constrained")
+    ax_t, ax_s = fig.subplots(2, 1, sharex=True)
+    t = report.loads.t
+    colours = ("tab:blue", "tab:orange", "tab:green")
+    d = report.drives
+    for j in range(3):
+        ax_t.plot(t, report.loads.torque[:, j], color=colours[j], label=f"q{j + 1}")
+        ax_s.plot(t, report.loads.speed[:, j], color=colours[j], label=f"q{j + 1}")
+    for values, style, label in ((d.peak_torque, "--", "peak torque"), (d.rated_torque, ":", "rated torque")):
+        for k, v in enumerate(np.unique(values)):
+            ax_t.axhline(v, color="tab:red", ls=style, lw=1, label=label if k == 0 else None)
+            ax_t.axhline(-v, color="tab:red", ls=style, lw=1)
+    for k, v in enumerate(np.unique(d.max_speed)):
+        ax_s.axhline(v, color="tab:red", ls="--", lw=1, label="max speed" if k == 0 else None)
+        ax_s.axhline(-v, color="tab:red", ls="--", lw=1)
+    ax_t.set_ylabel("motor torque [N m]")
+    ax_s.set_ylabel("motor speed [rad/s]")
+    ax_s.set_xlabel("t [s]")
+    failed = sorted({c.name for c in report.checks if not c.passed.all()})
+    verdict = "every check passes" if not failed else "fails " + ", ".join(failed)
+    title = f"drive loads against their limits: {verdict}"
+    if report.speed_up is not None and math.isfinite(report.speed_up):
+        title += f"; largest uniform speed-up {report.speed_up:.3g}x"
+    ax_t.set_title(title)
+    for ax in (ax_t, ax_s):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize="small", ncol=3)
+    return fig

@@ -45,6 +45,7 @@ COMMANDS: tuple[str, ...] = (
     "urdf",  # urdf
     "dme",  # dme
     "pose",  # ik, fk, check
+    "drives",  # drives
 )
 
 
