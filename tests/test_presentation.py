@@ -136,10 +136,12 @@ def test_every_command_module_registers_what_it_runs():
     parser = cli.build_parser()
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     names = list(sub.choices)
-    assert names == [
+    expected = [
         "kinematics", "compare", "inverse-dynamics", "mobility", "view", "collisions", "urdf", "dme", "ik", "fk",
-        "check",
+        "check", "drives",
     ]  # fmt: skip
+    # every command is there, in COMMANDS order (later features append theirs)
+    assert [n for n in names if n in expected] == expected
     for name, p in sub.choices.items():
         func = p.get_default("func")
         assert callable(func), name
