@@ -291,3 +291,18 @@ REACTION_AGREEMENT = 1e-9
 REACTION_RESIDUAL = 1e-10
 #: Screw-built weld constraint Jacobian against Pinocchio's, entries (m, dimensionless).
 CONSTRAINT_JACOBIAN_MATCH = 1e-12
+
+# --- MJCF export, MuJoCo and Pinocchio's MJCF reader (test_mjcf.py) -----------------------------
+#: Closed-loop inverse dynamics from Pinocchio's reading of the MJCF against the package's (N).
+#: The 1e-12 kg floor MuJoCo needs on the massless bodies (mjcf.BOUND_MASS) moves it by ~5e-11 N.
+MJCF_ID_AGREEMENT = 1e-9
+#: Weld residual of the keyframe and of Pinocchio's closures at closed configurations (m, rad).
+MJCF_CLOSED = 1e-12
+#: The closure target of issue 15 along the paper helix at MuJoCo's 2 ms step (m).
+MJCF_CLOSURE_TARGET = 1e-4
+#: Tool error of the PD-assisted helix in MuJoCo (Euler, 2 ms: O(dt) lag ~2.3e-4 m measured) (m).
+MJCF_TRACK_PD = 4e-4
+#: Tool error of the open-loop helix over its first 0.2 s (2.6e-4 m measured) (m).
+MJCF_TRACK_OPEN_LOOP = 5e-4
+#: Drift of the home keyframe held by its ctrl for 0.2 s (m, rad).
+MJCF_HOME_HOLD = 1e-5

@@ -32,7 +32,8 @@ The visual and collision meshes are the packaged canonical meshes of :mod:`pru_u
 stretched to the parameter set with ``<mesh scale>``, so a URDF written for any parameter set
 loads with :func:`package_dirs` and needs no files of its own.
 
-Run ``python -m pru_upr.description --write`` to regenerate the packaged files.
+Run ``python -m pru_upr.description --write --top-level .`` from a source checkout to regenerate
+the packaged files (under ``src/pru_upr/``) and their top-level copies (``urdf/``, ``meshes/``).
 """
 
 from __future__ import annotations
@@ -426,24 +427,49 @@ def write_description(params: Parameters, directory: str | Path) -> tuple[Path, 
     return urdf_path, sidecar_path
 
 
-def write_packaged() -> list[Path]:
-    """Regenerate the packaged paper-set URDF, sidecar and meshes inside the package folder."""
-    from pru_upr import _meshes
+def write_packaged(top_level: str | Path | None = None) -> list[Path]:
+    """Regenerate the packaged paper-set URDF, sidecar, MJCF and meshes inside the package folder.
+
+    Args:
+        top_level: A source checkout's root: the same files are also written into its
+            top-level ``urdf/`` and ``meshes/`` folders (plain copies, no symlinks; a test
+            checks they equal the packaged ones).
+
+    Returns:
+        The paths written.
+    """
+    from pru_upr import _meshes, mjcf
 
     urdf_path, sidecar_path = write_description(Parameters.paper(), packaged_urdf_path().parent)
-    return [urdf_path, sidecar_path, *_meshes.write_meshes(packaged_mesh_dir())]
+    mjcf_path = mjcf.packaged_mjcf_path()
+    mjcf_path.write_text(mjcf.packaged_mjcf_text(), encoding="utf-8")
+    written = [urdf_path, sidecar_path, mjcf_path, *_meshes.write_meshes(packaged_mesh_dir())]
+    if top_level is not None:
+        root = Path(top_level)
+        for folder in ("urdf", "meshes"):
+            target = root / folder
+            if target.is_symlink():
+                target.unlink()
+            target.mkdir(exist_ok=True)
+        for path in list(written):
+            copy = root / path.parent.name / path.name
+            copy.write_bytes(path.read_bytes())
+            written.append(copy)
+    return written
 
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: ``python -m pru_upr.description --write`` regenerates the packaged files."""
     parser = argparse.ArgumentParser(prog="python -m pru_upr.description", description=__doc__.splitlines()[0])
-    parser.add_argument("--write", action="store_true", help="regenerate the packaged URDF, sidecar and meshes")
+    parser.add_argument("--write", action="store_true", help="regenerate the packaged URDF, sidecar, MJCF and meshes")
+    parser.add_argument("--top-level", metavar="ROOT", help="also copy them into ROOT/urdf and ROOT/meshes "
+                        "(a source checkout's top-level description folders)")
     args = parser.parse_args(argv)
     if not args.write:
         parser.print_help()
         return 0
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    for path in write_packaged():
+    for path in write_packaged(args.top_level):
         logger.info("wrote %s", path)
     return 0
 
