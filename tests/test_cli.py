@@ -139,3 +139,20 @@ def test_a_singular_row_is_reported_by_its_line(tmp_path, capsys, params):
     tr.to_csv(path)
     assert main(["inverse-dynamics", "--input", str(path), "--solver", "pinocchio"]) == 2
     assert "line 3" in capsys.readouterr().err
+
+
+def test_mjcf_command_for_a_user_set(tmp_path, params):
+    import dataclasses
+
+    import pru_upr
+    from pru_upr import mjcf
+
+    mine = dataclasses.replace(params, geometry=dataclasses.replace(params.geometry, l1=0.3), name="mine")
+    mine.to_toml(tmp_path / "mine.toml")
+    assert main(["mjcf", "--params", str(tmp_path / "mine.toml"), "--out", str(tmp_path / "d")]) == 0
+    text = (tmp_path / "d" / "pru_upr.xml").read_text()
+    assert text == mjcf.mjcf_text(pru_upr.Parameters.from_toml(tmp_path / "mine.toml"))
+    assert text != mjcf.packaged_mjcf_text()
+    assert (tmp_path / "d" / "meshes" / "platform.stl").read_bytes() == (
+        pru_upr.description.packaged_mesh_dir() / "platform.stl"
+    ).read_bytes()

@@ -34,6 +34,8 @@ _LAZY = {
     "PinocchioDescription": "pru_upr.loader",
     "load_pinocchio": "pru_upr.loader",
     "load_yourdfpy": "pru_upr.loader",
+    "export_mjcf": "pru_upr.mjcf",
+    "load_mujoco": "pru_upr.mjcf",
 }
 
 
@@ -69,6 +71,8 @@ __all__ = [
     "ViewerError",
     "WorkspaceError",
     "__version__",
+    "export_mjcf",
+    "load_mujoco",
     "load_pinocchio",
     "load_yourdfpy",
     "package_dirs",

@@ -162,6 +162,16 @@ def cmd_urdf(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_mjcf(args: argparse.Namespace) -> int:
+    """Write the MJCF (MuJoCo) of a parameter set, with the meshes it needs, into a folder."""
+    from pru_upr.description import ROBOT_NAME
+    from pru_upr.mjcf import export_mjcf
+
+    path = export_mjcf(_params(args), Path(args.out) / f"{ROBOT_NAME}.xml")
+    print(f"wrote {path} and {path.parent / 'meshes'}")
+    return 0
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     """Show a trajectory in the browser (live), or write it as one offline HTML file (--export)."""
     from pru_upr import viewer
@@ -290,6 +300,10 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("urdf", parents=[common], help="write the URDF and sidecar of a parameter set")
     s.add_argument("--out", required=True, help="output folder")
     s.set_defaults(func=cmd_urdf)
+
+    s = sub.add_parser("mjcf", parents=[common], help="write the MJCF (MuJoCo) of a parameter set, meshes beside it")
+    s.add_argument("--out", required=True, help="output folder")
+    s.set_defaults(func=cmd_mjcf)
 
     from pru_upr.manipulability import add_dme_subcommand
 
