@@ -46,5 +46,6 @@ def test_top_level_description_folders_are_copies_of_the_packaged_ones():
         for name in names:
             assert not (top / name).is_symlink(), name
             assert (top / name).read_bytes() == (source / name).read_bytes(), (
-                f"{folder}/{name} differs from the packaged file; run python -m pru_upr.description --write --top-level ."
+                f"{folder}/{name} differs from the packaged file; "
+                "run python -m pru_upr.description --write --top-level ."
             )
