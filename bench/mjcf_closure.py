@@ -43,6 +43,33 @@ def model_for(params, solref, solimp, integrator=None):
     return model, mujoco.MjData(model)
 
 
+def redundant_rows(model, data):
+    """The welds' 12 rows at the helix start: their Jacobian's rank, A = J M^-1 J^T and MuJoCo's A + R."""
+    import mujoco
+
+    h = paper_helix([0.0])
+    motion = pru_upr.kinematics.joint_motion(pru_upr.Parameters.paper().geometry, h.eta, h.eta_dot, h.eta_ddot)
+    mujoco.mj_resetData(model, data)
+    data.qpos[mjcf.qpos_indices(model)] = motion.q[0]
+    mujoco.mj_forward(model, data)
+    rows = data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+    J = data.efc_J.reshape(data.nefc, model.nv)[rows]
+    MinvJt = np.zeros_like(J)
+    mujoco.mj_solveM(model, data, MinvJt, np.ascontiguousarray(J))  # rows: M^-1 J^T, transposed
+    A = J @ MinvJt.T
+    A = 0.5 * (A + A.T)
+    R = np.diag(data.efc_R[rows])
+    s = np.linalg.svd(J, compute_uv=False)
+    eig_a = np.linalg.eigvalsh(A)
+    eig_ar = np.linalg.eigvalsh(A + R)
+    print(f"\nredundant rows at the helix start: {int(rows.sum())} weld rows, Jacobian rank "
+          f"{int(np.sum(s > 1e-9 * s[0]))} (singular values {s[-4]:.2e} {s[-3]:.2e} {s[-2]:.2e} {s[-1]:.2e})")
+    print(f"  A = J M^-1 J^T eigenvalues: smallest three {eig_a[0]:.2e} {eig_a[1]:.2e} {eig_a[2]:.2e}, "
+          f"then {eig_a[3]:.2e} .. {eig_a[-1]:.2e}")
+    print(f"  MuJoCo's regulariser R = {R.diagonal().min():.2e} .. {R.diagonal().max():.2e}; "
+          f"A + R eigenvalues {eig_ar[0]:.2e} .. {eig_ar[-1]:.2e} (condition {eig_ar[-1] / eig_ar[0]:.2e})")
+
+
 def main():
     params = pru_upr.Parameters.paper()
     dt = mjcf.TIMESTEP
@@ -83,6 +110,8 @@ def main():
             k = round(window / dt) + 1
             parts.append(f"{window} s: tool {ol.tool_error[:k].max():.2e} m, closure {ol.closure[:k].max():.2e} m")
         print(f"  {label:<16} " + "; ".join(parts) + f"  ({wall * 1e3:.0f} ms wall for {steps} steps)")
+
+    redundant_rows(model, data)
 
     robot = pru_upr.Robot(params)
     h0 = paper_helix([0.0])
