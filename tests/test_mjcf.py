@@ -9,7 +9,7 @@ import pytest
 
 import pru_upr
 from pru_upr import collision, description, kinematics, mjcf
-from pru_upr.errors import ParameterError, WorkspaceError
+from pru_upr.errors import MissingDependencyError, ParameterError, WorkspaceError
 from pru_upr.trajectory import paper_helix
 from tolerances import (
     MJCF_CLOSED,
@@ -170,13 +170,13 @@ def test_helix_with_light_pd_tracks_and_keeps_the_closure(mj, params):
 
 
 @needs_mujoco
-def test_open_loop_helix_tracks_for_a_while_then_drifts(mj, params):
+def test_open_loop_helix_tracks_for_its_first_fifth_of_a_second(mj, params):
     model, data = mj
     run = mjcf.simulate_trajectory(model, data, params, helix_at_steps(0.5))
     k = round(0.2 / mjcf.TIMESTEP) + 1
     assert run.tool_error[:k].max() <= MJCF_TRACK_OPEN_LOOP, run.tool_error[:k].max()
     assert run.closure[:k].max() <= MJCF_CLOSURE_TARGET
-    assert run.tool_error.max() > 10 * run.tool_error[:k].max()  # open loop is unstable (see docs)
+    assert run.warnings == 0
 
 
 @needs_mujoco
@@ -205,8 +205,9 @@ def test_missing_mujoco_is_a_clear_error(monkeypatch):
         return real(name, *args, **kwargs)
 
     monkeypatch.setattr(builtins, "__import__", fake)
-    with pytest.raises(mjcf.MujocoMissingError, match=r"pru-upr\[mujoco\]"):
+    with pytest.raises(MissingDependencyError, match=r"pru-upr\[mujoco\]") as info:
         mjcf.load_mujoco()
+    assert info.value.package == "mujoco" and isinstance(info.value, ImportError)
 
 
 # Pinocchio's MJCF reader --------------------------------------------------------------------

@@ -13,6 +13,7 @@ from pru_upr.errors import (
     ConvergenceError,
     DescriptionError,
     InputError,
+    MissingDependencyError,
     ParameterError,
     PruUprError,
     SingularityError,
@@ -21,6 +22,7 @@ from pru_upr.errors import (
     WorkspaceError,
 )
 from pru_upr.kinematics import TREE_JOINT_NAMES, PoseReport
+from pru_upr.mjcf import export_mjcf, load_mujoco
 from pru_upr.parameters import Bodies, BodyInertia, Geometry, Limits, Parameters
 from pru_upr.robot import Robot
 from pru_upr.trajectory import Trajectory, paper_helix, quintic, tool_path
@@ -34,8 +36,6 @@ _LAZY = {
     "PinocchioDescription": "pru_upr.loader",
     "load_pinocchio": "pru_upr.loader",
     "load_yourdfpy": "pru_upr.loader",
-    "export_mjcf": "pru_upr.mjcf",
-    "load_mujoco": "pru_upr.mjcf",
 }
 
 
@@ -59,6 +59,7 @@ __all__ = [
     "Geometry",
     "InputError",
     "Limits",
+    "MissingDependencyError",
     "ParameterError",
     "Parameters",
     "PinocchioDescription",

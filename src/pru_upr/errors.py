@@ -154,3 +154,17 @@ class DescriptionError(PruUprError, ValueError):
 
 class ViewerError(PruUprError):
     """The viewer could not start, bind its port, or render."""
+
+
+class MissingDependencyError(PruUprError, ImportError):
+    """An optional dependency is not installed.
+
+    Attributes:
+        package: The distribution to install (``mujoco``).
+        extra: The package's extra that installs it (``pip install 'pru-upr[<extra>]'``).
+    """
+
+    def __init__(self, message: str, *, package: str = "", extra: str = "") -> None:
+        super().__init__(message)
+        self.package = package
+        self.extra = extra

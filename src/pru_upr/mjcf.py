@@ -52,7 +52,7 @@ from numpy.typing import NDArray
 
 from pru_upr import description
 from pru_upr import kinematics as kin
-from pru_upr.errors import DescriptionError, InputError, PruUprError, WorkspaceError
+from pru_upr.errors import DescriptionError, InputError, MissingDependencyError, WorkspaceError
 from pru_upr.parameters import BodyInertia, Parameters
 from pru_upr.trajectory import Trajectory
 
@@ -92,10 +92,6 @@ DESIGNED_CONTACTS: frozenset[frozenset[str]] = frozenset(
         frozenset({"cylinder_3", "post_3"}),
     }
 )
-
-
-class MujocoMissingError(PruUprError, ImportError):
-    """The optional dependency ``mujoco`` is not installed (``pip install 'pru-upr[mujoco]'``)."""
 
 
 _f = description._f
@@ -453,9 +449,10 @@ def _import_mujoco() -> Any:
     try:
         import mujoco
     except ImportError as exc:
-        raise MujocoMissingError(
-            "load_mujoco needs the optional dependency mujoco: pip install 'pru-upr[mujoco]' "
-            "(mujoco>=3.2,<4.1)"
+        raise MissingDependencyError(
+            "this needs the optional dependency mujoco: pip install 'pru-upr[mujoco]' (mujoco>=3.2,<4.1)",
+            package="mujoco",
+            extra="mujoco",
         ) from exc
     return mujoco
 
@@ -472,7 +469,7 @@ def load_mujoco(params: Parameters | None = None) -> tuple[mujoco.MjModel, mujoc
         holding it against gravity).
 
     Raises:
-        MujocoMissingError: ``mujoco`` is not installed.
+        MissingDependencyError: ``mujoco`` is not installed.
         DescriptionError: MuJoCo cannot compile the model (its message included).
         WorkspaceError: The home pose is outside the parameter set's limits.
     """
