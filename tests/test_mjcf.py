@@ -156,6 +156,35 @@ def test_home_keyframe_is_closed_and_held(mj, params):
 
 
 @needs_mujoco
+def test_mujoco_dynamics_projected_equal_the_package(mj, robot, params):
+    """MuJoCo's own tree dynamics, M a + bias, through the closure null space: the package's forces."""
+    model, _ = mj
+    d = mujoco.MjData(model)
+    h = paper_helix(np.linspace(0.0, 0.6, 13))
+    tau_pkg = robot.inverse_dynamics(h.eta, h.eta_dot, h.eta_ddot)
+    motion = kinematics.joint_motion(params.geometry, h.eta, h.eta_dot, h.eta_ddot)
+    G = kinematics.tree_jacobian(params.geometry, h.eta)
+    Jd = kinematics.actuator_jacobian(params.geometry, h.eta)
+    idx = mjcf.qpos_indices(model)
+    for k in range(len(h.t)):
+        d.qpos[idx], d.qvel[idx] = motion.q[k], motion.v[k]
+        mujoco.mj_forward(model, d)
+        Ma = np.zeros(model.nv)
+        a = np.zeros(model.nv)
+        a[idx] = motion.a[k]
+        mujoco.mj_mulM(model, d, Ma, a)
+        f = (Ma + d.qfrc_bias)[idx]
+        tau = np.linalg.solve(Jd[k].T, G[k].T @ f)
+        assert np.abs(tau - tau_pkg[k]).max() <= MJCF_ID_AGREEMENT, (h.t[k], tau - tau_pkg[k])
+        # the welds' rows: 12, rank 9 (the three redundant rows are kept), and closed
+        rows = d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+        J = d.efc_J.reshape(d.nefc, model.nv)[rows]
+        sv = np.linalg.svd(J, compute_uv=False)
+        assert J.shape[0] == 12 and int(np.sum(sv > 1e-9 * sv[0])) == 9
+        assert np.abs(d.efc_pos[rows]).max() < MJCF_CLOSED and np.abs(J @ d.qvel).max() < MJCF_CLOSED
+
+
+@needs_mujoco
 def test_helix_with_light_pd_tracks_and_keeps_the_closure(mj, params):
     model, data = mj
     run = mjcf.simulate_trajectory(model, data, params, helix_at_steps(0.5), kp=KP, kd=KD)
