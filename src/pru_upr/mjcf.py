@@ -6,8 +6,10 @@
   MJCF reader parses only the first child of ``<worldbody>``, pinocchio#2364); the fixed URDF
   joints become bodies without a joint; every hinge and slide joint carries the URDF axis and the
   parameter set's range (``<compiler angle="radian">``, so the numbers are those of the URDF);
-- the two 6D welds of the sidecar as ``<weld>`` equality constraints between ``end_i`` and
-  ``platform_ai`` with ``relpose`` the identity (the two frames coincide when the chain is closed);
+- the two 6D welds of the sidecar (``end_i`` on ``platform_ai``) as ``<weld>`` equality
+  constraints written on the moving body that carries the platform: ``body1 = platform_hinge``
+  with ``relpose`` the placement of ``platform_ai`` in it, ``body2 = end_i`` (Pinocchio 4.1's
+  reader drops the placement of a jointless body such as ``platform_ai`` when it reads a weld);
   their ``solref``/``solimp`` are :data:`WELD_SOLREF`/:data:`WELD_SOLIMP`, chosen by
   ``bench/mjcf_closure.py`` (see ``docs/mujoco.md``);
 - the three actuated prismatic joints with ``<motor>`` actuators in the order of q, gear 1, so
@@ -21,12 +23,14 @@
   :class:`pru_upr.collision.SelfCollision` checks (:func:`collision_pairs`), so MuJoCo tests
   exactly the pairs Coal tests. MuJoCo collides meshes by their convex hulls.
 
-Massless bodies. The U-joint crosses and ``end_i`` carry no inertia in the parameter set, which
-leaves joints that move no mass (MuJoCo refuses to compile them). As in
-:meth:`pru_upr.model.ClosedLoopModel.simulation_model`, a share :data:`END_INERTIA_SHARE` of the
-platform's spatial inertia is moved onto each ``end_i`` (written in ``end_i``'s frame); the welds
-hold ``end_i`` rigidly on the platform, so the closed chain has exactly the same inertia and
-gravity load, and the actuator forces are unchanged. No armature is added.
+Massless bodies. The U-joint crosses, ``end_i``, ``piston_3`` and ``platform_hinge`` carry no
+inertia in the paper set, which leaves joints that move no mass; MuJoCo refuses to compile a moving
+body without mass. As in :meth:`pru_upr.model.ClosedLoopModel.simulation_model`, a share
+:data:`END_INERTIA_SHARE` of the platform's spatial inertia is moved onto each ``end_i`` (written in
+``end_i``'s frame); the welds hold ``end_i`` rigidly on the platform, so the closed chain has
+exactly the same inertia and gravity load, and the actuator forces are unchanged. The remaining
+zeros are lifted to MuJoCo's floor :data:`BOUND_MASS`, :data:`BOUND_INERTIA` (``<compiler
+boundmass boundinertia>``), which moves the forces by ~5e-11 N. No armature is added.
 
 Redundant closure rows. The two welds give 12 constraint rows of rank 9 at a regular pose (the
 mobility count of :meth:`pru_upr.model.ClosedLoopModel.mobility`). Nothing is removed: MuJoCo's
@@ -69,9 +73,9 @@ END_INERTIA_SHARE = 0.1
 WELD_SOLREF: tuple[float, float] = (0.01, 1.0)
 #: solimp (d0, d_width, width m, midpoint, power) of the two welds, from ``bench/mjcf_closure.py``.
 WELD_SOLIMP: tuple[float, float, float, float, float] = (0.9999, 0.9999, 0.001, 0.5, 2.0)
-#: MuJoCo's ``boundmass`` (kg) and ``boundinertia`` (kg m^2): the floor MuJoCo puts under the massless
-#: moving bodies (crosses, piston_3, platform_hinge), which it refuses to compile at zero. Pinocchio's
-#: MJCF reader ignores them, so its model carries exactly the parameter set's inertias.
+#: ``<compiler boundmass>`` (kg) and ``boundinertia`` (kg m^2): the floor under the massless bodies
+#: (crosses, piston_3, platform_hinge, the fixed frames), which MuJoCo refuses to compile at zero.
+#: Pinocchio's MJCF reader applies it too; it moves the closed-loop forces by ~5e-11 N.
 BOUND_MASS = 1e-12
 BOUND_INERTIA = 1e-14
 #: MuJoCo's default time step (s), written explicitly.
@@ -114,23 +118,9 @@ def _rotation_rpy(rpy: tuple[float, float, float]) -> Array:
     )
 
 
-def _quat_rpy(rpy: tuple[float, float, float]) -> tuple[float, float, float, float]:
-    """Unit quaternion (w, x, y, z) of URDF roll-pitch-yaw angles.
-
-    Components below 1e-15 are written as 0, so the half turns used here read exactly
-    (``0 0 0 1`` for a turn of pi about z, not ``6.1e-17 0 0 1``).
-    """
-    cr, sr = math.cos(0.5 * rpy[0]), math.sin(0.5 * rpy[0])
-    cp, sp = math.cos(0.5 * rpy[1]), math.sin(0.5 * rpy[1])
-    cy, sy = math.cos(0.5 * rpy[2]), math.sin(0.5 * rpy[2])
-    q = (
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    )
-    w, x, y, z = (0.0 if abs(c) < 1e-15 else c for c in q)
-    return w, x, y, z
+def _quat_rpy(rpy: tuple[float, float, float]) -> tuple[float, ...]:
+    """Unit quaternion (w, x, y, z) of URDF roll-pitch-yaw angles."""
+    return _quat_matrix(_rotation_rpy(rpy))
 
 
 def _check_params(params: Parameters) -> Parameters:
