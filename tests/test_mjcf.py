@@ -9,7 +9,7 @@ import pytest
 
 import pru_upr
 from pru_upr import collision, description, kinematics, mjcf
-from pru_upr.errors import MissingDependencyError, ParameterError, WorkspaceError
+from pru_upr.errors import InputError, MissingDependencyError, ParameterError, WorkspaceError
 from pru_upr.trajectory import paper_helix
 from tolerances import (
     MJCF_CLOSED,
@@ -91,6 +91,20 @@ def test_collision_pairs_are_the_coal_pairs(params):
     assert mjcf.DESIGNED_CONTACTS == frozenset(collision.DESIGNED_CONTACTS)
     root = ET.fromstring(mjcf.mjcf_text(params))
     assert [(p.get("geom1"), p.get("geom2")) for p in root.find("contact")] == list(ours)
+
+
+def test_bad_settings_are_named(params):
+    import dataclasses
+
+    from pru_upr.parameters import BodyInertia
+
+    massless = dataclasses.replace(params, bodies=dataclasses.replace(params.bodies, platform=BodyInertia(0.0)))
+    with pytest.raises(ParameterError, match="platform is massless"):
+        mjcf.mjcf_text(massless)
+    with pytest.raises(InputError, match="solref"):
+        mjcf.mjcf_text(params, solref=(0.01,))
+    with pytest.raises(InputError, match="solimp"):
+        mjcf.mjcf_text(params, solimp=(0.9, 0.95, 0.001, 0.5, float("nan")))
 
 
 def test_home_outside_the_limits_is_named():

@@ -56,7 +56,7 @@ from numpy.typing import NDArray
 
 from pru_upr import description
 from pru_upr import kinematics as kin
-from pru_upr.errors import DescriptionError, InputError, MissingDependencyError, WorkspaceError
+from pru_upr.errors import DescriptionError, InputError, MissingDependencyError, ParameterError, WorkspaceError
 from pru_upr.parameters import BodyInertia, Parameters
 from pru_upr.trajectory import Trajectory
 
@@ -272,7 +272,8 @@ def mjcf_text(
         The MJCF as text, deterministic (floats as their shortest round-trip repr).
 
     Raises:
-        ParameterError: ``params`` is not a Parameters.
+        ParameterError: ``params`` is not a Parameters, or its platform is massless.
+        InputError: ``solref`` or ``solimp`` is not 2 or 5 finite numbers.
         WorkspaceError: The home pose is outside the parameter set's limits.
     """
     params = _check_params(params)
@@ -285,11 +286,20 @@ def mjcf_text(
     # the weld frames: each end_i gets a share of the platform, placed through platform_ai
     placement = {j.child: j for j in joints if j.parent == "platform"}
     platform = bodies["platform"]
+    if platform.is_massless:
+        raise ParameterError(
+            "the platform is massless: the welded limb ends would move no mass and MuJoCo's mass matrix "
+            "would be singular; give the platform a mass",
+            field="bodies.platform.mass",
+            value=platform.mass,
+        )
+    for name, values, size in (("solref", solref, 2), ("solimp", solimp, 5)):
+        if len(values) != size or not all(math.isfinite(float(x)) for x in values):
+            raise InputError(f"{name} must be {size} finite numbers, got {values!r}", name=name)
     extra: dict[str, tuple[float, Array, Array]] = {}
-    if not platform.is_massless:
-        for a, b in description.CLOSURE_FRAME_PAIRS:
-            pj = placement[b]
-            extra[a] = _share_inertial(platform, pj.xyz, pj.rpy, END_INERTIA_SHARE)
+    for a, b in description.CLOSURE_FRAME_PAIRS:
+        pj = placement[b]
+        extra[a] = _share_inertial(platform, pj.xyz, pj.rpy, END_INERTIA_SHARE)
     keep = 1.0 - END_INERTIA_SHARE * len(extra)
 
     lines = [
