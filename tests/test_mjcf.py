@@ -12,6 +12,7 @@ from pru_upr import collision, description, kinematics, mjcf
 from pru_upr.errors import InputError, MissingDependencyError, ParameterError, WorkspaceError
 from pru_upr.trajectory import paper_helix
 from tolerances import (
+    MJCF_CLEARANCE_MATCH,
     MJCF_CLOSED,
     MJCF_CLOSURE_TARGET,
     MJCF_HOME_HOLD,
@@ -196,6 +197,27 @@ def test_mujoco_dynamics_projected_equal_the_package(mj, robot, params):
         sv = np.linalg.svd(J, compute_uv=False)
         assert J.shape[0] == 12 and int(np.sum(sv > 1e-9 * sv[0])) == 9
         assert np.abs(d.efc_pos[rows]).max() < MJCF_CLOSED and np.abs(J @ d.qvel).max() < MJCF_CLOSED
+
+
+@needs_mujoco
+def test_mujoco_clearance_along_the_helix_is_coals(mj, robot, params):
+    """The explicit pairs give MuJoCo Coal's closest pair and distance, and no contact, along the helix."""
+    model, _ = mj
+    d = mujoco.MjData(model)
+    h = paper_helix(np.linspace(0.0, 0.6, 31))
+    coal_min = robot.min_distance(h)
+    motion = kinematics.joint_motion(params.geometry, h.eta, h.eta_dot, h.eta_ddot)
+    idx = mjcf.qpos_indices(model)
+    names = [(model.geom(model.pair_geom1[i]).name, model.geom(model.pair_geom2[i]).name) for i in range(model.npair)]
+    for k in range(len(h.t)):
+        d.qpos[idx] = motion.q[k]
+        mujoco.mj_forward(model, d)
+        assert d.ncon == 0  # no contact along the helix
+        dist = [mujoco.mj_geomDistance(model, d, model.pair_geom1[i], model.pair_geom2[i], 0.05, None)
+                for i in range(model.npair)]
+        best = int(np.argmin(dist))
+        assert set(names[best]) == set(coal_min.pair_names[coal_min.pair[k]]), h.t[k]
+        assert abs(dist[best] - coal_min.distance[k]) <= MJCF_CLEARANCE_MATCH, (h.t[k], dist[best])
 
 
 @needs_mujoco

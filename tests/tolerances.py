@@ -306,3 +306,8 @@ MJCF_TRACK_PD = 4e-4
 MJCF_TRACK_OPEN_LOOP = 5e-4
 #: Drift of the home keyframe held by its ctrl for 0.2 s (m, rad).
 MJCF_HOME_HOLD = 1e-5
+#: MuJoCo's closest-pair distance (mj_geomDistance on the explicit pairs) against Coal's, along the
+#: helix (m); 1.8e-9 m measured. On the closest pair (cross_3, the limb-3 rod) the cross's convex hull,
+#: which MuJoCo collides, meets the rod where Coal's triangle mesh does; on other pairs the hull of
+#: the tube differs from Coal's mesh distance by up to ~4e-5 m.
+MJCF_CLEARANCE_MATCH = 1e-6
