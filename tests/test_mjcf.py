@@ -257,6 +257,11 @@ def test_user_parameters_and_export(tmp_path):
     from_file = mujoco.MjModel.from_xml_path(str(path))
     np.testing.assert_array_equal(from_file.key_qpos, model.key_qpos)
     np.testing.assert_array_equal(from_file.body_mass, model.body_mass)
+    # without copies, the file points at the installed meshes
+    bare = mjcf.export_mjcf(mine, tmp_path / "bare" / "robot.xml", copy_meshes=False)
+    assert not (bare.parent / "meshes").exists()
+    assert f'meshdir="{description.packaged_mesh_dir()}"' in bare.read_text(encoding="utf-8")
+    assert mujoco.MjModel.from_xml_path(str(bare)).nmesh == from_file.nmesh
 
 
 def test_missing_mujoco_is_a_clear_error(monkeypatch):
