@@ -138,7 +138,7 @@ def test_every_command_module_registers_what_it_runs():
     names = list(sub.choices)
     expected = [
         "kinematics", "compare", "inverse-dynamics", "mobility", "view", "collisions", "urdf", "dme", "ik", "fk",
-        "check", "drives",
+        "check", "drives", "mjcf",
     ]  # fmt: skip
     # every command is there, in COMMANDS order (later features append theirs)
     assert [n for n in names if n in expected] == expected

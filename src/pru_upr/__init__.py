@@ -13,6 +13,7 @@ from pru_upr.errors import (
     ConvergenceError,
     DescriptionError,
     InputError,
+    MissingDependencyError,
     ParameterError,
     PruUprError,
     SingularityError,
@@ -21,6 +22,7 @@ from pru_upr.errors import (
     WorkspaceError,
 )
 from pru_upr.kinematics import PoseReport
+from pru_upr.mjcf import export_mjcf, load_mujoco
 from pru_upr.options import DEFAULT_SOLVER, Backend, Solver
 from pru_upr.parameters import Bodies, BodyInertia, Geometry, Limits, Parameters
 from pru_upr.results import InverseDynamics, Mobility, Reactions, Simulation, TreeMotion
@@ -68,6 +70,7 @@ __all__ = [
     "InverseDynamics",
     "LimitCheck",
     "Limits",
+    "MissingDependencyError",
     "Mobility",
     "MotorLoads",
     "ParameterError",
@@ -86,6 +89,8 @@ __all__ = [
     "ViewerError",
     "WorkspaceError",
     "__version__",
+    "export_mjcf",
+    "load_mujoco",
     "load_pinocchio",
     "load_yourdfpy",
     "package_dirs",

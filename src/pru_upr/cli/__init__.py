@@ -46,6 +46,7 @@ COMMANDS: tuple[str, ...] = (
     "dme",  # dme
     "pose",  # ik, fk, check
     "drives",  # drives
+    "mjcf",  # mjcf
 )
 
 
