@@ -1,7 +1,8 @@
 """``pru-upr urdf``: the URDF and loop-closure sidecar of a parameter set.
 
 Also the maintainers' command ``python -m pru_upr.description --write`` (:func:`regenerate_main`),
-which regenerates the packaged paper-set URDF, sidecar and meshes.
+which regenerates the packaged paper-set URDF, sidecar, MJCF and meshes (``--top-level .`` also
+refreshes the checkout's top-level ``urdf/`` and ``meshes/`` copies).
 """
 
 from __future__ import annotations
@@ -47,12 +48,14 @@ def regenerate_main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m pru_upr.description", description=(description.__doc__ or "").splitlines()[0]
     )
-    parser.add_argument("--write", action="store_true", help="regenerate the packaged URDF, sidecar and meshes")
+    parser.add_argument("--write", action="store_true", help="regenerate the packaged URDF, sidecar, MJCF and meshes")
+    parser.add_argument("--top-level", metavar="ROOT", help="also copy them into ROOT/urdf and ROOT/meshes "
+                        "(a source checkout's top-level description folders)")  # fmt: skip
     args = parser.parse_args(argv)
     if not args.write:
         parser.print_help()
         return 0
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    for path in description.write_packaged():
+    for path in description.write_packaged(args.top_level):
         logger.info("wrote %s", path)
     return 0
