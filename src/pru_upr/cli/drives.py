@@ -7,6 +7,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from pru_upr.cli._common import floats, helix, load_robot
 from pru_upr.options import DEFAULT_SOLVER, SOLVERS
 
@@ -37,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     robot = load_robot(args)
     if args.trajectory == "paper":
         traj = helix(robot, args.samples)
-        lines = list(range(2, len(traj) + 2))
+        lines = np.arange(2, len(traj) + 2)
     else:
         traj, lines = read_csv(args.trajectory)
     wrench = floats(args.wrench, 6, "wrench") if args.wrench else None
