@@ -211,3 +211,13 @@ def test_cli_near_singular_pose(params, capsys):
     assert main(["check", pose]) == 0
     out = capsys.readouterr().out
     assert "singular" in out and "assembly mode: the paper's" in out
+
+
+def test_crossing_found_across_chunks(robot, monkeypatch):
+    """The check runs in chunks; a crossing at a chunk's first sample is still named as a crossing."""
+    monkeypatch.setattr(kin, "SINGULARITY_CHUNK", 4)
+    eta = np.tile([0.13, 0.0, 0.5], (10, 1))
+    eta[8:, 2] = 1.2  # samples 8 and 9 on the other mode: 8 starts the third chunk
+    with pytest.raises(SingularityError) as e:
+        robot.check_trajectory(Trajectory(np.arange(10.0), eta, np.zeros((10, 3)), np.zeros((10, 3))))
+    assert e.value.index == 8 and e.value.kind == "crossing" and "samples 7 and 8" in str(e.value)

@@ -924,6 +924,9 @@ def actuator_singularity(
     limit: float = ACTUATOR_CONDITION_LIMIT,
     det: Array | None = None,
     mode: float | None = None,
+    *,
+    offset: int = 0,
+    previous_ok: bool = False,
 ) -> SingularityError | None:
     """The error for the first refused sample of a batch, or None.
 
@@ -933,6 +936,9 @@ def actuator_singularity(
     the sample before it is accepted, det J_d changed sign between the two: the message says
     that a trajectory through them crosses the actuator singularity, however coarse the
     sampling.
+
+    ``offset`` is added to the reported sample index (for a chunk of a longer batch), and
+    ``previous_ok`` says whether the sample before the chunk was accepted.
     """
     bad = ~(cond <= limit)
     wrong_mode = np.zeros_like(bad) if det is None or mode is None else (np.sign(det) != mode)
@@ -940,7 +946,7 @@ def actuator_singularity(
     if not bad.any():
         return None
     i = int(np.argmax(bad))
-    where = f"sample {i} eta = {np.array2string(eta[i], precision=6)}"
+    where = f"sample {i + offset} eta = {np.array2string(eta[i], precision=6)}"
     c = float(cond[i]) if np.isfinite(cond[i]) else float("inf")
     if not (cond[i] <= limit):
         return SingularityError(
@@ -949,12 +955,13 @@ def actuator_singularity(
             kind="actuator",
             condition_number=c,
             limit=limit,
-            index=i,
+            index=i + offset,
         )
     assert det is not None and mode is not None  # wrong_mode is only set when both are given
-    crossing = i > 0 and not bad[i - 1]
+    crossing = (i > 0 and not bad[i - 1]) or (i == 0 and previous_ok)
+    j = i + offset
     text = (
-        f"; det J_d changes sign between samples {i - 1} and {i}: the motion crosses the actuator "
+        f"; det J_d changes sign between samples {j - 1} and {j}: the motion crosses the actuator "
         "singularity det J_d = 0"
         if crossing
         else ""
@@ -965,8 +972,12 @@ def actuator_singularity(
         kind="crossing" if crossing else "assembly_mode",
         condition_number=c,
         limit=limit,
-        index=i,
+        index=j,
     )
+
+
+#: Samples per chunk of :func:`first_singularity`.
+SINGULARITY_CHUNK = 32_768
 
 
 def first_singularity(
@@ -974,10 +985,21 @@ def first_singularity(
 ) -> SingularityError | None:
     """The error for the first sample (N, 3) with cond(J_d) above ``limit`` or off the paper's mode, or None.
 
-    The poses must be reachable (see :func:`first_violation`).
+    The poses must be reachable (see :func:`first_violation`). Long batches are checked in
+    chunks of :data:`SINGULARITY_CHUNK` samples, so that the memory stays bounded (a million
+    samples at once needed about a gigabyte of temporaries).
     """
-    _, det, cond = inverse_and_condition(actuator_jacobian(geometry, eta))
-    return actuator_singularity(eta, cond, limit, det, paper_assembly_mode(geometry))
+    mode = paper_assembly_mode(geometry)
+    n = eta.shape[0]
+    previous_ok = False
+    for start in range(0, n, SINGULARITY_CHUNK):
+        e = eta[start : start + SINGULARITY_CHUNK]
+        _, det, cond = inverse_and_condition(actuator_jacobian(geometry, e))
+        err = actuator_singularity(e, cond, limit, det, mode, offset=start, previous_ok=previous_ok)
+        if err is not None:
+            return err
+        previous_ok = True
+    return None
 
 
 def require_regular(geometry: Geometry, eta: Array, limit: float = ACTUATOR_CONDITION_LIMIT) -> Array:
