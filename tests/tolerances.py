@@ -291,3 +291,13 @@ REACTION_AGREEMENT = 1e-9
 REACTION_RESIDUAL = 1e-10
 #: Screw-built weld constraint Jacobian against Pinocchio's, entries (m, dimensionless).
 CONSTRAINT_JACOBIAN_MATCH = 1e-12
+
+# --- dynamic parameter identification (test_identification.py) ---------------------------------
+#: Screw and Pinocchio regressors, per column, relative to the column's largest entry.
+IDENT_REGRESSOR_AGREEMENT = 1e-9
+#: Y pi against inverse_dynamics(..., drives=True), absolute (N).
+IDENT_REGRESSOR_FORCES = 1e-9
+#: Parameters -> pi -> Parameters round trip, absolute (kg, m, kg m^2).
+IDENT_ROUND_TRIP = 1e-12
+#: Prediction error on motions other than the excitation, relative to each axis's peak force.
+IDENT_PREDICTION = 0.01

@@ -531,21 +531,29 @@ def _compiled_tau(
 # ---------------------------------------------------------------------------------------------
 # The solver
 # ---------------------------------------------------------------------------------------------
-def _solve(
-    params: Parameters,
-    eta: ArrayLike,
-    eta_dot: ArrayLike,
-    eta_ddot: ArrayLike,
-    wrench: ArrayLike | None,
-    full: bool,
-    enforce_limits: bool,
-) -> tuple[dict[str, Array], bool]:
-    e, single = K.as_batch(eta, "eta")
+@dataclass(frozen=True)
+class _Motion:
+    vel: _Velocity
+    rates: Array  # (12, N) tree joint rates (eq. 19)
+    accs: Array  # (12, N) tree joint accelerations (eq. 32)
+    V_O: Array  # (6, N) platform twist at O
+    A_O: Array  # (6, N) platform acceleration at O (eq. 29)
+    TA: Array  # (6, 2, 7, N) body twists [:, 0] and accelerations [:, 1] at O, internal body order
+
+
+def _motion(params: Parameters, e: Array, ed: Array, edd: Array, enforce_limits: bool) -> _Motion:
+    """Joint rates and accelerations, body twists and accelerations at O (eqs. 15-19, 29-32), samples last.
+
+    Args:
+        params: The parameter set.
+        e: (N, 3) poses.
+        ed: (3, N) rates (samples last).
+        edd: (3, N) accelerations (samples last).
+        enforce_limits: As :func:`solve`.
+    """
     n = e.shape[0]
-    ed = _matching(eta_dot, n, "eta_dot")
-    edd = _matching(eta_ddot, n, "eta_ddot")
     vel = _velocity_level(params, e, enforce_limits)
-    geo, S, L, JeO, H, Pb = vel.geo, vel.S, vel.L, vel.JeO, vel.H, vel.Pb
+    geo, S, L, H = vel.geo, vel.S, vel.L, vel.H
 
     # joint rates (eq. 19); platform twist and acceleration, at o from the kinematics, then at O:
     # V_O = (w; v_o + p x w) (eq. 16) and A_O = d/dt V_O = (w_dot; a_o + p x w_dot + v_o x w) (eq. 29)
@@ -584,6 +592,26 @@ def _solve(
     Ab[:, 4] += S[:, 8] * accs[8] + Bk[:, 2, 0]
     Ab[:, 6] += Ab[:, 4] + Bk[:, 2, 1]
     Ab[:, 5] = A_O
+    return _Motion(vel=vel, rates=rates, accs=accs, V_O=V_O, A_O=A_O, TA=TA)
+
+
+def _solve(
+    params: Parameters,
+    eta: ArrayLike,
+    eta_dot: ArrayLike,
+    eta_ddot: ArrayLike,
+    wrench: ArrayLike | None,
+    full: bool,
+    enforce_limits: bool,
+) -> tuple[dict[str, Array], bool]:
+    e, single = K.as_batch(eta, "eta")
+    n = e.shape[0]
+    ed = _matching(eta_dot, n, "eta_dot")
+    edd = _matching(eta_ddot, n, "eta_ddot")
+    mo = _motion(params, e, ed, edd, enforce_limits)
+    vel, rates, accs, V_O, A_O, TA = mo.vel, mo.rates, mo.accs, mo.V_O, mo.A_O, mo.TA
+    geo, S, L, JeO, H, Pb = vel.geo, vel.S, vel.L, vel.JeO, vel.H, vel.Pb
+    Vb, Ab = TA[:, 0], TA[:, 1]
 
     # wrenches (eqs. 38-41) of the bodies that carry inertia, at the centroids, then at O
     mass, com, moments, nb = _inertia_table(params)

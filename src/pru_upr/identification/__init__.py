@@ -1,0 +1,1 @@
+"""Dynamic parameter identification of the 2PRU-UPR (issue 14)."""
