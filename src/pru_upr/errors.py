@@ -152,5 +152,23 @@ class DescriptionError(PruUprError, ValueError):
         self.available = available
 
 
+class IdentificationError(PruUprError, ValueError):
+    """Measured data cannot determine the dynamic parameters (too few excited directions).
+
+    Attributes:
+        rank: Rank of the data's base regressor.
+        expected: Number of base parameters.
+        undetermined: Names of the base parameters the data leave undetermined.
+    """
+
+    def __init__(
+        self, message: str, *, rank: int = 0, expected: int = 0, undetermined: tuple[str, ...] = ()
+    ) -> None:
+        super().__init__(message)
+        self.rank = rank
+        self.expected = expected
+        self.undetermined = undetermined
+
+
 class ViewerError(PruUprError):
     """The viewer could not start, bind its port, or render."""

@@ -43,6 +43,8 @@ Array = NDArray[np.float64]
 #: Relative size of a diagonal entry of R (unit-norm columns) below which a direction counts
 #: as not determined. Structural zeros sit at ~1e-15; the smallest base direction at ~1e-4.
 RANK_TOLERANCE = 1e-8
+#: Columns whose norm is below this fraction of the largest are structural zeros.
+ZERO_COLUMN = 1e-10
 #: Entries of K below this (relative to the column scales) are printed as absent.
 _K_PRINT = 1e-9
 
@@ -150,8 +152,10 @@ def find_base(Y: ArrayLike, tolerance: float = RANK_TOLERANCE) -> BaseParameters
     norms = np.linalg.norm(W, axis=0)
     if not (norms > 0).any():
         raise InputError("Y is all zero: no parameter shows in these forces", name="Y")
-    scale = np.where(norms > 0, norms, 1.0)
-    Wn = W / scale
+    # a column of rounding noise only (a structural zero) would become a unit vector: zero it
+    live = norms > ZERO_COLUMN * norms.max()
+    scale = np.where(live, norms, 1.0)
+    Wn = np.where(live, W / scale, 0.0)
     _, R, piv = scipy.linalg.qr(Wn, mode="economic", pivoting=True)
     d = np.abs(np.diag(R))
     rel = np.zeros(N_PARAMETERS)

@@ -1,0 +1,270 @@
+"""Excitation motions: periodic Fourier series in eta that start and end at rest (issue 14, section 2).
+
+Each coordinate is a finite Fourier series of period T (the duration), written so that the motion
+starts and ends at rest at the centre pose c:
+
+    eta_k(t) = c_k + sum_l A_kl sin(l w t) + B_kl (cos(l w t) - 1),   w = 2 pi / T, l = 1..H
+
+eta(0) = eta(T) = c; ``eta_dot(0) = w sum_l l A_kl`` and ``eta_ddot(0) = -w^2 sum_l l^2 B_kl``
+vanish when A_k is orthogonal to (1, 2, .., H) and B_k to (1, 4, .., H^2), so the coefficients
+are written in an orthonormal basis of those complements (H - 1 free numbers each) and every
+choice is a motion from rest to rest. Derivatives are exact.
+
+:func:`excitation` chooses the coefficients (scipy's SLSQP, seeded start, bounded iterations)
+to minimise the condition number of the stacked base regressor, subject to the workspace box
+:data:`EXCITATION_BOX`, reachability, the actuator limits, cond(J_d) <= a bound, and the drives'
+peak torque and maximum speed (:mod:`pru_upr.drives`).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+from numpy.typing import ArrayLike, NDArray
+
+from pru_upr import kinematics as kin
+from pru_upr.drives import DriveArrays, motor_speed, motor_torque
+from pru_upr.errors import InputError, TrajectoryError
+from pru_upr.identification.base import BaseParameters, base_parameters
+from pru_upr.identification.regressor import motor_side_gain, motor_side_regressor, regressor
+from pru_upr.parameters import Parameters
+from pru_upr.trajectory import Trajectory
+
+Array = NDArray[np.float64]
+logger = logging.getLogger(__name__)
+
+#: Box the excitation stays in: z (m), alpha (rad), beta (rad).
+EXCITATION_BOX = ((0.11, 0.19), (-0.4, 0.4), (-0.35, 0.25))
+#: Default centre pose of the excitation (m, rad, rad).
+EXCITATION_CENTRE = (0.15, 0.0, -0.05)
+#: Default bound on cond(J_d) along the excitation (the clearance from singularities).
+EXCITATION_MAX_CONDITION = 200.0
+#: Share of the peak motor torque and maximum motor speed the excitation may use.
+EXCITATION_DRIVE_MARGIN = 0.8
+
+
+def _null_basis(weights: Array) -> Array:
+    """Orthonormal (H, H - 1) basis of the vectors orthogonal to ``weights`` (H,)."""
+    return scipy.linalg.null_space(weights[None, :])
+
+
+@dataclass(frozen=True)
+class FourierMotion:
+    """A rest-to-rest Fourier-series motion in eta (module docstring).
+
+    Attributes:
+        centre: (3,) the pose at t = 0 and t = T (m, rad, rad).
+        period: T (s).
+        A: (3, H) sine coefficients.
+        B: (3, H) cosine coefficients.
+    """
+
+    centre: Array
+    period: float
+    A: Array
+    B: Array
+
+    @property
+    def harmonics(self) -> int:
+        """H, the number of harmonics."""
+        return int(self.A.shape[1])
+
+    @classmethod
+    def from_vector(cls, x: ArrayLike, centre: ArrayLike, period: float, harmonics: int) -> FourierMotion:
+        """The motion of free coefficients x (3 * 2 * (H - 1),), first the sines of each axis."""
+        H = harmonics
+        v = np.asarray(x, dtype=np.float64).reshape(3, 2, H - 1)
+        l = np.arange(1, H + 1, dtype=np.float64)
+        A = v[:, 0] @ _null_basis(l).T
+        B = v[:, 1] @ _null_basis(l**2).T
+        return cls(np.asarray(centre, dtype=np.float64), float(period), A, B)
+
+    def sample(self, t: ArrayLike) -> tuple[Array, Array, Array]:
+        """(eta, eta_dot, eta_ddot), each (N, 3), at times t (N,)."""
+        tt = np.asarray(t, dtype=np.float64)
+        w = 2.0 * np.pi / self.period * np.arange(1, self.harmonics + 1)
+        ph = np.outer(tt, w)  # (N, H)
+        s, c = np.sin(ph), np.cos(ph)
+        eta = self.centre + s @ self.A.T + (c - 1.0) @ self.B.T
+        eta_dot = (c * w) @ self.A.T - (s * w) @ self.B.T
+        eta_ddot = -(s * w**2) @ self.A.T - (c * w**2) @ self.B.T
+        return eta, eta_dot, eta_ddot
+
+    def trajectory(self, rate: float = 1000.0, periods: int = 1) -> Trajectory:
+        """The motion sampled at ``rate`` Hz over ``periods`` periods, both ends included."""
+        n = int(round(periods * self.period * rate)) + 1
+        t = np.linspace(0.0, periods * self.period, n)
+        return Trajectory(t, *self.sample(t))
+
+
+@dataclass(frozen=True)
+class Excitation:
+    """The result of :func:`excitation`.
+
+    Attributes:
+        trajectory: The motion sampled at the requested rate.
+        motion: Its Fourier coefficients.
+        condition: Condition number of the stacked, column-normalised base regressor.
+        initial_condition: The same for the seeded starting motion.
+        iterations: Optimiser iterations used.
+        success: Whether SLSQP reported convergence (the motion satisfies the constraints
+            either way: :func:`excitation` checks them on the dense samples).
+    """
+
+    trajectory: Trajectory
+    motion: FourierMotion
+    condition: float
+    initial_condition: float
+    iterations: int
+    success: bool
+
+
+def _stack_condition(
+    params: Parameters, base: BaseParameters, d: DriveArrays, eta: Array, ed: Array, edd: Array
+) -> float:
+    Y = regressor(params, eta, ed, edd, enforce_limits=False)
+    lin = Y[..., :70] @ _nominal_body(params)
+    _, qd, _ = kin.actuator_motion(params.geometry, eta, ed, edd)
+    Yb = base.base_regressor(motor_side_regressor(Y, motor_side_gain(d, lin, qd))).reshape(-1, base.count)
+    n = np.linalg.norm(Yb, axis=0)
+    s = np.linalg.svd(Yb / np.where(n > 0, n, 1.0), compute_uv=False)
+    return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+
+
+def _nominal_body(params: Parameters) -> Array:
+    from pru_upr.identification.layout import parameter_vector
+
+    return parameter_vector(params)[:70]
+
+
+def constraint_margins(
+    params: Parameters,
+    eta: Array,
+    eta_dot: Array,
+    eta_ddot: Array,
+    max_condition: float = EXCITATION_MAX_CONDITION,
+    drive_margin: float = EXCITATION_DRIVE_MARGIN,
+    box: tuple[tuple[float, float], ...] = EXCITATION_BOX,
+) -> Array:
+    """Margins (>= 0 where satisfied) of every excitation constraint at every sample, flattened.
+
+    Box (6 per sample), reachability (any failed sample gives -1 everywhere), actuator limits
+    (6), cond(J_d) (1, relative), peak motor torque (3, relative) and maximum motor speed (3,
+    relative). Forces are the nominal parameter set's, drives included.
+    """
+    lo, hi = np.array(box).T
+    m_box = np.concatenate([eta - lo, hi - eta], axis=1).ravel() / (hi - lo).max()
+    rep = kin.check(params.geometry, eta, params.limits)
+    if not np.all(rep.reachable):
+        return np.concatenate([m_box, -np.ones(eta.shape[0] * 13)])
+    lim_lo, lim_hi = np.array(params.limits.actuator_lower), np.array(params.limits.actuator_upper)
+    q, qd, qdd = kin.actuator_motion(params.geometry, eta, eta_dot, eta_ddot)
+    m_lim = np.concatenate([q - lim_lo, lim_hi - q], axis=1).ravel() / 0.1
+    m_cond = 1.0 - rep.actuator_condition / max_condition
+    d = DriveArrays.of(params.drives)
+    Y = regressor(params, eta, eta_dot, eta_ddot, enforce_limits=False)
+    tau = Y[..., :70] @ _nominal_body(params)
+    torque = motor_torque(d, tau, qd, qdd)
+    m_torque = 1.0 - np.abs(torque) / (drive_margin * d.peak_torque)
+    m_speed = 1.0 - np.abs(motor_speed(d, qd)) / (drive_margin * d.max_speed)
+    return np.concatenate([m_box, m_lim, m_cond, m_torque.ravel(), m_speed.ravel()])
+
+
+def excitation(
+    params: Parameters,
+    duration: float = 10.0,
+    harmonics: int = 5,
+    *,
+    rate: float = 1000.0,
+    centre: ArrayLike = EXCITATION_CENTRE,
+    max_condition: float = EXCITATION_MAX_CONDITION,
+    drive_margin: float = EXCITATION_DRIVE_MARGIN,
+    samples: int = 120,
+    iterations: int = 40,
+    seed: int = 0,
+    base: BaseParameters | None = None,
+) -> Excitation:
+    """An optimised excitation motion (module docstring) for identifying ``params``' robot.
+
+    Args:
+        params: The nominal parameter set (geometry, limits, drives; its inertias give the
+            forces the drive constraints are checked with).
+        duration: Period T (s): the motion runs once, from rest at ``centre`` to rest there.
+        harmonics: H >= 2 harmonics of 1/T.
+        rate: Sample rate of the returned trajectory (Hz).
+        centre: Pose at both ends (m, rad, rad).
+        max_condition: Bound on cond(J_d) along the motion.
+        drive_margin: Share of peak motor torque and maximum speed the motion may use.
+        samples: Samples per period the optimiser evaluates (the returned motion is checked on
+            every sample at ``rate``).
+        iterations: SLSQP iterations at most.
+        seed: Seed of the random starting coefficients.
+        base: The base parameters (:func:`~pru_upr.identification.base.base_parameters` by default).
+
+    Raises:
+        InputError: Bad arguments.
+        TrajectoryError: No feasible motion was found from this seed (the message says which
+            constraint fails).
+    """
+    if not (isinstance(harmonics, int) and harmonics >= 2):
+        raise InputError(f"harmonics must be an integer >= 2, got {harmonics!r}", name="harmonics")
+    try:
+        duration = float(duration)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"duration must be a number of seconds, got {duration!r}", name="duration") from exc
+    if not (np.isfinite(duration) and duration > 0):
+        raise InputError(f"duration must be > 0 s, got {duration}", name="duration")
+    c = np.asarray(centre, dtype=np.float64)
+    if c.shape != (3,) or not np.isfinite(c).all():
+        raise InputError(f"centre must be 3 finite numbers, got {centre!r}", name="centre")
+    base = base if base is not None else base_parameters(params)
+    d = DriveArrays.of(params.drives)
+    H = harmonics
+    t_opt = np.linspace(0.0, duration, samples, endpoint=False)
+    rng = np.random.default_rng(seed)
+    span = np.array([b[1] - b[0] for b in EXCITATION_BOX])
+    x0 = (rng.uniform(-1, 1, size=(3, 2, H - 1)) * (0.08 * span)[:, None, None]).ravel()
+
+    def states(x: Array) -> tuple[Array, Array, Array]:
+        return FourierMotion.from_vector(x, c, duration, H).sample(t_opt)
+
+    def margins(x: Array) -> Array:
+        return constraint_margins(params, *states(x), max_condition, drive_margin)
+
+    # shrink the start until it is feasible
+    for _ in range(20):
+        if margins(x0).min() >= 0:
+            break
+        x0 *= 0.6
+    else:
+        raise TrajectoryError(f"excitation: no feasible start around centre {c} (seed {seed})")
+
+    def objective(x: Array) -> float:
+        try:
+            return float(np.log(_stack_condition(params, base, d, *states(x))))
+        except (ValueError, np.linalg.LinAlgError):
+            return 50.0
+
+    f0 = objective(x0)
+    res = scipy.optimize.minimize(
+        objective,
+        x0,
+        method="SLSQP",
+        constraints=[{"type": "ineq", "fun": margins}],
+        options={"maxiter": iterations, "ftol": 1e-4},
+    )
+    x = res.x if margins(res.x).min() >= 0 else x0
+    motion = FourierMotion.from_vector(x, c, duration, H)
+    traj = motion.trajectory(rate)
+    m = constraint_margins(params, traj.eta, traj.eta_dot, traj.eta_ddot, max_condition, drive_margin)
+    if m.min() < 0:
+        motion = FourierMotion.from_vector(x0, c, duration, H)
+        traj = motion.trajectory(rate)
+        x = x0
+    cond = float(np.exp(objective(x)))
+    logger.info("excitation: cond %.4g -> %.4g in %d iterations", np.exp(f0), cond, res.nit)
+    return Excitation(traj, motion, cond, float(np.exp(f0)), int(res.nit), bool(res.success))
