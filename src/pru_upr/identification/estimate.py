@@ -25,7 +25,12 @@ lead, which hold the armature, the friction and the drives' efficiency losses. T
    force the model predicts and re-decided after each fit until no sample changes (at most
    :data:`BRANCH_ITERATIONS` fits; the first from the measured force). Efficiency 1 (set it in
    the parameter set) gives the plain linear model.
-5. **Weighted least squares** on the base parameters (:mod:`pru_upr.identification.base`):
+5. **Weighted least squares** on the base parameters (:mod:`pru_upr.identification.base`).
+   The rows of an actuator moving slower than ``min_speed`` (:data:`MIN_SPEED`, 5 mm/s) are
+   left out: near a reversal, friction is not ``coulomb sign(q_dot)`` (stiction, Stribeck
+   effect) and the efficiency branch flips, so a sample there carries a force step of tens of
+   newtons that the estimated rate places a millisecond early or late (on simulated data those
+   few rows were the whole misfit). The fits:
    ordinary least squares first, then each axis weighted by 1 / sigma_i, sigma_i the rms of
    its residual (Gautier's two-step WLS). Standard deviations from the covariance
    ``(Phi_w^T Phi_w)^-1``, in % of each value. A stacked base regressor of rank below the
@@ -85,6 +90,8 @@ FILTER_ORDER = 4
 CUTOFF_FRACTION = 1.0 / 20.0
 #: Relative rank tolerance on the data's column-normalised base regressor.
 DATA_RANK_TOLERANCE = 1e-6
+#: Actuator speed (m/s) below which a sample's row is left out of the fits (see step 5).
+MIN_SPEED = 0.005
 #: Fits at most while the motoring/braking branches settle.
 BRANCH_ITERATIONS = 5
 #: Smallest mass (kg) of a body that has mass in the nominal set.
@@ -226,7 +233,7 @@ class Identification:
         beta: (r,) weighted least-squares estimate of the base parameters.
         beta_std: (r,) their standard deviations (same units).
         sigma: (3,) noise rms of each axis after the first fit (N), the WLS weights' inverse.
-        residual_rms: (3,) rms of measured - predicted (WLS) per axis (N).
+        residual_rms: (3,) rms of measured - predicted (WLS) per axis (N), over the rows used.
         residual_relative: (3,) that rms over the rms of the measured force, per axis.
         consistent: (79,) the physically consistent standard parameters (SDP).
         consistent_residual_rms: (3,) its residual rms per axis (N).
@@ -453,21 +460,24 @@ def _check_rank(Phi: Array, base: BaseParameters) -> None:
         )
 
 
-def _wls(Phi: Array, y: Array, n: int) -> tuple[Array, Array, Array, Array, float]:
+def _wls(Phi: Array, y: Array, used: NDArray[np.bool_]) -> tuple[Array, Array, Array, Array, float]:
     """Two-step WLS on (n*3, r) rows ordered sample-major (normal equations, Cholesky).
+
+    Rows where ``used`` (n*3,) is False get weight 0.
 
     Returns:
         beta, std, sigma (3,), weights (n*3,) and the condition number of the weighted,
         column-normalised regressor.
     """
     r = Phi.shape[1]
-    G, b = _gram(Phi, y)
+    u = used.astype(np.float64)
+    G, b = _gram(Phi * u[:, None], y * u)
     beta0 = scipy.linalg.cho_solve(scipy.linalg.cho_factor(G), b)
-    res = (y - Phi @ beta0).reshape(n, 3)
-    dof = max(n - r / 3.0, 1.0)
+    res = ((y - Phi @ beta0) * u).reshape(-1, 3)
+    dof = np.maximum(used.reshape(-1, 3).sum(axis=0) - r / 3.0, 1.0)
     sigma = np.sqrt(np.sum(res**2, axis=0) / dof)
     sigma = np.where(sigma > 0, sigma, np.finfo(float).tiny)
-    w = np.tile(1.0 / sigma, n)
+    w = np.tile(1.0 / sigma, res.shape[0]) * u
     Gw, bw = _gram(Phi * w[:, None], y * w)
     c = scipy.linalg.cho_factor(Gw)
     beta = scipy.linalg.cho_solve(c, bw)
@@ -486,6 +496,7 @@ def identify(
     cutoff: float | None = None,
     trim: float | None = None,
     filter_forces: bool = False,
+    min_speed: float = MIN_SPEED,
     base: BaseParameters | None = None,
     solver: str = "CLARABEL",
 ) -> Identification:
@@ -500,6 +511,7 @@ def identify(
         cutoff: Low-pass cut-off (Hz); ``fs / 20`` by default.
         trim: Seconds dropped at each end after filtering; 2 / cutoff by default.
         filter_forces: Low-pass the forces too (module docstring, step 3).
+        min_speed: Rows of an actuator slower than this (m/s) are left out (step 5).
         base: Base parameters (:func:`~pru_upr.identification.base.base_parameters` by default).
         solver: cvxpy solver of the consistent fit (``"CLARABEL"`` or ``"SCS"``).
 
@@ -520,28 +532,42 @@ def identify(
     qd = Y[:, [0, 1, 2], _ARMATURE + 1]
     y = data.tau.reshape(-1)
 
+    moving = np.abs(qd) >= min_speed  # (n, 3): rows away from a reversal of their actuator
+    used = moving.ravel()
+    if moving.sum(axis=0).min() < MIN_SAMPLES:
+        i = int(np.argmin(moving.sum(axis=0)))
+        raise IdentificationError(
+            f"actuator q{i + 1} moves faster than min_speed = {min_speed:g} m/s in only "
+            f"{int(moving[:, i].sum())} of {n} samples (need {MIN_SAMPLES}): the motion barely moves it",
+            rank=0,
+            expected=base.count,
+        )
     gain = motor_side_gain(d, data.tau, qd)  # first branch guess from the measured force
     its = 0
     cond = 0.0
     for its in range(1, BRANCH_ITERATIONS + 1):
         Phi = base.base_regressor(motor_side_regressor(Y, gain)).reshape(-1, base.count)
         if its == 1:
-            _check_rank(Phi, base)
-        beta, std, sigma, w, cond = _wls(Phi, y, n)
+            _check_rank(Phi[used], base)
+        beta, std, sigma, w, cond = _wls(Phi, y, used)
         new = motor_side_gain(d, _base_linear_side(Y, base, beta, gain), qd)
         if np.array_equal(new, gain):
             break
         gain = new
     pred = (Phi @ beta).reshape(n, 3)
-    res_rms = np.sqrt(np.mean((data.tau - pred) ** 2, axis=0))
-    rel = res_rms / np.sqrt(np.mean(data.tau**2, axis=0))
+
+    def rms(x: Array) -> Array:
+        return np.sqrt(np.sum(x**2 * moving, axis=0) / moving.sum(axis=0))
+
+    res_rms = rms(data.tau - pred)
+    rel = res_rms / rms(data.tau)
 
     full = motor_side_regressor(Y, gain).reshape(-1, L.N_PARAMETERS)
     reduced = _reduced(full, y, w)
     consistent, status = _consistent(reduced, nominal, solver)
-    cons_rms = np.sqrt(np.mean((data.tau - (full @ consistent).reshape(n, 3)) ** 2, axis=0))
+    cons_rms = rms(data.tau - (full @ consistent).reshape(n, 3))
     params = _to_parameters(reduced, consistent, nominal)
-    par_rms = np.sqrt(np.mean((data.tau - (full @ L.parameter_vector(params)).reshape(n, 3)) ** 2, axis=0))
+    par_rms = rms(data.tau - (full @ L.parameter_vector(params)).reshape(n, 3))
     logger.info("identify: WLS residual rms %s N, consistent %s N", res_rms, cons_rms)
     return Identification(
         base=base,

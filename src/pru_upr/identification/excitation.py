@@ -10,8 +10,8 @@ vanish when A_k is orthogonal to (1, 2, .., H) and B_k to (1, 4, .., H^2), so th
 are written in an orthonormal basis of those complements (H - 1 free numbers each) and every
 choice is a motion from rest to rest. Derivatives are exact.
 
-:func:`excitation` chooses the coefficients (scipy's SLSQP, seeded start, bounded iterations)
-to minimise the condition number of the stacked base regressor, subject to the workspace box
+:func:`excitation` chooses the coefficients (seeded random starts scaled to the constraints,
+then scipy's Nelder-Mead with bounded evaluations) to minimise the condition number of the stacked base regressor, subject to the workspace box
 :data:`EXCITATION_BOX`, reachability, the actuator limits, cond(J_d) <= a bound, and the drives'
 peak torque and maximum speed (:mod:`pru_upr.drives`).
 """
@@ -30,6 +30,7 @@ from pru_upr import kinematics as kin
 from pru_upr.drives import DriveArrays, motor_speed, motor_torque
 from pru_upr.errors import InputError, TrajectoryError
 from pru_upr.identification.base import BaseParameters, base_parameters
+from pru_upr.identification.layout import N_BODY_PARAMETERS, parameter_vector
 from pru_upr.identification.regressor import motor_side_gain, motor_side_regressor, regressor
 from pru_upr.parameters import Parameters
 from pru_upr.trajectory import Trajectory
@@ -38,9 +39,9 @@ Array = NDArray[np.float64]
 logger = logging.getLogger(__name__)
 
 #: Box the excitation stays in: z (m), alpha (rad), beta (rad).
-EXCITATION_BOX = ((0.11, 0.19), (-0.4, 0.4), (-0.35, 0.25))
+EXCITATION_BOX = ((0.11, 0.19), (-0.4, 0.4), (-0.4, 0.4))
 #: Default centre pose of the excitation (m, rad, rad).
-EXCITATION_CENTRE = (0.15, 0.0, -0.05)
+EXCITATION_CENTRE = (0.15, 0.0, 0.0)
 #: Default bound on cond(J_d) along the excitation (the clearance from singularities).
 EXCITATION_MAX_CONDITION = 200.0
 #: Share of the peak motor torque and maximum motor speed the excitation may use.
@@ -109,10 +110,10 @@ class Excitation:
         trajectory: The motion sampled at the requested rate.
         motion: Its Fourier coefficients.
         condition: Condition number of the stacked, column-normalised base regressor.
-        initial_condition: The same for the seeded starting motion.
-        iterations: Optimiser iterations used.
-        success: Whether SLSQP reported convergence (the motion satisfies the constraints
-            either way: :func:`excitation` checks them on the dense samples).
+        initial_condition: The same for the best of the random starts.
+        iterations: Nelder-Mead evaluations used.
+        success: Whether Nelder-Mead reported convergence (the motion satisfies the
+            constraints either way: :func:`excitation` checks them on the dense samples).
     """
 
     trajectory: Trajectory
@@ -123,22 +124,21 @@ class Excitation:
     success: bool
 
 
-def _stack_condition(
-    params: Parameters, base: BaseParameters, d: DriveArrays, eta: Array, ed: Array, edd: Array
-) -> float:
-    Y = regressor(params, eta, ed, edd, enforce_limits=False)
-    lin = Y[..., :70] @ _nominal_body(params)
-    _, qd, _ = kin.actuator_motion(params.geometry, eta, ed, edd)
+def stacked_condition(params: Parameters, base: BaseParameters, eta: Array, eta_dot: Array, eta_ddot: Array) -> float:
+    """Condition number of the stacked motor-side base regressor with unit-norm columns.
+
+    The branch of the efficiency at each sample is that of the nominal set's forces.
+    """
+    d = DriveArrays.of(params.drives)
+    Y = regressor(params, eta, eta_dot, eta_ddot, enforce_limits=False)
+    lin = Y[..., :N_BODY_PARAMETERS] @ parameter_vector(params)[:N_BODY_PARAMETERS]
+    _, qd, _ = kin.actuator_motion(params.geometry, eta, eta_dot, eta_ddot)
     Yb = base.base_regressor(motor_side_regressor(Y, motor_side_gain(d, lin, qd))).reshape(-1, base.count)
     n = np.linalg.norm(Yb, axis=0)
-    s = np.linalg.svd(Yb / np.where(n > 0, n, 1.0), compute_uv=False)
+    if not (n > 0).all():
+        return float("inf")
+    s = np.linalg.svd(Yb / n, compute_uv=False)
     return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
-
-
-def _nominal_body(params: Parameters) -> Array:
-    from pru_upr.identification.layout import parameter_vector
-
-    return parameter_vector(params)[:70]
 
 
 def constraint_margins(
@@ -167,7 +167,7 @@ def constraint_margins(
     m_cond = 1.0 - rep.actuator_condition / max_condition
     d = DriveArrays.of(params.drives)
     Y = regressor(params, eta, eta_dot, eta_ddot, enforce_limits=False)
-    tau = Y[..., :70] @ _nominal_body(params)
+    tau = Y[..., :N_BODY_PARAMETERS] @ parameter_vector(params)[:N_BODY_PARAMETERS]
     torque = motor_torque(d, tau, qd, qdd)
     m_torque = 1.0 - np.abs(torque) / (drive_margin * d.peak_torque)
     m_speed = 1.0 - np.abs(motor_speed(d, qd)) / (drive_margin * d.max_speed)
@@ -179,39 +179,51 @@ def excitation(
     duration: float = 10.0,
     harmonics: int = 5,
     *,
+    periods: int = 10,
     rate: float = 1000.0,
     centre: ArrayLike = EXCITATION_CENTRE,
     max_condition: float = EXCITATION_MAX_CONDITION,
     drive_margin: float = EXCITATION_DRIVE_MARGIN,
-    samples: int = 120,
-    iterations: int = 40,
+    samples: int = 60,
+    starts: int = 8,
+    iterations: int = 60,
     seed: int = 0,
     base: BaseParameters | None = None,
 ) -> Excitation:
     """An optimised excitation motion (module docstring) for identifying ``params``' robot.
 
+    The search: ``starts`` random coefficient directions (seeded); each direction is scaled
+    to the largest amplitude that keeps every constraint (bisection), so the motion uses the
+    room the workspace and the drives give; the best is refined by Nelder-Mead
+    (``scipy.optimize.minimize``, at most ``iterations`` evaluations) on the same scaled
+    objective, log cond. The result is checked on every sample at ``rate``.
+
     Args:
         params: The nominal parameter set (geometry, limits, drives; its inertias give the
             forces the drive constraints are checked with).
-        duration: Period T (s): the motion runs once, from rest at ``centre`` to rest there.
-        harmonics: H >= 2 harmonics of 1/T.
+        duration: Total length (s); the motion repeats ``periods`` times, each period from rest
+            at ``centre`` to rest there.
+        harmonics: H >= 2 harmonics of the period's frequency.
+        periods: Repetitions of the period (an integer >= 1): averaging over periods lowers
+            the noise, short periods give the high frequencies that show the inertias.
         rate: Sample rate of the returned trajectory (Hz).
-        centre: Pose at both ends (m, rad, rad).
+        centre: Pose at the start and end of every period (m, rad, rad).
         max_condition: Bound on cond(J_d) along the motion.
         drive_margin: Share of peak motor torque and maximum speed the motion may use.
-        samples: Samples per period the optimiser evaluates (the returned motion is checked on
-            every sample at ``rate``).
-        iterations: SLSQP iterations at most.
-        seed: Seed of the random starting coefficients.
+        samples: Samples per period the optimiser evaluates.
+        starts: Random directions tried.
+        iterations: Nelder-Mead evaluations at most.
+        seed: Seed of the random directions.
         base: The base parameters (:func:`~pru_upr.identification.base.base_parameters` by default).
 
     Raises:
         InputError: Bad arguments.
-        TrajectoryError: No feasible motion was found from this seed (the message says which
-            constraint fails).
+        TrajectoryError: No feasible motion was found (the centre itself violates a constraint).
     """
-    if not (isinstance(harmonics, int) and harmonics >= 2):
+    if not (isinstance(harmonics, int | np.integer) and harmonics >= 2):
         raise InputError(f"harmonics must be an integer >= 2, got {harmonics!r}", name="harmonics")
+    if not (isinstance(periods, int | np.integer) and periods >= 1):
+        raise InputError(f"periods must be an integer >= 1, got {periods!r}", name="periods")
     try:
         duration = float(duration)
     except (TypeError, ValueError) as exc:
@@ -222,49 +234,67 @@ def excitation(
     if c.shape != (3,) or not np.isfinite(c).all():
         raise InputError(f"centre must be 3 finite numbers, got {centre!r}", name="centre")
     base = base if base is not None else base_parameters(params)
-    d = DriveArrays.of(params.drives)
-    H = harmonics
-    t_opt = np.linspace(0.0, duration, samples, endpoint=False)
-    rng = np.random.default_rng(seed)
+    H = int(harmonics)
+    period = duration / periods
+    t_opt = np.linspace(0.0, period, samples, endpoint=False)
     span = np.array([b[1] - b[0] for b in EXCITATION_BOX])
-    x0 = (rng.uniform(-1, 1, size=(3, 2, H - 1)) * (0.08 * span)[:, None, None]).ravel()
 
-    def states(x: Array) -> tuple[Array, Array, Array]:
-        return FourierMotion.from_vector(x, c, duration, H).sample(t_opt)
+    def motion(x: Array) -> FourierMotion:
+        return FourierMotion.from_vector(x, c, period, H)
 
-    def margins(x: Array) -> Array:
-        return constraint_margins(params, *states(x), max_condition, drive_margin)
-
-    # shrink the start until it is feasible
-    for _ in range(20):
-        if margins(x0).min() >= 0:
-            break
-        x0 *= 0.6
-    else:
-        raise TrajectoryError(f"excitation: no feasible start around centre {c} (seed {seed})")
-
-    def objective(x: Array) -> float:
+    def feasible(x: Array) -> bool:
         try:
-            return float(np.log(_stack_condition(params, base, d, *states(x))))
+            return bool(constraint_margins(params, *motion(x).sample(t_opt), max_condition, drive_margin).min() >= 0)
+        except (ValueError, np.linalg.LinAlgError):
+            return False
+
+    if not feasible(np.zeros(6 * (H - 1))):
+        raise TrajectoryError(f"excitation: the centre pose {c} itself violates a constraint")
+
+    def scaled(u: Array) -> Array:
+        """u scaled to the largest feasible amplitude (bisection on the scale)."""
+        u = u / max(float(np.linalg.norm(u)), 1e-12)
+        lo, hi = 0.0, float(span.max())
+        for _ in range(10):
+            mid = 0.5 * (lo + hi)
+            if feasible(mid * u):
+                lo = mid
+            else:
+                hi = mid
+        return lo * u
+
+    def objective(u: Array) -> float:
+        x = scaled(u)
+        if not np.any(x):
+            return 50.0
+        try:
+            return float(np.log(stacked_condition(params, base, *motion(x).sample(t_opt))))
         except (ValueError, np.linalg.LinAlgError):
             return 50.0
 
-    f0 = objective(x0)
+    rng = np.random.default_rng(seed)
+    weights = np.repeat(span, 2 * (H - 1))  # larger coefficients on the wider axes
+    tried = [rng.normal(size=6 * (H - 1)) * weights for _ in range(max(1, starts))]
+    values = [objective(u) for u in tried]
+    best = int(np.argmin(values))
+    f0 = values[best]
     res = scipy.optimize.minimize(
-        objective,
-        x0,
-        method="SLSQP",
-        constraints=[{"type": "ineq", "fun": margins}],
-        options={"maxiter": iterations, "ftol": 1e-4},
+        objective, tried[best], method="Nelder-Mead", options={"maxfev": iterations, "xatol": 1e-3, "fatol": 1e-3}
     )
-    x = res.x if margins(res.x).min() >= 0 else x0
-    motion = FourierMotion.from_vector(x, c, duration, H)
-    traj = motion.trajectory(rate)
+    u = res.x if res.fun < f0 else tried[best]
+    x = scaled(u)
+    mo = motion(x)
+    traj = mo.trajectory(rate, periods)
     m = constraint_margins(params, traj.eta, traj.eta_dot, traj.eta_ddot, max_condition, drive_margin)
-    if m.min() < 0:
-        motion = FourierMotion.from_vector(x0, c, duration, H)
-        traj = motion.trajectory(rate)
-        x = x0
-    cond = float(np.exp(objective(x)))
-    logger.info("excitation: cond %.4g -> %.4g in %d iterations", np.exp(f0), cond, res.nit)
-    return Excitation(traj, motion, cond, float(np.exp(f0)), int(res.nit), bool(res.success))
+    for _ in range(20):  # a constraint met at the optimiser's samples but not between them: shrink
+        if m.min() >= 0:
+            break
+        x = 0.95 * x
+        mo = motion(x)
+        traj = mo.trajectory(rate, periods)
+        m = constraint_margins(params, traj.eta, traj.eta_dot, traj.eta_ddot, max_condition, drive_margin)
+    else:
+        raise TrajectoryError("excitation: the optimised motion violates a constraint between its samples")
+    cond = stacked_condition(params, base, *mo.sample(t_opt))
+    logger.info("excitation: cond %.4g (best start %.4g) after %d evaluations", cond, np.exp(f0), res.nfev)
+    return Excitation(traj, mo, cond, float(np.exp(f0)), int(res.nfev), bool(res.success))
