@@ -12,6 +12,7 @@ from pru_upr.drives import Drive
 from pru_upr.errors import (
     ConvergenceError,
     DescriptionError,
+    IdentificationError,
     InputError,
     ParameterError,
     PruUprError,
@@ -55,6 +56,7 @@ __all__ = [
     "DescriptionError",
     "Drive",
     "Geometry",
+    "IdentificationError",
     "InputError",
     "Limits",
     "ParameterError",

@@ -21,6 +21,7 @@ from pru_upr.parameters import Geometry, Parameters
 if TYPE_CHECKING:
     # Types only: importing these modules at run time would import Pinocchio.
     from pru_upr.collision import Clearance, SelfCollision
+    from pru_upr.identification.estimate import Identification
     from pru_upr.manipulability import DmeMap, Manipulability
     from pru_upr.model import ClosedLoopModel, Mobility, Reactions, Simulation
     from pru_upr.screw.reactions import ScrewReactions
@@ -270,7 +271,45 @@ class Robot:
 
         return dme_map(self.params, z, alpha, beta, solver)
 
+    # Identification (issue 14) -----------------------------------------------------------------
+    def regressor(self, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike, solver: str = "screw") -> Array:
+        """Regressor Y (N, 3, 79): ``inverse_dynamics(..., drives=True) = Y pi`` (standard parameters).
+
+        Columns :data:`pru_upr.identification.PARAMETER_NAMES`; ``solver="screw"`` (no
+        Pinocchio) or ``"pinocchio"`` (``computeJointTorqueRegressor`` projected through the
+        closures). They agree to ~1e-14 relative.
+        """
+        _check_solver(solver)
+        if solver == "screw":
+            from pru_upr.identification.regressor import regressor
+
+            return regressor(self.params, eta, eta_dot, eta_ddot)
+        from pru_upr.identification.pinocchio_regressor import pinocchio_regressor
+
+        return pinocchio_regressor(self.pinocchio, eta, eta_dot, eta_ddot)
+
+    def excitation(self, duration: float = 10.0, harmonics: int = 5, **kwargs: Any) -> Trajectory:
+        """A rest-to-rest Fourier excitation minimising the condition number of the base regressor.
+
+        See :func:`pru_upr.identification.excitation.excitation` for the keywords and the
+        constraints (workspace box, limits, cond(J_d), motor torque and speed).
+        """
+        from pru_upr.identification.excitation import excitation
+
+        return excitation(self.params, duration, harmonics, **kwargs).trajectory
+
+    def identify(self, t: ArrayLike, q: ArrayLike, tau: ArrayLike, **kwargs: Any) -> Identification:
+        """Identify the dynamic parameters from times t (N,), q (N, 3) and motor-side forces tau (N, 3).
+
+        See :func:`pru_upr.identification.estimate.identify`; this robot's parameter set is
+        the nominal one (geometry, limits, drive efficiencies, and the prior).
+        """
+        from pru_upr.identification.estimate import identify
+
+        return identify(self, t, q, tau, **kwargs)
+
 
 def _check_solver(solver: str) -> None:
     if solver not in ("screw", "pinocchio"):
         raise InputError(f"solver must be 'screw' or 'pinocchio', got {solver!r}", name="solver")
+

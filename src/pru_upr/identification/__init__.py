@@ -1,1 +1,58 @@
-"""Dynamic parameter identification of the 2PRU-UPR (issue 14)."""
+"""Dynamic parameter identification of the 2PRU-UPR (issue 14).
+
+- :mod:`~pru_upr.identification.layout`: the 79 standard parameters (ten per moving body in
+  its frame about its origin, three per drive), ``Parameters`` <-> pi, pseudo-inertia.
+- :mod:`~pru_upr.identification.regressor`: the screw-theory regressor ``tau = Y pi`` (no
+  Pinocchio) and the motor-side (efficiency) form;
+  :mod:`~pru_upr.identification.pinocchio_regressor` the same from Pinocchio's
+  ``computeJointTorqueRegressor`` (imported on use).
+- :mod:`~pru_upr.identification.base`: base parameters by pivoted QR.
+- :mod:`~pru_upr.identification.excitation`: rest-to-rest Fourier excitations.
+- :mod:`~pru_upr.identification.estimate`: filtering, WLS, the physically consistent SDP
+  estimate, a full ``Parameters``, prediction, report and plot.
+- :mod:`~pru_upr.identification.synthetic`: measurements the package simulates itself.
+- :mod:`~pru_upr.identification.io`: the data CSV (t, q1, q2, q3, tau1, tau2, tau3).
+
+Nothing here imports Pinocchio except ``pinocchio_regressor``.
+"""
+
+from pru_upr.identification.base import BaseParameters, base_parameters, find_base, random_states
+from pru_upr.identification.estimate import Identification, identify, preprocess
+from pru_upr.identification.excitation import Excitation, FourierMotion, excitation
+from pru_upr.identification.io import IDENTIFY_COLUMNS, read_csv, write_csv
+from pru_upr.identification.layout import (
+    N_PARAMETERS,
+    PARAMETER_NAMES,
+    PARAMETER_UNITS,
+    parameter_vector,
+    parameters_from_vector,
+)
+from pru_upr.identification.regressor import motor_side_regressor, regressor
+from pru_upr.identification.synthetic import Measurements, demo_truth, motor_side_forces, simulate_measurements
+
+__all__ = [
+    "IDENTIFY_COLUMNS",
+    "N_PARAMETERS",
+    "PARAMETER_NAMES",
+    "PARAMETER_UNITS",
+    "BaseParameters",
+    "Excitation",
+    "FourierMotion",
+    "Identification",
+    "Measurements",
+    "base_parameters",
+    "demo_truth",
+    "excitation",
+    "find_base",
+    "identify",
+    "motor_side_forces",
+    "motor_side_regressor",
+    "parameter_vector",
+    "parameters_from_vector",
+    "preprocess",
+    "random_states",
+    "read_csv",
+    "regressor",
+    "simulate_measurements",
+    "write_csv",
+]

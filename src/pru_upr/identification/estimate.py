@@ -352,7 +352,7 @@ class Identification:
         d = self.data
         cons = self.predict(d.eta, d.eta_dot, d.eta_ddot, "consistent")
         for i, ax in enumerate(axes):
-            ax.plot(d.t, d.tau[:, i], color="0.3", lw=1.0, label="measured (filtered)")
+            ax.plot(d.t, d.tau[:, i], color="0.3", lw=1.0, label="measured")
             ax.plot(d.t, self.predicted[:, i], color="tab:blue", lw=1.0, ls="--", label="WLS")
             ax.plot(d.t, cons[:, i], color="tab:orange", lw=1.0, ls=":", label="consistent (SDP)")
             ax.set_ylabel(f"tau{i + 1} motor side [N]")

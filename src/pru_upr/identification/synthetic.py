@@ -90,3 +90,39 @@ def simulate_measurements(
     qm = np.round(q / res) * res
     Fm = F + rng.normal(scale=force_noise, size=F.shape)
     return Measurements(np.array(tr.t), qm, Fm, q, F, np.array(res), float(force_noise))
+
+
+#: Mass factors of the demonstration set, per body (piston_3, massless in Table 1, gets 1.5 kg).
+DEMO_MASS_FACTOR = {"slider_1": 1.2, "link_1": 0.8, "slider_2": 1.1, "link_2": 0.9, "cylinder_3": 1.3, "platform": 0.75}
+#: Coulomb (N) and viscous (N s/m) friction of the demonstration set's drives.
+DEMO_COULOMB = (20.0, 15.0, 25.0)
+DEMO_VISCOUS = (300.0, 250.0, 400.0)
+
+
+def demo_truth(nominal: Parameters) -> Parameters:
+    """A 'true' parameter set unlike Table 1, for demonstrations and tests of identification.
+
+    From ``nominal``: masses scaled by :data:`DEMO_MASS_FACTOR` (piston_3 given 1.5 kg and
+    moments (2e-3, 2e-3, 5e-4) kg m^2), every principal moment times 10 (the size Table 1's
+    masses and lengths imply, ``docs/conventions.md``), every centroid moved by (4, -3, 10) mm,
+    and friction on the drives (:data:`DEMO_COULOMB`, :data:`DEMO_VISCOUS`); the drives'
+    armature and efficiency stay the prototype's.
+    """
+    import dataclasses
+
+    from pru_upr.parameters import Bodies, BodyInertia
+
+    shift = np.array([0.004, -0.003, 0.010])
+    bodies = {}
+    for name, b in nominal.bodies.items():
+        if b.mass > 0:
+            mass, moments = b.mass * DEMO_MASS_FACTOR.get(name, 1.0), tuple(10.0 * m for m in b.moments)
+        else:
+            mass, moments = 1.5, (2e-3, 2e-3, 5e-4)
+        com = tuple(float(x) for x in np.asarray(b.com) + shift)
+        bodies[name] = BodyInertia(mass=mass, com=com, moments=moments, name=name)
+    drives = tuple(
+        dataclasses.replace(d, coulomb=c, viscous=v)
+        for d, c, v in zip(nominal.drives, DEMO_COULOMB, DEMO_VISCOUS, strict=True)
+    )
+    return dataclasses.replace(nominal, bodies=Bodies(**bodies), drives=drives, name=f"{nominal.name} demo truth")
