@@ -110,7 +110,8 @@ class Excitation:
         trajectory: The motion sampled at the requested rate.
         motion: Its Fourier coefficients.
         condition: Condition number of the stacked, column-normalised base regressor.
-        initial_condition: The same for the best of the random starts.
+        initial_condition: The same for the best of the random starts (both after the check
+            on the dense samples; the better of the two motions is returned).
         iterations: Nelder-Mead evaluations used.
         success: Whether Nelder-Mead reported convergence (the motion satisfies the
             constraints either way: :func:`excitation` checks them on the dense samples).
@@ -281,20 +282,19 @@ def excitation(
     res = scipy.optimize.minimize(
         objective, tried[best], method="Nelder-Mead", options={"maxfev": iterations, "xatol": 1e-3, "fatol": 1e-3}
     )
-    u = res.x if res.fun < f0 else tried[best]
-    x = scaled(u)
-    mo = motion(x)
-    traj = mo.trajectory(rate, periods)
-    m = constraint_margins(params, traj.eta, traj.eta_dot, traj.eta_ddot, max_condition, drive_margin)
-    for _ in range(20):  # a constraint met at the optimiser's samples but not between them: shrink
-        if m.min() >= 0:
-            break
-        x = 0.95 * x
-        mo = motion(x)
-        traj = mo.trajectory(rate, periods)
-        m = constraint_margins(params, traj.eta, traj.eta_dot, traj.eta_ddot, max_condition, drive_margin)
-    else:
-        raise TrajectoryError("excitation: the optimised motion violates a constraint between its samples")
-    cond = stacked_condition(params, base, *mo.sample(t_opt))
-    logger.info("excitation: cond %.4g (best start %.4g) after %d evaluations", cond, np.exp(f0), res.nfev)
-    return Excitation(traj, mo, cond, float(np.exp(f0)), int(res.nfev), bool(res.success))
+    def finish(u: Array) -> tuple[FourierMotion, Trajectory, float]:
+        """Scale u to the constraints, then shrink until they hold at every sample at ``rate``."""
+        x = scaled(u)
+        for _ in range(40):
+            mo = motion(x)
+            traj = mo.trajectory(rate, periods)
+            if constraint_margins(params, traj.eta, traj.eta_dot, traj.eta_ddot, max_condition, drive_margin).min() >= 0:
+                return mo, traj, stacked_condition(params, base, *mo.sample(t_opt))
+            x = 0.95 * x
+        raise TrajectoryError("excitation: the motion violates a constraint between the optimiser's samples")
+
+    start = finish(tried[best])
+    final = finish(res.x) if res.fun < f0 else start
+    mo, traj, cond = final if final[2] <= start[2] else start
+    logger.info("excitation: cond %.4g (best start %.4g) after %d evaluations", cond, start[2], res.nfev)
+    return Excitation(traj, mo, cond, start[2], int(res.nfev), bool(res.success))
