@@ -264,7 +264,7 @@ def test_identified_model_predicts_other_motions(params, experiment, estimate):
 
 
 def test_consistent_estimate_is_physical_and_usable(params, experiment):
-    _, truth, _, ident = experiment
+    ident = experiment[3]
     pi = ident.consistent
     for name in BODY_NAMES:
         J = L.pseudo_inertia(pi[L.body_slice(name)])

@@ -69,7 +69,8 @@ def cmd_excitation(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     ex.trajectory.to_csv(out / "excitation.csv")
     print(f"excitation: {len(ex.trajectory)} samples over {ex.trajectory.duration:.4g} s, {args.periods} periods "
-          f"of {args.harmonics} harmonics; condition number {ex.condition:.4g} (best start {ex.initial_condition:.4g})")  # fmt: skip
+          f"of {args.harmonics} harmonics; condition number {ex.condition:.4g} "
+          f"(best start {ex.initial_condition:.4g})")  # fmt: skip
     print(f"wrote {out / 'excitation.csv'}")
     if args.simulate:
         truth = demo_truth(nominal) if args.simulate == "demo" else Parameters.from_toml(args.simulate)
@@ -77,7 +78,8 @@ def cmd_excitation(args: argparse.Namespace) -> int:
         meas.to_csv(str(out / "data.csv"))
         peak = np.abs(meas.tau_exact).max(axis=0)
         print(f"simulated measurements of {truth.name!r}: force noise {args.noise:g} N rms, encoder "
-              f"resolution {meas.resolution[0] * 1e9:.3g} nm; peak forces {np.array2string(peak, precision=1)} N")  # fmt: skip
+              f"resolution {meas.resolution[0] * 1e9:.3g} nm; "
+              f"peak forces {np.array2string(peak, precision=1)} N")  # fmt: skip
         print(f"wrote {out / 'data.csv'}")
     return 0
 

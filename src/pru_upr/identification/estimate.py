@@ -274,7 +274,9 @@ class Identification:
         """Motor-side forces (N, 3) (N) of a motion: rigid forces, friction, armature, efficiency.
 
         Args:
-            eta: (3,) or (N, 3) poses; eta_dot, eta_ddot: rates and accelerations.
+            eta: (3,) or (N, 3) poses (m, rad).
+            eta_dot: Their rates.
+            eta_ddot: Their accelerations.
             estimate: ``"consistent"`` (the SDP's standard parameters), ``"least_squares"`` (the
                 WLS base parameters) or ``"parameters"`` (:attr:`params`).
 
@@ -410,16 +412,20 @@ def _base_linear_side(Y: Array, base: BaseParameters, beta: Array, gain: Array) 
 # The estimation
 # ---------------------------------------------------------------------------------------------
 def _gram(A: Array, y: Array) -> tuple[Array, Array]:
-    """A^T A and A^T y. The fits below work on these (r x r) normal equations: forming them is a
-    BLAS-3 product, while a QR of the tall (3N x r) matrix is many times slower on a loaded
-    machine; with unit-norm columns and the condition numbers an excitation has (< 1e5), the
-    squared condition stays far from double precision's limit.
+    """A^T A and A^T y, the normal equations the fits below work on.
+
+    Forming them is a BLAS-3 product, while a QR of the tall (3N x r) matrix was many times
+    slower on a loaded machine; with unit-norm columns and the condition numbers an excitation
+    has (< 1e5), the squared condition stays far from double precision's limit.
     """
     return A.T @ A, A.T @ y
 
 
 def _root(G: Array, b: Array) -> tuple[Array, Array]:
-    """(R, z) with ``R^T R = G`` and ``R^T z = b`` (where G is not singular): ``|R x - z|^2 = x^T G x - 2 b^T x + c``."""
+    """(R, z) with ``R^T R = G`` and ``R^T z = b`` (where G is regular).
+
+    So ``|R x - z|^2 = x^T G x - 2 b^T x + const``.
+    """
     lam, V = np.linalg.eigh(G)
     lam = np.clip(lam, 0.0, None)
     root = np.sqrt(lam)

@@ -11,9 +11,10 @@ are written in an orthonormal basis of those complements (H - 1 free numbers eac
 choice is a motion from rest to rest. Derivatives are exact.
 
 :func:`excitation` chooses the coefficients (seeded random starts scaled to the constraints,
-then scipy's Nelder-Mead with bounded evaluations) to minimise the condition number of the stacked base regressor, subject to the workspace box
-:data:`EXCITATION_BOX`, reachability, the actuator limits, cond(J_d) <= a bound, and the drives'
-peak torque and maximum speed (:mod:`pru_upr.drives`).
+then scipy's Nelder-Mead with bounded evaluations) to minimise the condition number of the
+stacked base regressor, subject to the workspace box :data:`EXCITATION_BOX`, reachability,
+the actuator limits, cond(J_d) <= a bound, and the drives' peak torque and maximum speed
+(:mod:`pru_upr.drives`).
 """
 
 from __future__ import annotations
@@ -97,7 +98,7 @@ class FourierMotion:
 
     def trajectory(self, rate: float = 1000.0, periods: int = 1) -> Trajectory:
         """The motion sampled at ``rate`` Hz over ``periods`` periods, both ends included."""
-        n = int(round(periods * self.period * rate)) + 1
+        n = round(periods * self.period * rate) + 1
         t = np.linspace(0.0, periods * self.period, n)
         return Trajectory(t, *self.sample(t))
 
@@ -253,7 +254,7 @@ def excitation(
         raise TrajectoryError(f"excitation: the centre pose {c} itself violates a constraint")
 
     def scaled(u: Array) -> Array:
-        """u scaled to the largest feasible amplitude (bisection on the scale)."""
+        """Direction u scaled to the largest feasible amplitude (bisection on the scale)."""
         u = u / max(float(np.linalg.norm(u)), 1e-12)
         lo, hi = 0.0, float(span.max())
         for _ in range(10):
@@ -282,13 +283,15 @@ def excitation(
     res = scipy.optimize.minimize(
         objective, tried[best], method="Nelder-Mead", options={"maxfev": iterations, "xatol": 1e-3, "fatol": 1e-3}
     )
+
     def finish(u: Array) -> tuple[FourierMotion, Trajectory, float]:
         """Scale u to the constraints, then shrink until they hold at every sample at ``rate``."""
         x = scaled(u)
         for _ in range(40):
             mo = motion(x)
             traj = mo.trajectory(rate, periods)
-            if constraint_margins(params, traj.eta, traj.eta_dot, traj.eta_ddot, max_condition, drive_margin).min() >= 0:
+            margin = constraint_margins(params, traj.eta, traj.eta_dot, traj.eta_ddot, max_condition, drive_margin)
+            if margin.min() >= 0:
                 return mo, traj, stacked_condition(params, base, *mo.sample(t_opt))
             x = 0.95 * x
         raise TrajectoryError("excitation: the motion violates a constraint between the optimiser's samples")

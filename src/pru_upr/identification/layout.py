@@ -160,7 +160,9 @@ def body_from_vector(
             "moments along the body axes only (pass products='drop' to drop them)",
             field=f"{name}.moments",
         )
-    return BodyInertia(mass=m, com=tuple(float(x) for x in c), moments=tuple(float(x) for x in moments), name=name)
+    com = (float(c[0]), float(c[1]), float(c[2]))
+    mom = (float(moments[0]), float(moments[1]), float(moments[2]))
+    return BodyInertia(mass=m, com=com, moments=mom, name=name)
 
 
 def drive_vector(drive: Drive) -> Array:
@@ -213,7 +215,8 @@ def parameters_from_vector(
     if p.shape != (N_PARAMETERS,):
         raise ParameterError(f"pi must have shape ({N_PARAMETERS},), got {p.shape}", field="pi")
     bodies = {b: body_from_vector(p[body_slice(b)], b, products=products, tolerance=tolerance) for b in BODY_NAMES}
-    drives = tuple(drive_from_vector(p[drive_slice(i)], template.drives[i]) for i in range(3))
+    d0, d1, d2 = (drive_from_vector(p[drive_slice(i)], template.drives[i]) for i in range(3))
+    drives = (d0, d1, d2)
     return dataclasses.replace(
         template, bodies=Bodies(**bodies), drives=drives, name=name if name is not None else template.name
     )

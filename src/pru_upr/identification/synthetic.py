@@ -116,13 +116,16 @@ def demo_truth(nominal: Parameters) -> Parameters:
     bodies = {}
     for name, b in nominal.bodies.items():
         if b.mass > 0:
-            mass, moments = b.mass * DEMO_MASS_FACTOR.get(name, 1.0), tuple(10.0 * m for m in b.moments)
+            mass = b.mass * DEMO_MASS_FACTOR.get(name, 1.0)
+            moments = (10.0 * b.moments[0], 10.0 * b.moments[1], 10.0 * b.moments[2])
         else:
             mass, moments = 1.5, (2e-3, 2e-3, 5e-4)
-        com = tuple(float(x) for x in np.asarray(b.com) + shift)
+        c = np.asarray(b.com) + shift
+        com = (float(c[0]), float(c[1]), float(c[2]))
         bodies[name] = BodyInertia(mass=mass, com=com, moments=moments, name=name)
-    drives = tuple(
+    d0, d1, d2 = (
         dataclasses.replace(d, coulomb=c, viscous=v)
         for d, c, v in zip(nominal.drives, DEMO_COULOMB, DEMO_VISCOUS, strict=True)
     )
+    drives = (d0, d1, d2)
     return dataclasses.replace(nominal, bodies=Bodies(**bodies), drives=drives, name=f"{nominal.name} demo truth")
