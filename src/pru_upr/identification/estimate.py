@@ -551,12 +551,18 @@ def identify(
     gain = motor_side_gain(d, data.tau, qd)  # first branch guess from the measured force
     its = 0
     cond = 0.0
+    Yb = base.base_regressor(Y)  # column selection commutes with the per-row gains
+    keep = np.isin(np.asarray(base.independent), _ARMATURE)  # armature columns carry no gain
     for its in range(1, BRANCH_ITERATIONS + 1):
-        Phi = base.base_regressor(motor_side_regressor(Y, gain)).reshape(-1, base.count)
+        Phi = np.where(keep, Yb, Yb * gain[..., None]).reshape(-1, base.count)
         if its == 1:
             _check_rank(Phi[used], base)
         beta, std, sigma, w, cond = _wls(Phi, y, used)
-        new = motor_side_gain(d, _base_linear_side(Y, base, beta, gain), qd)
+        arm = np.zeros((n, 3))
+        for i, col in enumerate(_ARMATURE):
+            if int(col) in base.independent:
+                arm[:, i] = beta[base.independent.index(int(col))] * Y[:, i, col]
+        new = motor_side_gain(d, ((Phi @ beta).reshape(n, 3) - arm) / gain, qd)
         if np.array_equal(new, gain):
             break
         gain = new
@@ -628,36 +634,27 @@ def _consistent(reduced: tuple[Array, Array, Array], nominal: Parameters, solver
 
     R, z, D = reduced
     x0 = L.parameter_vector(nominal) / TYPICAL
-    x = cp.Variable(L.N_PARAMETERS)
-    pi = cp.multiply(x, TYPICAL)
-    cons = []
+    # one 4x4 PSD variable per body, its pseudo-inertia; pi_b is a fixed linear map of vec(J_b)
+    basis = np.zeros((16, 4, 4))
+    for i in range(4):
+        for j in range(4):
+            basis[i + 4 * j, i, j] = 1.0  # cvxpy's vec is column-major
+    vec_to_pi = L.vector_from_pseudo_inertia(basis).T  # (10, 16)
     massive = _must_have_mass(nominal)
-    for k, name in enumerate(BODY_NAMES):
-        s = L.body_slice(name)
-        p = pi[s]
-        m, h = p[0], p[1:4]
-        Ixx, Ixy, Iyy, Ixz, Iyz, Izz = (p[4 + j] for j in range(6))
-        tr = 0.5 * (Ixx + Iyy + Izz)
-        J = cp.bmat(
-            [
-                [tr - Ixx, -Ixy, -Ixz, h[0]],
-                [-Ixy, tr - Iyy, -Iyz, h[1]],
-                [-Ixz, -Iyz, tr - Izz, h[2]],
-                [h[0], h[1], h[2], m],
-            ]
-        )
-        cons.append(J >> 0)
-        cons.append(m >= (MIN_MASS if massive[k] else 0.0))
-    cons.append(pi[L.N_BODY_PARAMETERS :] >= 0)
+    Js = [cp.Variable((4, 4), PSD=True) for _ in BODY_NAMES]
+    drives = cp.Variable(L.N_PARAMETERS - L.N_BODY_PARAMETERS, nonneg=True)
+    pi = cp.hstack([vec_to_pi @ cp.vec(J, order="F") for J in Js] + [drives])
+    x = cp.multiply(1.0 / TYPICAL, pi)
+    cons = [J[3, 3] >= (MIN_MASS if massive[k] else 0.0) for k, J in enumerate(Js)]
     obj = cp.sum_squares(R @ x - z) + PRIOR_WEIGHT * cp.sum_squares(cp.multiply(D, x - x0))
     prob = cp.Problem(cp.Minimize(obj), cons)
     try:
         prob.solve(solver=solver)
     except cp.error.SolverError as exc:
         raise ConvergenceError(f"the consistent (SDP) fit failed in {solver}: {exc}") from exc
-    if x.value is None or prob.status not in ("optimal", "optimal_inaccurate"):
+    if pi.value is None or prob.status not in ("optimal", "optimal_inaccurate"):
         raise ConvergenceError(f"the consistent (SDP) fit ended with status {prob.status!r} in {solver}")
-    return np.asarray(x.value) * TYPICAL, str(prob.status)
+    return np.asarray(pi.value, dtype=np.float64), str(prob.status)
 
 
 def _theta_of(pi: Array, nominal: Parameters) -> Array:
@@ -676,29 +673,42 @@ def _theta_of(pi: Array, nominal: Parameters) -> Array:
     return np.array(out)
 
 
+_EYE = np.eye(3)
+_SYM_I = np.array([0, 0, 1, 0, 1, 2])
+_SYM_J = np.array([0, 1, 1, 2, 2, 2])
+#: d moments / d s: moment i is the sum of the two second moments other than i
+_DMOM = 1.0 - np.eye(3)
+
+
 def _pi_of(theta: Array) -> tuple[Array, Array]:
-    """Standard parameters (79,) of theta and their Jacobian (79, len(theta))."""
+    """Standard parameters (79,) of theta and their Jacobian (79, len(theta)), all bodies at once."""
     nb = len(BODY_NAMES)
-    pi = np.empty(L.N_PARAMETERS)
+    T = theta[: 7 * nb].reshape(nb, 7)
+    m, c, s = T[:, 0], T[:, 1:4], T[:, 4:7]
+    moments = s @ _DMOM  # (nb, 3)
+    cc = np.einsum("bi,bi->b", c, c)
+    shift = cc[:, None, None] * _EYE - c[:, :, None] * c[:, None, :]  # (nb, 3, 3)
+    I_o = moments[:, :, None] * _EYE + m[:, None, None] * shift
+    body = np.concatenate([m[:, None], m[:, None] * c, I_o[:, _SYM_I, _SYM_J]], axis=1)  # (nb, 10)
+    pi = np.concatenate([body.ravel(), theta[7 * nb :]])
+    Jb = np.zeros((nb, 10, 7))
+    Jb[:, 0, 0] = 1.0
+    Jb[:, 1:4, 0] = c
+    Jb[:, 4:, 0] = shift[:, _SYM_I, _SYM_J]
+    Jb[:, 1:4, 1:4] = m[:, None, None] * _EYE
+    # d shift / d c_j = 2 c_j 1 - e_j c^T - c e_j^T
+    dshift = (
+        2.0 * c[:, :, None, None] * _EYE
+        - _EYE[None, :, :, None] * c[:, None, None, :]
+        - c[:, None, :, None] * _EYE[None, :, None, :]
+    )  # (nb, j, 3, 3)
+    Jb[:, 4:, 1:4] = m[:, None, None] * np.swapaxes(dshift[:, :, _SYM_I, _SYM_J], 1, 2)
+    Jb[:, 4:, 4:7] = (_DMOM[:, :, None] * _EYE)[:, _SYM_I, _SYM_J].T[None]  # d I / d s_j: diag(_DMOM[j])
     jac = np.zeros((L.N_PARAMETERS, theta.size))
-    eye = np.eye(3)
     for k in range(nb):
-        m, c, s = theta[7 * k], theta[7 * k + 1 : 7 * k + 4], theta[7 * k + 4 : 7 * k + 7]
-        moments = np.array([s[1] + s[2], s[0] + s[2], s[0] + s[1]])
-        shift = c @ c * eye - np.outer(c, c)
-        rows = slice(10 * k, 10 * k + 10)
-        pi[rows] = np.concatenate([[m], m * c, L.inertia_entries(np.diag(moments) + m * shift)])
-        J = jac[rows, 7 * k : 7 * k + 7]
-        J[0, 0] = 1.0
-        J[1:4, 0] = c
-        J[4:, 0] = L.inertia_entries(shift)
-        for j in range(3):
-            J[1 + j, 1 + j] = m
-            dshift = 2.0 * c[j] * eye - np.outer(eye[j], c) - np.outer(c, eye[j])
-            J[4:, 1 + j] = m * L.inertia_entries(dshift)
-            J[4:, 4 + j] = L.inertia_entries(np.diag(1.0 - eye[j]))
-    pi[L.N_BODY_PARAMETERS :] = theta[7 * nb :]
-    jac[L.N_BODY_PARAMETERS :, 7 * nb :] = np.eye(L.N_PARAMETERS - L.N_BODY_PARAMETERS)
+        jac[10 * k : 10 * k + 10, 7 * k : 7 * k + 7] = Jb[k]
+    nd = L.N_PARAMETERS - L.N_BODY_PARAMETERS
+    jac[L.N_BODY_PARAMETERS :, 7 * nb :] = np.eye(nd)
     return pi, jac
 
 
