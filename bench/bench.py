@@ -7,7 +7,9 @@ Targets (issue 4 and 6):
 - batched screw solver per sample at most 1.0x one ``pin.rnea`` call on the 12-dof tree;
 - Pinocchio closed-loop inverse dynamics per sample at most 15x one ``pin.rnea`` call;
 - screw solver latency for one sample (N = 1) at most 200 us;
-- one 161 x 161 manipulability map at most 1 s.
+- one 161 x 161 manipulability map at most 1 s;
+- (issue 14, ``bench/identify.py``) the regressor over 10,000 samples in at most 0.5 s and
+  ``Robot.identify`` on 10 s of 1 kHz data in at most 10 s.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -101,6 +104,12 @@ def main() -> int:
     print(f"{'compiled screw backend, first call in a new process':<52} {t_first:9.2f} s")
     ok = t_screw_batch <= t_rnea and t_pin <= 15 * t_rnea and t_screw_one <= 200e-6 and t_map <= 1.0
     print("all targets met" if ok else "SOME TARGETS MISSED")
+
+    # identification (issue 14): regressor and identify, in the same run (bench/identify.py)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import identify as identify_bench
+
+    identify_bench.run(args.repeats)
     return 0
 
 

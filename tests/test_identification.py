@@ -385,3 +385,52 @@ def test_robot_regressor_both_solvers(robot, states):
     Ys = robot.regressor(eta[:5], ed[:5], edd[:5])
     Yp = robot.regressor(eta[:5], ed[:5], edd[:5], solver="pinocchio")
     assert np.abs(Ys - Yp).max() < IDENT_REGRESSOR_AGREEMENT * np.abs(Ys).max()
+
+
+def test_regressor_backends_agree(params, states):
+    eta, ed, edd = states
+    Yc = regressor(params, eta, ed, edd, backend="compiled")
+    Yn = regressor(params, eta, ed, edd, backend="numpy")
+    assert np.abs(Yc - Yn).max() < 1e-12 * np.abs(Yn).max()
+    with pytest.raises(pru_upr.InputError, match="backend"):
+        regressor(params, eta, ed, edd, backend="fast")
+
+
+def test_screw_regressor_never_imports_pinocchio():
+    """The screw regressor, the base parameters and the estimation run where Pinocchio cannot be imported."""
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent(
+        """
+        import sys
+        blocked = []
+
+        class NoPinocchio:
+            def find_spec(self, name, path=None, target=None):
+                if name.split(".")[0] in ("pinocchio", "coal", "hppfcl", "eigenpy"):
+                    blocked.append(name)
+                    raise ImportError("blocked by the test: " + name)
+                return None
+
+        sys.meta_path.insert(0, NoPinocchio())
+        import numpy as np
+        import pru_upr
+        from pru_upr.identification import base_parameters, parameter_vector, random_states, regressor
+
+        p = pru_upr.Parameters.paper()
+        eta, ed, edd = random_states(p, 20, seed=4)
+        for backend in ("numpy", "compiled"):
+            Y = regressor(p, eta, ed, edd, backend=backend)
+            tau = pru_upr.Robot(p).inverse_dynamics(eta, ed, edd, solver="screw", drives=True)
+            assert np.abs(Y @ parameter_vector(p) - tau).max() < 1e-9
+        assert base_parameters(p).count == 35
+        loaded = sorted(m for m in sys.modules if m.split(".")[0] in ("pinocchio", "coal", "hppfcl", "eigenpy"))
+        print("blocked", blocked, "loaded", loaded)
+        assert not blocked and not loaded, (blocked, loaded)
+        """
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "blocked [] loaded []" in res.stdout

@@ -26,17 +26,23 @@ with ``sym(x, y) = (x0 y0, x0 y1 + x1 y0, x1 y1, x0 y2 + x2 y0, x1 y2 + x2 y1, x
 
 from __future__ import annotations
 
+import functools
+import logging
+from types import ModuleType
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as K
 from pru_upr.drives import DriveArrays
+from pru_upr.errors import InputError
 from pru_upr.identification.layout import N_BODY_PARAMETERS, N_PARAMETERS, PER_BODY
 from pru_upr.parameters import Parameters
 from pru_upr.screw import pru_upr as _SP
 from pru_upr.screw.algebra import cross
 
 Array = NDArray[np.float64]
+logger = logging.getLogger(__name__)
 
 
 def _sym(x: Array, y: Array) -> Array:
@@ -60,6 +66,7 @@ def regressor(
     eta_ddot: ArrayLike,
     *,
     enforce_limits: bool = True,
+    backend: str = "auto",
 ) -> Array:
     """Regressor Y with ``tau + drive_force = Y pi`` (79 standard parameters), by screw theory.
 
@@ -74,6 +81,9 @@ def regressor(
         eta_dot: Rates, same shape.
         eta_ddot: Accelerations, same shape.
         enforce_limits: Check the actuator and passive-joint limits.
+        backend: ``"compiled"`` (the body columns by a numba kernel,
+            :mod:`pru_upr.identification._kernel`), ``"numpy"``, or ``"auto"`` (compiled when
+            numba imports). They agree to rounding.
 
     Returns:
         (N, 3, 79), or (3, 79) for one pose: rows q1, q2, q3; columns
@@ -83,6 +93,7 @@ def regressor(
         InputError: Bad shapes or non-finite values.
         WorkspaceError: A pose is out of reach (or outside the limits).
         SingularityError: J_d is singular at a sample.
+        InputError: Also for an unknown backend, or "compiled" without numba.
     """
     e, single = K.as_batch(eta, "eta")
     n = e.shape[0]
@@ -94,6 +105,19 @@ def regressor(
     origin = vel.geo.points[:, _SP._BODY_ORIGIN]  # (3, 7, N)
     g = np.asarray(params.gravity, dtype=np.float64)[:, None, None]
 
+    kernel = _load_kernel() if backend != "numpy" else None
+    if backend not in ("auto", "numpy", "compiled"):
+        raise InputError(f"backend must be 'auto', 'compiled' or 'numpy', got {backend!r}", name="backend")
+    if backend == "compiled" and kernel is None:
+        raise InputError("backend 'compiled' needs numba, which cannot be imported", name="backend")
+    if kernel is not None:
+        Y = np.zeros((n, 3, N_PARAMETERS))
+        kernel.body_columns(
+            np.ascontiguousarray(Rb), np.ascontiguousarray(origin), mo.TA, vel.Pb, vel.Jd_inv,
+            np.asarray(params.gravity, dtype=np.float64), _PUBLIC_POSITION, Y,
+        )  # fmt: skip
+        _drive_columns(Y, mo.rates[_SP._ACTUATED].T, mo.accs[_SP._ACTUATED].T)
+        return Y[0] if single else Y
     W, A = mo.TA[:3], mo.TA[3:]  # (3, 2, 7, N): angular / linear parts of twists and accelerations at O
     w = _to_body(Rb, W[:, 0])
     v = _to_body(Rb, A[:, 0] + cross(W[:, 0], origin, axis=0))
@@ -120,6 +144,21 @@ def regressor(
     q_ddot = mo.accs[_SP._ACTUATED].T
     _drive_columns(Y, q_dot, q_ddot)
     return Y[0] if single else Y
+
+
+#: Public (BODY_NAMES) position of each internal body of the screw solver.
+_PUBLIC_POSITION = np.asarray(_SP._INTERNAL, dtype=np.int64)
+
+
+@functools.lru_cache(maxsize=1)
+def _load_kernel() -> ModuleType | None:
+    """The compiled kernel module, or None when numba cannot be imported."""
+    try:
+        from pru_upr.identification import _kernel
+    except (ImportError, OSError) as exc:
+        logger.info("compiled regressor unavailable, using numpy: %s", exc)
+        return None
+    return _kernel
 
 
 def _drive_columns(Y: Array, q_dot: Array, q_ddot: Array) -> None:
