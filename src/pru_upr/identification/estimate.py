@@ -414,11 +414,13 @@ def _base_linear_side(Y: Array, base: BaseParameters, beta: Array, gain: Array) 
 def _gram(A: Array, y: Array) -> tuple[Array, Array]:
     """A^T A and A^T y, the normal equations the fits below work on.
 
-    Forming them is a BLAS-3 product, while a QR of the tall (3N x r) matrix was many times
+    Forming them is one pass over the tall (3N x r) matrix, while a QR of it was many times
     slower on a loaded machine; with unit-norm columns and the condition numbers an excitation
-    has (< 1e5), the squared condition stays far from double precision's limit.
+    has (< 1e5), the squared condition stays far from double precision's limit. numpy's own
+    einsum loop is used rather than BLAS: on a machine whose cores are busy, a multithreaded
+    BLAS call on these shapes was measured 10-30 times slower than a single-threaded one.
     """
-    return A.T @ A, A.T @ y
+    return np.einsum("ij,ik->jk", A, A), np.einsum("ij,i->j", A, y)
 
 
 def _root(G: Array, b: Array) -> tuple[Array, Array]:
@@ -738,7 +740,9 @@ def _to_parameters(reduced: tuple[Array, Array, Array], consistent: Array, nomin
     lo[7 * len(BODY_NAMES) :] = 0.0
     theta0 = np.clip(theta0, lo, hi)
     theta0[lo == hi] = lo[lo == hi]
-    sol = scipy.optimize.least_squares(residual, theta0, jac=jacobian, bounds=(lo, hi), x_scale="jac", max_nfev=500)
+    sol = scipy.optimize.least_squares(
+        residual, theta0, jac=jacobian, bounds=(lo, hi), x_scale="jac", max_nfev=500, tr_solver="lsmr"
+    )
     theta = sol.x
     pi = _pi_of(theta)[0]
     for k, name in enumerate(BODY_NAMES):  # a body without mass carries nothing
