@@ -36,7 +36,9 @@ def main() -> int:
     print(f"weld reactions screw vs pinocchio, 601 helix samples: {np.abs(rs.wrenches - rp.wrenches).max():.2g} "
           f"(N and N m; largest {np.abs(rp.wrenches).max():.4g})")
     w = rng.normal(scale=[50, 50, 200, 5, 5, 5], size=(601, 6))
-    d = robot.inverse_dynamics(*args, solver="screw", wrench=w) - robot.inverse_dynamics(*args, wrench=w)
+    d = robot.inverse_dynamics(*args, solver="screw", wrench=w) - robot.inverse_dynamics(
+        *args, solver="pinocchio", wrench=w
+    )
     print(f"the same with a random load at the tool point: {np.abs(d).max():.2g} N")
 
     eta = h.eta[::20]
@@ -65,7 +67,7 @@ def main() -> int:
 
     def forces(t: float) -> np.ndarray:
         s = pru_upr.paper_helix([t])
-        return robot.inverse_dynamics(s.eta[0], s.eta_dot[0], s.eta_ddot[0])
+        return robot.inverse_dynamics(s.eta[0], s.eta_dot[0], s.eta_ddot[0], solver="pinocchio")
 
     sim = robot.simulate(h.eta[0], h.eta_dot[0], duration=0.6, dt=1e-3, tau=forces)
     err = np.linalg.norm(sim.tool - robot.tool_point(pru_upr.paper_helix(sim.t).eta), axis=1)

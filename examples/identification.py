@@ -30,7 +30,7 @@ from pru_upr.identification import (
     simulate_measurements,
 )
 from pru_upr.identification.layout import DRIVE_PARAMETERS, drive_slice
-from pru_upr.identification.pinocchio_regressor import pinocchio_regressor
+from pru_upr.pinocchio.regressor import pinocchio_regressor
 
 NOISE = 2.0  # N rms
 

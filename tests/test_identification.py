@@ -124,7 +124,7 @@ def test_regressor_drive_columns_are_the_drive_model(params, states):
 
 
 def test_screw_and_pinocchio_regressors_agree(params, states, cl):
-    from pru_upr.identification.pinocchio_regressor import pinocchio_regressor
+    from pru_upr.pinocchio.regressor import pinocchio_regressor
 
     eta, ed, edd = states
     Ys = regressor(params, eta, ed, edd)

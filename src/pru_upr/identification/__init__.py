@@ -4,7 +4,7 @@
   its frame about its origin, three per drive), ``Parameters`` <-> pi, pseudo-inertia.
 - :mod:`~pru_upr.identification.regressor`: the screw-theory regressor ``tau = Y pi`` (no
   Pinocchio) and the motor-side (efficiency) form;
-  :mod:`~pru_upr.identification.pinocchio_regressor` the same from Pinocchio's
+  :mod:`pru_upr.pinocchio.regressor` the same from Pinocchio's
   ``computeJointTorqueRegressor`` (imported on use).
 - :mod:`~pru_upr.identification.base`: base parameters by pivoted QR.
 - :mod:`~pru_upr.identification.excitation`: rest-to-rest Fourier excitations.
@@ -13,7 +13,7 @@
 - :mod:`~pru_upr.identification.synthetic`: measurements the package simulates itself.
 - :mod:`~pru_upr.identification.io`: the data CSV (t, q1, q2, q3, tau1, tau2, tau3).
 
-Nothing here imports Pinocchio except ``pinocchio_regressor``.
+Nothing here imports Pinocchio (the Pinocchio regressor lives in :mod:`pru_upr.pinocchio.regressor`).
 """
 
 from pru_upr.identification.base import BaseParameters, base_parameters, find_base, random_states

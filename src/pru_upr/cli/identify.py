@@ -16,25 +16,23 @@ from __future__ import annotations
 
 import argparse
 import csv
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from pru_upr.cli._common import load_params
 from pru_upr.parameters import Parameters
 
 
-def _nominal(args: argparse.Namespace) -> Parameters:
-    return Parameters.from_toml(args.params) if args.params else Parameters.paper()
-
-
-def cmd_identify(args: argparse.Namespace) -> int:
+def run_identify(args: argparse.Namespace) -> int:
     """Identify from a data CSV; print the fit and write the report, the set and the plot."""
     from pru_upr.identification.io import read_csv
     from pru_upr.robot import Robot
 
     t, q, tau = read_csv(args.data)
-    robot = Robot(_nominal(args))
+    robot = Robot(load_params(args))
     ident = robot.identify(t, q, tau, cutoff=args.cutoff)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -58,12 +56,12 @@ def cmd_identify(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_excitation(args: argparse.Namespace) -> int:
+def run_excitation(args: argparse.Namespace) -> int:
     """Write an optimised excitation (and, with --simulate, the measurements along it)."""
     from pru_upr.identification.excitation import excitation
     from pru_upr.identification.synthetic import demo_truth, simulate_measurements
 
-    nominal = _nominal(args)
+    nominal = load_params(args)
     ex = excitation(nominal, args.duration, args.harmonics, periods=args.periods, seed=args.seed)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -84,15 +82,15 @@ def cmd_excitation(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_identify_subcommands(sub: Any, parents: list[argparse.ArgumentParser]) -> None:
+def add_parser(sub: Any, parents: Sequence[argparse.ArgumentParser]) -> None:
     """Register ``identify`` and ``excitation`` on the ``pru-upr`` subparsers."""
-    s = sub.add_parser("identify", parents=parents, help="identify the dynamic parameters from measured data")
+    s = sub.add_parser("identify", parents=list(parents), help="identify the dynamic parameters from measured data")
     s.add_argument("data", help="CSV with columns t, q1, q2, q3, tau1, tau2, tau3 (motor-side forces, N)")
     s.add_argument("--out", default="out/identify", help="output folder (default out/identify)")
     s.add_argument("--cutoff", type=float, help="low-pass cut-off (Hz); default sample rate / 20")
-    s.set_defaults(func=cmd_identify)
+    s.set_defaults(func=run_identify)
 
-    s = sub.add_parser("excitation", parents=parents, help="an optimised excitation motion for identification")
+    s = sub.add_parser("excitation", parents=list(parents), help="an optimised excitation motion for identification")
     s.add_argument("--out", default="out/excitation", help="output folder (default out/excitation)")
     s.add_argument("--duration", type=float, default=10.0, help="total length (s), default 10")
     s.add_argument("--harmonics", type=int, default=5, help="harmonics per period (default 5)")
@@ -100,4 +98,4 @@ def add_identify_subcommands(sub: Any, parents: list[argparse.ArgumentParser]) -
     s.add_argument("--seed", type=int, default=0, help="seed of the search and the noise")
     s.add_argument("--simulate", metavar="TRUTH", help="'demo' or a TOML parameter set: also write data.csv")
     s.add_argument("--noise", type=float, default=2.0, help="force noise of --simulate (N rms, default 2)")
-    s.set_defaults(func=cmd_excitation)
+    s.set_defaults(func=run_excitation)

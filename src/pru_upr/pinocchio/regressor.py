@@ -6,7 +6,7 @@ parameter layout is a URDF link whose frame sits on a joint at a fixed placement
 (the identity for all but the platform, which is welded at o to the hinge at A3), so its
 columns are ``Y_joint X(jMf)`` with X the ten-vector change of frame
 (:func:`~pru_upr.identification.layout.transform_matrix`). The closed chain's forces follow as
-in :meth:`pru_upr.model.ClosedLoopModel.inverse_dynamics`: ``J_d^T tau = G^T rnea`` with
+in :func:`pru_upr.pinocchio.dynamics.solve_tau`: ``J_d^T tau = G^T rnea`` with
 ``v = G eta_dot``, so ``Y = J_d^-T G^T Y_tree``. The drive columns are those of
 :mod:`pru_upr.identification.regressor`, on the actuator motion of
 :func:`pru_upr.kinematics.actuator_motion`.
@@ -26,7 +26,7 @@ from pru_upr.identification.regressor import _drive_columns
 from pru_upr.parameters import BODY_NAMES
 
 if TYPE_CHECKING:
-    from pru_upr.model import ClosedLoopModel
+    from pru_upr.pinocchio.model import ClosedLoopModel
 
 Array = NDArray[np.float64]
 
@@ -61,10 +61,10 @@ def pinocchio_regressor(model: ClosedLoopModel, eta: ArrayLike, eta_dot: ArrayLi
         WorkspaceError: A pose is out of reach or outside the limits.
         SingularityError: J_d is singular at a sample.
     """
-    e, single = kin.as_batch(eta, "eta")
-    q, v, a = model._pinocchio_motion(e, eta_dot, eta_ddot, limits=True)
+    e, ed, edd, single = model.check_motion(eta, eta_dot, eta_ddot)
+    q, v, a = model.tree_motion(e, ed, edd)
     geo = model.geometry
-    G = model._to_pinocchio_rows(kin.tree_jacobian(geo, e))  # (N, nv, 3)
+    G = model.rows_to_pinocchio(kin.tree_jacobian_batch(geo, e))  # (N, nv, 3)
     Jd = kin.require_regular(geo, e)
     m, d = model.model, model.model.createData()
     cols = body_columns(m)
@@ -77,6 +77,6 @@ def pinocchio_regressor(model: ClosedLoopModel, eta: ArrayLike, eta_dot: ArrayLi
     gen = np.einsum("nvj,nvp->njp", G, Yb)  # G^T Y_tree
     Y = np.zeros((n, 3, N_PARAMETERS))
     Y[:, :, :N_BODY_PARAMETERS] = np.linalg.solve(np.swapaxes(Jd, 1, 2), gen)
-    _, qd, qdd = kin.actuator_motion(geo, e, eta_dot, eta_ddot)
-    _drive_columns(Y, np.atleast_2d(qd), np.atleast_2d(qdd))
+    _, qd, qdd = kin.actuator_motion(geo, e, ed, edd)
+    _drive_columns(Y, qd, qdd)
     return Y[0] if single else Y
