@@ -45,6 +45,9 @@ CORE: dict[str, tuple[str, ...]] = {
     "pru_upr.pinocchio.dynamics": ("pinocchio",),
     "pru_upr.pinocchio.simulate": ("pinocchio",),
     "pru_upr.pinocchio.collision": ("pinocchio", "coal", "trimesh"),
+    "pru_upr.pinocchio.regressor": ("pinocchio",),
+    "pru_upr.identification": ("scipy.linalg", "scipy.optimize", "scipy.signal"),
+    "pru_upr.identification._kernel": ("numba", "scipy.linalg", "scipy.optimize", "scipy.signal"),
 }
 #: Modules that sit above the Pinocchio subpackage and must not import pinocchio.
 NO_PINOCCHIO = (
@@ -60,6 +63,7 @@ NO_PINOCCHIO = (
     "pru_upr.robot",
     "pru_upr.compare",
     "pru_upr.screw",
+    "pru_upr.identification",
 )
 
 _PROBE = """

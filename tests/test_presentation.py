@@ -138,7 +138,7 @@ def test_every_command_module_registers_what_it_runs():
     names = list(sub.choices)
     assert names == [
         "kinematics", "compare", "inverse-dynamics", "mobility", "view", "collisions", "urdf", "dme", "ik", "fk",
-        "check",
+        "check", "identify", "excitation",
     ]  # fmt: skip
     for name, p in sub.choices.items():
         func = p.get_default("func")
