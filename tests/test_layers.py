@@ -45,7 +45,7 @@ CORE: dict[str, tuple[str, ...]] = {
     "pru_upr.pinocchio.dynamics": ("pinocchio",),
     "pru_upr.pinocchio.simulate": ("pinocchio",),
     "pru_upr.pinocchio.collision": ("pinocchio", "coal", "trimesh"),
-    "pru_upr.pinocchio.regressor": ("pinocchio",),
+    "pru_upr.pinocchio.regressor": ("pinocchio", "scipy.linalg", "scipy.optimize", "scipy.signal"),
     "pru_upr.identification": ("scipy.linalg", "scipy.optimize", "scipy.signal"),
     "pru_upr.identification._kernel": ("numba", "scipy.linalg", "scipy.optimize", "scipy.signal"),
 }
