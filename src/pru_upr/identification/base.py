@@ -168,7 +168,8 @@ def find_base(Y: ArrayLike, tolerance: float = RANK_TOLERANCE) -> BaseParameters
     scan = np.flatnonzero(np.abs(np.diag(R0)) > tolerance * d[0])
     if scan.size == rank and np.linalg.matrix_rank(Wn[:, scan], tol=tolerance * d[0]) == rank:
         ind, dep = scan, np.setdiff1d(np.arange(N_PARAMETERS), scan)
-    Kn, *_ = np.linalg.lstsq(Wn[:, ind], Wn[:, dep], rcond=None)
+    Gi = Wn[:, ind].T @ Wn[:, ind]  # small normal equations: the independent columns are well conditioned
+    Kn = np.linalg.solve(Gi, Wn[:, ind].T @ Wn[:, dep])
     K = Kn * scale[dep][None, :] / scale[ind][:, None]
     residual = float(np.abs(W[:, dep] - W[:, ind] @ K).max(initial=0.0) / np.abs(W).max())
     K[np.abs(Kn) < _K_PRINT] = 0.0
@@ -204,6 +205,9 @@ def base_parameters(
 ) -> BaseParameters:
     """The base parameters of this robot, from ``samples`` random states (module docstring).
 
+    The result depends on the geometry, gravity, limits and drive efficiencies only, and is
+    cached on them.
+
     Args:
         params: The parameter set (geometry, gravity, limits, drive efficiencies).
         samples: Random states stacked (3 rows each).
@@ -212,6 +216,27 @@ def base_parameters(
         efficiency: Stack the motor-side regressor with the drives' efficiencies (both branches
             at random); False stacks the linear-side one, ``inverse_dynamics(drives=True)``.
     """
+    lim = params.limits
+    key = (
+        params.geometry,
+        params.gravity,
+        lim.actuator_lower,
+        lim.actuator_upper,
+        tuple(sorted(lim.passive.items())),
+        tuple((d.efficiency, d.back_efficiency) for d in params.drives) if efficiency else None,
+    )
+    full_key = (key, samples, seed, tolerance, efficiency)
+    if full_key not in _CACHE:
+        if len(_CACHE) >= 32:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[full_key] = _base_parameters(params, samples, seed, tolerance, efficiency)
+    return _CACHE[full_key]
+
+
+_CACHE: dict[tuple[object, ...], BaseParameters] = {}
+
+
+def _base_parameters(params: Parameters, samples: int, seed: int, tolerance: float, efficiency: bool) -> BaseParameters:
     eta, ed, edd = random_states(params, samples, seed)
     Y = regressor(params, eta, ed, edd, enforce_limits=True)
     if efficiency:

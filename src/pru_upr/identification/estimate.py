@@ -96,6 +96,8 @@ MIN_SPEED = 0.005
 BRANCH_ITERATIONS = 5
 #: Smallest mass (kg) of a body that has mass in the nominal set.
 MIN_MASS = 1e-3
+#: Evaluations at most of the nonlinear fit that maps the SDP estimate onto Parameters (step 8).
+NLS_EVALUATIONS = 100
 #: Weight of the pull towards the nominal set, per unit-norm column (see module docstring).
 PRIOR_WEIGHT = 1e-6
 
@@ -471,7 +473,8 @@ def _check_rank(Phi: Array, base: BaseParameters) -> None:
 def _wls(Phi: Array, y: Array, used: NDArray[np.bool_]) -> tuple[Array, Array, Array, Array, float]:
     """Two-step WLS on (n*3, r) rows ordered sample-major (normal equations, Cholesky).
 
-    Rows where ``used`` (n*3,) is False get weight 0.
+    Rows where ``used`` (n*3,) is False get weight 0. The normal equations of each axis are
+    formed once; the ordinary and the weighted fit both sum them.
 
     Returns:
         beta, std, sigma (3,), weights (n*3,) and the condition number of the weighted,
@@ -479,16 +482,21 @@ def _wls(Phi: Array, y: Array, used: NDArray[np.bool_]) -> tuple[Array, Array, A
     """
     r = Phi.shape[1]
     u = used.astype(np.float64)
-    G, b = _gram(Phi * u[:, None], y * u)
-    beta0 = scipy.linalg.cho_solve(scipy.linalg.cho_factor(G), b)
-    res = ((y - Phi @ beta0) * u).reshape(-1, 3)
+    P3 = (Phi * u[:, None]).reshape(-1, 3, r)
+    y3 = (y * u).reshape(-1, 3)
+    grams = [_gram(np.ascontiguousarray(P3[:, a]), np.ascontiguousarray(y3[:, a])) for a in range(3)]
+    G = np.stack([g for g, _ in grams])  # (3, r, r): one per axis
+    b = np.stack([v for _, v in grams])
+    beta0 = scipy.linalg.cho_solve(scipy.linalg.cho_factor(G.sum(axis=0)), b.sum(axis=0))
+    res = y3 - P3 @ beta0
     dof = np.maximum(used.reshape(-1, 3).sum(axis=0) - r / 3.0, 1.0)
     sigma = np.sqrt(np.sum(res**2, axis=0) / dof)
     sigma = np.where(sigma > 0, sigma, np.finfo(float).tiny)
+    w2 = 1.0 / sigma**2
     w = np.tile(1.0 / sigma, res.shape[0]) * u
-    Gw, bw = _gram(Phi * w[:, None], y * w)
+    Gw = np.einsum("a,aij->ij", w2, G)
     c = scipy.linalg.cho_factor(Gw)
-    beta = scipy.linalg.cho_solve(c, bw)
+    beta = scipy.linalg.cho_solve(c, np.einsum("a,ai->i", w2, b))
     std = np.sqrt(np.diag(scipy.linalg.cho_solve(c, np.eye(r))))
     dn = np.sqrt(np.diag(Gw))
     ev = np.linalg.eigvalsh(Gw / np.outer(dn, dn))
@@ -741,7 +749,7 @@ def _to_parameters(reduced: tuple[Array, Array, Array], consistent: Array, nomin
     theta0 = np.clip(theta0, lo, hi)
     theta0[lo == hi] = lo[lo == hi]
     sol = scipy.optimize.least_squares(
-        residual, theta0, jac=jacobian, bounds=(lo, hi), x_scale="jac", max_nfev=500, tr_solver="lsmr"
+        residual, theta0, jac=jacobian, bounds=(lo, hi), x_scale="jac", max_nfev=NLS_EVALUATIONS, tr_solver="lsmr"
     )
     theta = sol.x
     pi = _pi_of(theta)[0]
