@@ -114,7 +114,8 @@ class Processed:
     Attributes:
         t: (N,) times kept (s).
         eta: (N, 3) filtered poses; eta_dot, eta_ddot their derivatives.
-        tau: (N, 3) filtered motor-side forces (N).
+        tau: (N, 3) motor-side forces (N), as measured (filtered with ``filter_forces``).
+        forces_filtered: Whether tau went through the low-pass.
         sample_rate: fs (Hz).
         cutoff: Low-pass cut-off (Hz).
         kept: (N,) indices of the kept samples in the input.
@@ -128,6 +129,7 @@ class Processed:
     sample_rate: float
     cutoff: float
     kept: NDArray[np.intp]
+    forces_filtered: bool = False
 
 
 def _as_columns(x: ArrayLike, name: str, n: int | None) -> Array:
@@ -220,7 +222,7 @@ def preprocess(
             name="t",
         )
     s = kept
-    return Processed(tt[s], eta_f[s], ed[s], edd[s], tau_f[s], fs, fc, kept)
+    return Processed(tt[s], eta_f[s], ed[s], edd[s], tau_f[s], fs, fc, kept, filter_forces)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -314,7 +316,8 @@ class Identification:
             "# Dynamic parameter identification",
             "",
             f"- samples used: {d.t.size} ({d.t[0]:.4g} s to {d.t[-1]:.4g} s), sample rate {d.sample_rate:.6g} Hz",
-            f"- filter: Butterworth order {FILTER_ORDER}, zero phase (filtfilt), cut-off {d.cutoff:.4g} Hz",
+            f"- filter: Butterworth order {FILTER_ORDER}, zero phase (filtfilt), cut-off {d.cutoff:.4g} Hz, on eta"
+            f"{' and the forces' if d.forces_filtered else ' (forces as measured)'}",
             f"- base parameters: {self.base.count}; condition number of the weighted base regressor "
             f"(unit-norm columns) {self.condition:.4g}",
             f"- efficiency: known from the parameter set ({', '.join(f'{e:g}' for e in self.drives.efficiency)}"
