@@ -278,6 +278,11 @@ def test_consistent_estimate_is_physical_and_usable(params, experiment):
     assert np.allclose(motor_side_forces(ident.params, h), ident.predict(h.eta, h.eta_dot, h.eta_ddot, "parameters"))
     dme = robot.manipulability(h.eta[30])
     assert 0 < float(dme.omega_t) <= 1 and 0 < float(dme.omega_r) <= 1
+    # and forward dynamics: the identified set's own static forces hold its platform still
+    eta0 = np.array([0.15, 0.05, 0.1])
+    hold = robot.inverse_dynamics(eta0, np.zeros(3), np.zeros(3))
+    sim = robot.simulate(eta0, duration=0.1, tau=hold)
+    assert np.abs(sim.eta[-1] - eta0).max() < 1e-6
     for _, b in ident.params.bodies.items():
         if b.mass > 0:
             m = sorted(b.moments)
