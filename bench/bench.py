@@ -10,7 +10,9 @@ Targets (issue 4 and 6):
 - one 161 x 161 manipulability map at most 1 s;
 - ``Robot.motor_loads`` over 10,000 samples at most 2x the batched screw inverse dynamics (issue 11);
 - (issue 16) one call on one sample through ``Robot.inverse_dynamics``, as a controller calls
-  it once per tick: screw solver at most 20 us, Pinocchio at most 100 us.
+  it once per tick: screw solver at most 20 us, Pinocchio at most 100 us;
+- (issue 14, ``bench/identify.py``) the regressor over 10,000 samples in at most 0.5 s and
+  ``Robot.identify`` on 10 s of 1 kHz data in at most 10 s.
 
 The CSV reader's speed and memory are measured by ``bench/csv_read.py``.
 """
@@ -23,6 +25,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -133,6 +136,12 @@ def main() -> int:
     ok = ok and t_loads <= 2.0 * t_screw_batch
     ok = ok and t_robot_screw <= 20e-6 and t_robot_pin <= 100e-6
     print("all targets met" if ok else "SOME TARGETS MISSED")
+
+    # identification (issue 14): regressor and identify, in the same run (bench/identify.py)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import identify as identify_bench
+
+    identify_bench.run(args.repeats)
     return 0
 
 

@@ -327,3 +327,13 @@ MJCF_HOME_HOLD = 1e-5
 #: which MuJoCo collides, meets the rod where Coal's triangle mesh does; on other pairs the hull of
 #: the tube differs from Coal's mesh distance by up to ~4e-5 m.
 MJCF_CLEARANCE_MATCH = 1e-6
+
+# --- dynamic parameter identification (test_identification.py) ---------------------------------
+#: Screw and Pinocchio regressors, per column, relative to the column's largest entry.
+IDENT_REGRESSOR_AGREEMENT = 1e-9
+#: Y pi against inverse_dynamics(..., drives=True), absolute (N).
+IDENT_REGRESSOR_FORCES = 1e-9
+#: Parameters -> pi -> Parameters round trip, absolute (kg, m, kg m^2).
+IDENT_ROUND_TRIP = 1e-12
+#: Prediction error on motions other than the excitation, relative to each axis's peak force.
+IDENT_PREDICTION = 0.01

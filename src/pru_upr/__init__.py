@@ -12,6 +12,7 @@ from pru_upr.drives import Drive
 from pru_upr.errors import (
     ConvergenceError,
     DescriptionError,
+    IdentificationError,
     InputError,
     MissingDependencyError,
     ParameterError,
@@ -66,6 +67,7 @@ __all__ = [
     "Drive",
     "DriveSizing",
     "Geometry",
+    "IdentificationError",
     "InputError",
     "InverseDynamics",
     "LimitCheck",
