@@ -291,3 +291,17 @@ REACTION_AGREEMENT = 1e-9
 REACTION_RESIDUAL = 1e-10
 #: Screw-built weld constraint Jacobian against Pinocchio's, entries (m, dimensionless).
 CONSTRAINT_JACOBIAN_MATCH = 1e-12
+
+# --- time-optimal planning (test_planning.py) ---------------------------------------------------
+#: Largest accepted overshoot of any limit on the dense check (the issue's 0.5 %).
+PLAN_OVERSHOOT = 0.005
+#: A time-optimal plan has some limit at least this close to its bound (use).
+PLAN_BINDING = 0.99
+#: a s_ddot + b s_dot^2 + c against the inverse dynamics of the same state, relative to |tau|.
+PLAN_ABC_EXACT = 1e-9
+#: Motor torque from the constraint rows against drives.motor_torque where the rows are exact (N m / peak).
+PLAN_ROWS_EXACT = 1e-9
+#: Feed-forward simulation of the planned forces over 40 ms: tool point against the plan (m).
+PLAN_SIMULATED_TOOL = 2e-5
+#: resample() at the plan's own samples against them (m, rad and rates).
+PLAN_RESAMPLE = 1e-9

@@ -22,6 +22,7 @@ from pru_upr.errors import (
 )
 from pru_upr.kinematics import TREE_JOINT_NAMES, PoseReport
 from pru_upr.parameters import Bodies, BodyInertia, Geometry, Limits, Parameters
+from pru_upr.planning import TimeOptimal
 from pru_upr.robot import Robot
 from pru_upr.trajectory import Trajectory, paper_helix, quintic, tool_path
 
@@ -64,6 +65,7 @@ __all__ = [
     "PruUprError",
     "Robot",
     "SingularityError",
+    "TimeOptimal",
     "Trajectory",
     "TrajectoryError",
     "ViewerError",

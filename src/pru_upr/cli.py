@@ -295,6 +295,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_dme_subcommand(sub, parents=[common])
 
+    from pru_upr.planning import add_plan_subcommand
+
+    add_plan_subcommand(sub, parents=[common])
+
     s = sub.add_parser("ik", parents=[common], help="inverse kinematics of one pose")
     s.add_argument("eta", help="'z alpha beta' in m and rad")
     s.set_defaults(func=cmd_ik)

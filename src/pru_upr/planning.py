@@ -40,11 +40,13 @@ the limits of the neighbouring grid points are tightened and the problem solved 
 
 from __future__ import annotations
 
+import argparse
 import logging
 import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -57,6 +59,7 @@ from pru_upr.errors import ConvergenceError, InputError, SingularityError, Works
 from pru_upr.trajectory import Trajectory
 
 if TYPE_CHECKING:
+    from matplotlib.figure import Figure
     from scipy.interpolate import CubicSpline
 
     from pru_upr.robot import Robot
@@ -238,8 +241,16 @@ def fit_path(robot: Robot, waypoints: ArrayLike, kind: str = "tool", check_sampl
             shape=W.shape,
         )
     geometry, limits = robot.geometry, robot.params.limits
-    eta_w = kin.tool_to_eta(geometry, W) if kind == "tool" else W
-    err = kin.first_violation(geometry, eta_w, limits)
+    err: WorkspaceError | None = None
+    if kind == "tool":
+        try:
+            eta_w = kin.tool_to_eta(geometry, W)
+        except WorkspaceError as exc:
+            err, eta_w = exc, W
+    else:
+        eta_w = W
+    if err is None:
+        err = kin.first_violation(geometry, eta_w, limits)
     if err is not None:
         i = int(err.index or 0)
         raise WorkspaceError(
@@ -255,7 +266,9 @@ def fit_path(robot: Robot, waypoints: ArrayLike, kind: str = "tool", check_sampl
     knots.setflags(write=False)
     path = SplinePath(kind, W, knots, float(geometry.H), CubicSpline(knots, W, bc_type="not-a-knot"))
     n = check_samples if check_samples is not None else max(2001, 20 * (W.shape[0] - 1) + 1)
-    _check_path(robot, path, path.evaluate(np.linspace(0.0, path.length, n)))
+    with np.errstate(invalid="ignore"):  # eta is NaN where the tool leaves |x'| < H: checked first
+        sample = path.evaluate(np.linspace(0.0, path.length, n))
+    _check_path(robot, path, sample)
     return path
 
 
@@ -677,6 +690,30 @@ class TimeOptimal(Trajectory):
         total = float(np.sum(dt))
         return {k: float(np.sum(dt[v >= threshold]) / total) for k, v in self.use.items()}
 
+    def resample(self, t: ArrayLike) -> Trajectory:
+        """The planned motion at any times t (s) in [0, duration], exactly as planned.
+
+        Between samples s_ddot is constant, so s(t) is quadratic there: no interpolation error
+        (e.g. to feed a controller at its own rate).
+
+        Raises:
+            InputError: t is not 1-D, not finite, not increasing, or outside [0, duration].
+        """
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        if tt.ndim != 1 or not np.isfinite(tt).all():
+            raise InputError("t must be a 1-D array of finite times (s)", name="t", shape=tt.shape)
+        if tt.size and (tt.min() < self.t[0] or tt.max() > self.t[-1]):
+            raise InputError(
+                f"t must lie in [0, {self.duration:.6g}] s, got [{tt.min():.6g}, {tt.max():.6g}]", name="t"
+            )
+        assert self.path is not None
+        k = np.clip(np.searchsorted(self.t, tt, side="right") - 1, 0, self.t.size - 2)
+        tau = tt - self.t[k]
+        sdd = self.s_ddot[k]
+        s = np.minimum(self.s[k] + self.s_dot[k] * tau + 0.5 * sdd * tau**2, self.path.length)
+        sd = np.maximum(self.s_dot[k] + sdd * tau, 0.0)
+        return self.path.timed(s, sd, sdd, tt)
+
     def trajectory(self) -> Trajectory:
         """The plain :class:`Trajectory` (t, eta, eta_dot, eta_ddot)."""
         return Trajectory(self.t, self.eta, self.eta_dot, self.eta_ddot)
@@ -970,3 +1007,130 @@ def paper_waypoints(robot: Robot, samples: int = 121) -> Array:
     from pru_upr.trajectory import paper_helix
 
     return robot.tool_point(paper_helix(samples=samples, H=robot.geometry.H).eta)
+
+
+# ---------------------------------------------------------------------------------------------
+# Files, figure and command line
+# ---------------------------------------------------------------------------------------------
+def read_waypoints(path: str | Path) -> Array:
+    """Waypoints (M, 3) from a CSV file: three numbers a line, an optional header line first.
+
+    Raises:
+        InputError: Missing or unreadable file, a row that is not three finite numbers.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read waypoint file {p}: {exc}", name="waypoints") from exc
+    rows: list[list[float]] = []
+    for k, line in enumerate(text.splitlines(), start=1):
+        fields = [f.strip() for f in line.replace(";", ",").split(",")] if line.strip() else []
+        if not fields or line.lstrip().startswith("#"):
+            continue
+        try:
+            values = [float(f) for f in fields]
+        except ValueError as exc:
+            if not rows and k == 1:
+                continue  # a header line
+            raise InputError(f"{p}: line {k}: not a number ({exc})", name="waypoints") from exc
+        if len(values) != 3:
+            raise InputError(f"{p}: line {k}: {len(values)} fields, a waypoint has 3", name="waypoints")
+        if not all(math.isfinite(v) for v in values):
+            raise InputError(f"{p}: line {k}: {line.strip()!r} is not finite", name="waypoints")
+        rows.append(values)
+    if not rows:
+        raise InputError(f"{p}: no waypoints (three numbers a line)", name="waypoints")
+    return np.array(rows)
+
+
+def plot_plan(result: TimeOptimal, title: str | None = None) -> Figure:
+    """Two panels: s_dot over s under the limit curves, and the motor torques against their peaks.
+
+    Returns a bare :class:`matplotlib.figure.Figure` (no pyplot state); save it with ``savefig``.
+    """
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.0, 7.0), layout="constrained")
+    ax1, ax2 = fig.subplots(2, 1)
+    styles = {"torque": "C3", "speed": "C1", "tool_speed": "C2", "tool_acceleration": "C4"}
+    for name, curve in result.limit_curves.items():
+        ax1.plot(result.grid, curve, color=styles.get(name, "k"), lw=1.0, ls="--", label=f"{name} limit")
+    ax1.plot(result.s, result.s_dot, color="k", lw=1.6, label="planned s_dot")
+    peak_sd = float(np.max(result.s_dot))
+    highest = max([float(np.max(c)) for c in result.limit_curves.values()] + [peak_sd])
+    ax1.set_ylim(0.0, max(1.3 * peak_sd, min(1.1 * highest, 4.0 * peak_sd)))
+    ax1.set_xlabel("s (path length of the waypoints)")
+    ax1.set_ylabel("s_dot (per s)")
+    ax1.legend(loc="upper right", fontsize=8)
+    ax1.set_title(title or f"time-optimal plan: {result.duration:.4f} s")
+    assert result.limits is not None
+    for i in range(3):
+        ax2.plot(result.t, result.motor_torque[:, i], color=f"C{i}", lw=1.2, label=f"motor {i + 1}")
+        peak = float(result.limits.peak_torque[i])
+        ax2.axhline(peak, color=f"C{i}", lw=0.8, ls=":")
+        ax2.axhline(-peak, color=f"C{i}", lw=0.8, ls=":")
+    ax2.set_xlabel("t (s)")
+    ax2.set_ylabel("motor torque (N m); dotted: peaks")
+    ax2.legend(loc="upper right", fontsize=8)
+    return fig
+
+
+def summary(result: TimeOptimal) -> str:
+    """Duration, the largest use of each limit and the share of time each limit binds."""
+    share = result.binding_share()
+    lines = [
+        f"duration {result.duration:.6f} s over {result.grid.size} grid points "
+        f"({result.rounds} solve{'s' if result.rounds > 1 else ''}, toppra {result.solver}, {result.elapsed:.2f} s)",
+        f"{'limit':<18} {'max use':>8} {'time at >= 98 %':>16}",
+    ]
+    for name, u in result.max_use.items():
+        lines.append(f"{name:<18} {u:8.4f} {100 * share[name]:15.1f}%")
+    binding = [k for k, v in share.items() if v > 0]
+    lines.append("binding: " + (", ".join(sorted(binding, key=lambda k: -share[k])) if binding else "none"))
+    return "\n".join(lines)
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    """``pru-upr plan``: plan, write plan.csv and plan.png, print the duration and binding limits."""
+    from pru_upr.parameters import Parameters
+    from pru_upr.robot import Robot
+    from pru_upr.trajectory import paper_helix
+
+    robot = Robot(Parameters.from_toml(args.params) if args.params else Parameters.paper())
+    if args.path == "paper":
+        waypoints, kind = paper_waypoints(robot), "tool"
+    else:
+        waypoints, kind = read_waypoints(args.path), args.kind
+    result = time_optimal(
+        robot, waypoints, kind, tool_speed=args.feed, tool_acceleration=args.acceleration, grid=args.grid
+    )
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    print(summary(result))
+    if args.path == "paper":
+        helix = paper_helix(samples=601, H=robot.geometry.H)
+        uni = uniform_time_scaling(robot, helix, tool_speed=args.feed, tool_acceleration=args.acceleration)
+        print(
+            f"eq. 48 helix: paper 0.6 s; best uniform time scaling {uni.duration:.4f} s (x{uni.factor:.3f}, "
+            f"bound by {uni.binding}); time-optimal {result.duration:.4f} s ({0.6 / result.duration:.2f}x the paper)"
+        )
+    csv_path = out / "plan.csv"
+    result.to_csv(csv_path)
+    png = out / "plan.png"
+    plot_plan(result).savefig(png, dpi=120)
+    print(f"wrote {csv_path}")
+    print(f"wrote {png}")
+    return 0
+
+
+def add_plan_subcommand(sub: Any, parents: list[argparse.ArgumentParser]) -> None:
+    """Register ``pru-upr plan`` on the CLI's subparsers."""
+    s = sub.add_parser("plan", parents=parents, help="time-optimal motion along a tool path (toppra)")
+    s.add_argument("--path", default="paper", help="'paper' (the eq. 48 helix) or a CSV of waypoints (x, y, z)")
+    s.add_argument("--kind", choices=KINDS, default="tool", help="waypoints are tool points (default) or eta")
+    s.add_argument("--feed", type=float, metavar="M_PER_S", help="tool-point speed limit (m/s)")
+    s.add_argument("--acceleration", type=float, metavar="M_PER_S2", help="tool-point acceleration limit (m/s^2)")
+    s.add_argument("--grid", type=int, default=DEFAULT_GRID, help=f"grid points (default {DEFAULT_GRID})")
+    s.add_argument("--out", default="out/plan", help="output folder (default out/plan)")
+    s.set_defaults(func=cmd_plan)

@@ -23,6 +23,7 @@ if TYPE_CHECKING:
     from pru_upr.collision import Clearance, SelfCollision
     from pru_upr.manipulability import DmeMap, Manipulability
     from pru_upr.model import ClosedLoopModel, Mobility, Reactions, Simulation
+    from pru_upr.planning import TimeOptimal
     from pru_upr.screw.reactions import ScrewReactions
     from pru_upr.trajectory import Trajectory
 
@@ -269,6 +270,25 @@ class Robot:
         from pru_upr.manipulability import dme_map
 
         return dme_map(self.params, z, alpha, beta, solver)
+
+    # Planning ---------------------------------------------------------------------------------
+    def time_optimal(self, waypoints: ArrayLike, kind: str = "tool", **kwargs: Any) -> TimeOptimal:
+        """The fastest rest-to-rest motion along a C2 path through waypoints, within the drives' limits.
+
+        Returns a :class:`~pru_upr.planning.TimeOptimal`, which is a :class:`Trajectory` (write it
+        with ``to_csv``, give it to every command) that also holds the timing s(t), the motor
+        torques and speeds, and the use of every limit at every sample (``use``, ``max_use``,
+        ``binding()``). Keyword arguments (``tool_speed``, ``tool_acceleration``, ``peak_torque``,
+        ``max_speed``, ``grid``, ``solver``, ...) and errors: :func:`pru_upr.planning.time_optimal`.
+
+        Args:
+            waypoints: (M, 3), M >= 2: tool points o' (m, fixed frame) or eta (m, rad).
+            kind: ``"tool"`` or ``"eta"``: what the waypoints are.
+            **kwargs: Limits and solver options of :func:`pru_upr.planning.time_optimal`.
+        """
+        from pru_upr.planning import time_optimal
+
+        return time_optimal(self, waypoints, kind, **kwargs)
 
 
 def _check_solver(solver: str) -> None:
