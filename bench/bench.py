@@ -7,7 +7,8 @@ Targets (issue 4 and 6):
 - batched screw solver per sample at most 1.0x one ``pin.rnea`` call on the 12-dof tree;
 - Pinocchio closed-loop inverse dynamics per sample at most 15x one ``pin.rnea`` call;
 - screw solver latency for one sample (N = 1) at most 200 us;
-- one 161 x 161 manipulability map at most 1 s.
+- one 161 x 161 manipulability map at most 1 s;
+- the time-optimal plan of the helix on 1,000 grid points, check included, at most 1 s (bench/plan.py).
 """
 
 from __future__ import annotations
@@ -99,7 +100,10 @@ def main() -> int:
     print(f"{'manipulability map 161 x 161 (screw M_eta)':<52} {t_map * 1e3:9.1f} ms {t_map / 1.0:9.2f}x "
           f"{'<= 1x':>10}")
     print(f"{'compiled screw backend, first call in a new process':<52} {t_first:9.2f} s")
-    ok = t_screw_batch <= t_rnea and t_pin <= 15 * t_rnea and t_screw_one <= 200e-6 and t_map <= 1.0
+    import plan  # bench/plan.py, beside this file
+
+    plan_ok = plan.report(max(2, args.repeats // 2))
+    ok = t_screw_batch <= t_rnea and t_pin <= 15 * t_rnea and t_screw_one <= 200e-6 and t_map <= 1.0 and plan_ok
     print("all targets met" if ok else "SOME TARGETS MISSED")
     return 0
 
