@@ -69,7 +69,7 @@ def test_plan_follows_the_helix_geometry(robot, helix_plan):
     """The fitted path through 121 helix points is the helix: tool points on x^2 + y^2 = r^2."""
     tool = robot.tool_point(helix_plan.eta)
     radius = np.hypot(tool[:, 0], tool[:, 1])
-    assert np.abs(radius - 0.015).max() < 1e-7
+    assert np.abs(radius - 0.015).max() < 1e-9
     assert np.abs(tool - helix_plan.tool).max() < 1e-12
 
 
@@ -169,8 +169,16 @@ def test_tool_speed_and_acceleration_limits(robot):
 
 
 def test_a_coarse_grid_is_tightened_until_the_check_passes(robot):
-    r = robot.time_optimal(P.paper_waypoints(robot), grid=12)
-    assert max(r.max_use.values()) <= 1.0 + PLAN_OVERSHOOT
+    """On 12 grid points one solve crosses a limit by about 0.3 % between grid points: within the
+    default 0.5 %, but a 0.01 % tolerance forces the tightening rounds."""
+    wp = P.paper_waypoints(robot)
+    once = robot.time_optimal(wp, grid=12)
+    assert once.rounds == 1 and 1.0 + 1e-4 < max(once.max_use.values()) <= 1.0 + PLAN_OVERSHOOT
+    tight = robot.time_optimal(wp, grid=12, tolerance=1e-4)
+    assert tight.rounds > 1 and max(tight.max_use.values()) <= 1.0 + 1e-4
+    assert tight.duration > once.duration
+    with pytest.raises(ConvergenceError, match="still crosses"):
+        robot.time_optimal(wp, grid=12, tolerance=1e-4, max_rounds=1)
 
 
 def test_eta_waypoints(robot):

@@ -302,6 +302,6 @@ PLAN_ABC_EXACT = 1e-9
 #: Motor torque from the constraint rows against drives.motor_torque where the rows are exact (N m / peak).
 PLAN_ROWS_EXACT = 1e-9
 #: Feed-forward simulation of the planned forces over 40 ms: tool point against the plan (m).
-PLAN_SIMULATED_TOOL = 2e-5
+PLAN_SIMULATED_TOOL = 5e-6
 #: resample() at the plan's own samples against them (m, rad and rates).
 PLAN_RESAMPLE = 1e-9
