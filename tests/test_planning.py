@@ -141,7 +141,7 @@ def test_rows_bound_the_motor_torque(robot, rng):
         u, x = rng.uniform(-40, 40), rng.uniform(0.0, 0.3)
         tau = abc[0] * u + abc[1] * x + abc[2]
         T = motor_torque(d, tau, q1 * np.sqrt(x), q1 * u + q2 * x)
-        vals = rows.alpha * u + rows.beta * x + rows.gamma  # (30, 12): 4 rows per drive
+        vals = rows.alpha * u + rows.beta * x + rows.gamma  # (30, 18): 6 rows per drive
         for i in range(3):
             mine = vals[:, rows.group == i].max(axis=1)
             true = np.abs(T[:, i]) / lim.peak_torque[i]
@@ -151,10 +151,29 @@ def test_rows_bound_the_motor_torque(robot, rng):
             F = tau[:, i] + d.coulomb[i] * sigma
             A = d.inertia[i] * d.ratio[i] * (q1[:, i] * u + q2[:, i] * x)
             exact = (F * sigma <= 0) | (A * sigma >= 0)
-            exact[[0, -1]] = False  # treated as the path's ends (at rest): both motoring rows kept
+            exact[[0, -1]] = False  # treated as the path's ends, where the at-rest rows also hold
             checked += int(exact.sum())
             assert np.abs(mine[exact] - true[exact]).max(initial=0.0) <= PLAN_ROWS_EXACT
     assert checked > 20 * 3 * 28 // 2  # most draws are on the exact side
+
+
+def test_drives_with_friction_and_lower_back_efficiency(robot):
+    """Coulomb friction, viscous friction (through its tangent bound) and e_b != e: still within 0.5 %."""
+    import dataclasses
+
+    drives = tuple(
+        pru_upr.Drive(**{**d.to_dict(), "coulomb": 20.0, "viscous": 400.0, "back_efficiency": 0.8}, name=d.name)
+        for d in robot.params.drives
+    )
+    rob = pru_upr.Robot(dataclasses.replace(robot.params, drives=drives))
+    r = rob.time_optimal(P.paper_waypoints(rob), grid=GRID)
+    worst = r.max_use
+    assert max(worst.values()) <= 1.0 + PLAN_OVERSHOOT and max(worst.values()) >= PLAN_BINDING, worst
+    plain = robot.time_optimal(P.paper_waypoints(robot), grid=GRID)
+    assert r.duration > plain.duration  # friction costs time
+    expected = motor_torque(rob.drive_arrays, rob.inverse_dynamics(r.eta, r.eta_dot, r.eta_ddot, solver="screw"),
+                            *rob.actuator_motion(r.eta, r.eta_dot, r.eta_ddot)[1:])
+    assert np.abs(expected - r.motor_torque).max() < 1e-12
 
 
 def test_tool_speed_and_acceleration_limits(robot):

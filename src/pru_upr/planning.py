@@ -21,8 +21,9 @@ toppra wants (``docs/planning.md``):
   upper bound is exactly the two linear rows of both branches, and its lower bound is kept
   (conservatively) with the back-driven row alone, which is exact whenever F < 0, i.e. whenever
   the lower bound can bind through the force. For q' < 0 the same holds mirrored; at q' = 0
-  both rows of the motoring branch are kept, and so at the two ends of the path, where the
-  motor is at rest and ``motor_torque`` takes the motoring branch whatever the force's sign.
+  both rows of the motoring branch are kept. At the two ends of the path the motor is at rest and
+  ``motor_torque`` takes the motoring branch whatever the force's sign, without coulomb force:
+  two more rows per drive hold that there.
 - Coulomb friction is a constant ``coulomb sign(q')`` in c.
 - Viscous friction ``viscous q' s_dot`` is not of toppra's form: where it adds to a row it is
   over-estimated by the tangent ``s_dot <= (s_dot^2 + x0) / (2 sqrt(x0))`` at the previous
@@ -476,27 +477,35 @@ def _rows(
     _, q1, q2 = robot.actuator_motion(p.eta, p.eta_s, p.eta_ss)  # q' and q'' along s
     n = p.s.size
     sigma = np.sign(q1)
-    # At rest (the path's two ends) motor_torque takes the motoring branch whatever the force's
-    # sign (q_dot = 0), so both motoring rows are kept there.
-    branch_sigma = sigma.copy()
-    branch_sigma[[0, -1]] = 0.0
+    # At rest (the path's two ends, q_dot = 0) motor_torque takes the motoring branch whatever the
+    # force's sign and no coulomb force: two more rows per drive, active there only. The other
+    # rows hold the limits s -> 0+ and s -> L- of the segments that end there.
+    at_rest = np.zeros((n, 1), dtype=bool)
+    at_rest[[0, -1]] = True
     Jr = d.inertia * d.ratio  # motor torque per unit q_ddot
     arm_u, arm_x = Jr * q1, Jr * q2
     sqrt_x0 = np.sqrt(np.maximum(x0, 1e-12))[:, None]
     alphas, betas, gammas, groups = [], [], [], []
-    for branch, gain in (("back", d.back_efficiency / d.ratio), ("motor", 1.0 / (d.efficiency * d.ratio))):
+    branches = (
+        ("back", d.back_efficiency / d.ratio),
+        ("motor", 1.0 / (d.efficiency * d.ratio)),
+        ("rest", 1.0 / (d.efficiency * d.ratio)),
+    )
+    for branch, gain in branches:
         for side in (1.0, -1.0):
             al = side * (gain * a + arm_u)
             be = side * (gain * b + arm_x)
-            ga = side * gain * (c + d.coulomb * sigma)
+            ga = side * gain * (c + (d.coulomb * sigma if branch != "rest" else 0.0))
             k = side * gain * d.viscous * q1  # row coefficient of s_dot
             hurt = k > 0
             be = be + np.where(hurt, k / (2 * sqrt_x0), 0.0)
             ga = ga + np.where(hurt, k * sqrt_x0 / 2, 0.0)
             if branch == "motor":
                 # the motoring row binds on the side of q' only (module docstring)
-                keep = (branch_sigma == 0) | (branch_sigma == side)
+                keep = (sigma == 0) | (sigma == side)
                 al, be, ga = (np.where(keep, v, 0.0) for v in (al, be, ga))
+            elif branch == "rest":
+                al, be, ga = (np.where(at_rest, v, 0.0) for v in (al, be, ga))
             scale = limits.peak_torque * shrink[:, :3]
             alphas.append(al / scale)
             betas.append(be / scale)
