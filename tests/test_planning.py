@@ -320,3 +320,13 @@ def test_cli_plan_writes_a_loadable_trajectory(tmp_path, robot):
     bad = tmp_path / "bad.csv"
     bad.write_text("0,0,0.15\n0,0.01\n")
     assert main(["plan", "--path", str(bad), "--out", str(out)]) == 2
+
+
+def test_cli_plan_paper_compares_with_the_paper_and_uniform_scaling(tmp_path, capsys):
+    from pru_upr.cli import main
+
+    assert main(["plan", "--path", "paper", "--grid", "150", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "eq. 48 helix: paper 0.6 s; best uniform time scaling 0.2204 s" in out
+    assert "binding: speed[2]" in out and "torque[2]" in out
+    assert pru_upr.Trajectory.from_csv(tmp_path / "plan.csv").duration < 0.2204

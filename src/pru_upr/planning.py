@@ -877,7 +877,7 @@ def time_optimal(
             else:
                 limit_curves[gname] = feasible_speed(path, sub, s_grid, solver)
     s_grid.setflags(write=False)
-    for a in (sd, sdd, dense, T, w):
+    for a in (sd, sdd, dense, T, w, pd.tool, *limit_curves.values()):
         a.setflags(write=False)
     for v in use.values():
         v.setflags(write=False)
