@@ -272,23 +272,55 @@ class Robot:
         return dme_map(self.params, z, alpha, beta, solver)
 
     # Planning ---------------------------------------------------------------------------------
-    def time_optimal(self, waypoints: ArrayLike, kind: str = "tool", **kwargs: Any) -> TimeOptimal:
+    def time_optimal(
+        self,
+        waypoints: ArrayLike,
+        kind: str = "tool",
+        *,
+        tool_speed: float | None = None,
+        tool_acceleration: float | None = None,
+        peak_torque: ArrayLike | None = None,
+        max_speed: ArrayLike | None = None,
+        grid: int = 1000,
+        solver: str = "seidel",
+        tolerance: float = 0.005,
+        **options: Any,
+    ) -> TimeOptimal:
         """The fastest rest-to-rest motion along a C2 path through waypoints, within the drives' limits.
 
         Returns a :class:`~pru_upr.planning.TimeOptimal`, which is a :class:`Trajectory` (write it
         with ``to_csv``, give it to every command) that also holds the timing s(t), the motor
         torques and speeds, and the use of every limit at every sample (``use``, ``max_use``,
-        ``binding()``). Keyword arguments (``tool_speed``, ``tool_acceleration``, ``peak_torque``,
-        ``max_speed``, ``grid``, ``solver``, ...) and errors: :func:`pru_upr.planning.time_optimal`.
+        ``binding()``). Method, further ``options`` and errors: :func:`pru_upr.planning.time_optimal`
+        and ``docs/planning.md``.
 
         Args:
             waypoints: (M, 3), M >= 2: tool points o' (m, fixed frame) or eta (m, rad).
             kind: ``"tool"`` or ``"eta"``: what the waypoints are.
-            **kwargs: Limits and solver options of :func:`pru_upr.planning.time_optimal`.
+            tool_speed: Bound on the tool point's speed (m/s), e.g. a machining feed; None for none.
+            tool_acceleration: Bound on its acceleration (m/s^2); None for none.
+            peak_torque: Motor torque bound (N m), scalar or (3,); the drives' peak torque by default.
+            max_speed: Motor speed bound (rad/s), scalar or (3,); the drives' maximum speed by default.
+            grid: Planning grid points; the check runs on a grid ten times denser.
+            solver: toppra's solver wrapper (``"seidel"``, ``"cvxpy"``, ...).
+            tolerance: Largest overshoot of any limit accepted on the dense check (0.005 = 0.5 %).
+            **options: ``max_rounds``, ``check_solver``, ``backend``, ``curves``.
         """
         from pru_upr.planning import time_optimal
 
-        return time_optimal(self, waypoints, kind, **kwargs)
+        return time_optimal(
+            self,
+            waypoints,
+            kind,
+            tool_speed=tool_speed,
+            tool_acceleration=tool_acceleration,
+            peak_torque=peak_torque,
+            max_speed=max_speed,
+            grid=grid,
+            solver=solver,
+            tolerance=tolerance,
+            **options,
+        )
 
 
 def _check_solver(solver: str) -> None:
