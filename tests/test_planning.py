@@ -287,6 +287,8 @@ def test_bad_limits(robot):
     for kwargs in (
         {"peak_torque": 0.0},
         {"peak_torque": [1.0, -1.0, 1.0]},
+        {"peak_torque": "high"},
+        {"max_speed": [1.0, 2.0]},
         {"max_speed": np.inf},
         {"tool_speed": 0.0},
         {"tool_acceleration": -2.0},

@@ -364,7 +364,12 @@ class PlanLimits:
             ("peak_torque", peak_torque, drives.peak_torque),
             ("max_speed", max_speed, drives.max_speed),
         ):
-            a = np.array(default if value is None else value, dtype=float)
+            try:
+                a = np.array(default if value is None else value, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise InputError(
+                    f"{name} must be a number or 3 numbers (one per drive), got {value!r}", name=name
+                ) from exc
             a = np.broadcast_to(a, (3,)).copy() if a.ndim == 0 else a
             if a.shape != (3,):
                 raise InputError(
@@ -706,7 +711,8 @@ class TimeOptimal(Trajectory):
         (e.g. to feed a controller at its own rate).
 
         Raises:
-            InputError: t is not 1-D, not finite, not increasing, or outside [0, duration].
+            InputError: t is not 1-D, not finite, or outside [0, duration].
+            TrajectoryError: t is not strictly increasing.
         """
         tt = np.atleast_1d(np.asarray(t, dtype=float))
         if tt.ndim != 1 or not np.isfinite(tt).all():
@@ -733,14 +739,15 @@ def _timing(grid: Array, x: Array, dense: Array, factor: int) -> tuple[Array, Ar
     delta = np.diff(grid)
     u = np.diff(x) / (2 * delta)
     sd_grid = np.sqrt(x)
-    t_grid = np.concatenate([[0.0], np.cumsum(2 * delta / (sd_grid[1:] + sd_grid[:-1]))])
+    with np.errstate(divide="ignore"):
+        t_grid = np.concatenate([[0.0], np.cumsum(2 * delta / (sd_grid[1:] + sd_grid[:-1]))])
     k = np.minimum(np.arange(dense.size) // factor, grid.size - 2)
     ds = dense - grid[k]
     xd = np.maximum(x[k] + 2 * ds * u[k], 0.0)
     sd = np.sqrt(xd)
     den = sd_grid[k] + sd
     with np.errstate(invalid="ignore", divide="ignore"):
-        step = np.where(ds > 0, 2 * ds / np.where(den > 0, den, 1.0), 0.0)
+        step = np.where(ds > 0, 2 * ds / den, 0.0)
     return sd, u[k], t_grid[k] + step, t_grid
 
 
@@ -829,6 +836,12 @@ def time_optimal(
                 iterations=rnd,
             )
         sd, sdd, t, _ = _timing(s_grid, x, dense, CHECK_FACTOR)
+        if not np.isfinite(t[-1]):
+            raise ConvergenceError(
+                f"toppra ({solver}) stops the path between grid points (s_dot = 0 at two neighbouring points); "
+                "the limits leave no speed there",
+                iterations=rnd,
+            )
         eta_dot = pd.eta_s * sd[:, None]
         eta_ddot = pd.eta_s * sdd[:, None] + pd.eta_ss * (sd**2)[:, None]
         traj = Trajectory(t, pd.eta, eta_dot, eta_ddot)
