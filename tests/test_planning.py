@@ -174,6 +174,12 @@ def test_drives_with_friction_and_lower_back_efficiency(robot):
     expected = motor_torque(rob.drive_arrays, rob.inverse_dynamics(r.eta, r.eta_dot, r.eta_ddot, solver="screw"),
                             *rob.actuator_motion(r.eta, r.eta_dot, r.eta_ddot)[1:])
     assert np.abs(expected - r.motor_torque).max() < 1e-12
+    # the same torques from the force the motor side supplies, inverse_dynamics(..., drives=True)
+    d = rob.drive_arrays
+    _, qd, qdd = rob.actuator_motion(r.eta, r.eta_dot, r.eta_ddot)
+    total = rob.inverse_dynamics(r.eta, r.eta_dot, r.eta_ddot, solver="screw", drives=True) - d.armature * qdd
+    gain = np.where(total * qd >= 0, 1 / (d.efficiency * d.ratio), d.back_efficiency / d.ratio)
+    assert np.abs(gain * total + d.armature / d.ratio * qdd - r.motor_torque).max() < 1e-9
 
 
 def test_tool_speed_and_acceleration_limits(robot):
