@@ -114,6 +114,17 @@ def study() -> None:
             ts = np.linspace(0, traj.duration, 20 * grid)
             use = np.max(np.abs(inv_dyn(traj(ts), traj(ts, 1), traj(ts, 2))) / d.peak_torque)
             print(f"  {label:<24} {grid:4d} points: {traj.duration:.4f} s, torque use {use:.3f} between samples")
+    tool_path = planning._toppra_path(planning.fit_path(robot, circle))
+    for grid in (101, 201, 401):
+        jtc = tc.JointTorqueConstraint(inv_dyn, tl, np.zeros(3), tc.DiscretizationType.Interpolation)
+        gp = np.linspace(0, tool_path.path_interval[1], grid)
+        inst = ta.TOPPRA([jtc], tool_path, gridpoints=gp, solver_wrapper="seidel")
+        K = inst.compute_controllable_sets(0, 0)
+        print(f"  {'same, spline in the tool point (m)':<36} {grid:4d} points: backward pass "
+              f"{'completes' if np.isfinite(K).all() else 'NaN'}, largest s_dot^2 {np.nanmax(K[:, 1]):.3g}")
+    eta_circle = robot.time_optimal(eta_w, kind="eta", grid=401)
+    print(f"  this planner, eta waypoints (rescaled parameter), 401 points: {eta_circle.duration:.4f} s, "
+          f"max use {max(eta_circle.max_use.values()):.7f}")
     ours = robot.time_optimal(circle, grid=401)
     print(f"  this planner, same circle, 401 points: {ours.duration:.4f} s, max use {max(ours.max_use.values()):.7f}")
 

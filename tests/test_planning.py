@@ -213,6 +213,16 @@ def test_eta_waypoints(robot):
     assert np.abs(robot.tool_point(r.eta) - r.tool).max() < 1e-12
 
 
+def test_eta_waypoints_of_a_tool_circle(robot):
+    """A path parameter in eta's chord length (mostly radians, s_dot^2 up to ~100) made toppra's seidel
+    return NaN in its backward pass; each solve now runs in a rescaled parameter."""
+    th = np.linspace(0, 2 * np.pi, 61)
+    circle = np.column_stack([0.015 * np.cos(th), 0.015 * np.sin(th), np.full(61, 0.17)])
+    r = robot.time_optimal(robot.tool_to_eta(circle), kind="eta", grid=201)
+    assert max(r.max_use.values()) <= 1.0 + PLAN_OVERSHOOT and max(r.max_use.values()) >= PLAN_BINDING
+    assert np.abs(np.hypot(r.tool[:, 0], r.tool[:, 1]) - 0.015).max() < 1e-5  # the eta spline is near the circle
+
+
 def test_resample_is_the_plan(helix_plan):
     r = helix_plan
     again = r.resample(r.t)

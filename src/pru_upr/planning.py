@@ -577,13 +577,14 @@ def _toppra_constraint(rows: _Rows, interpolate: bool) -> Any:
     return _Constraint()
 
 
-def _toppra_path(path: SplinePath) -> Any:
+def _toppra_path(path: SplinePath, scale: float = 1.0) -> Any:
+    """The path as toppra's geometric path, in the scaled parameter sigma = s / scale."""
     from toppra.interpolator import AbstractGeometricPath
 
     class _Path(AbstractGeometricPath):  # type: ignore[misc]
-        def __call__(self, s: Any, order: int = 0) -> Any:
-            smp = path.evaluate(s)
-            return (smp.eta, smp.eta_s, smp.eta_ss)[order]
+        def __call__(self, sigma: Any, order: int = 0) -> Any:
+            smp = path.evaluate(np.asarray(sigma) * scale)
+            return (smp.eta, smp.eta_s * scale, smp.eta_ss * scale**2)[order]
 
         @property
         def dof(self) -> int:
@@ -591,9 +592,28 @@ def _toppra_path(path: SplinePath) -> Any:
 
         @property
         def path_interval(self) -> Array:
-            return np.array([0.0, path.length])
+            return np.array([0.0, path.length / scale])
 
     return _Path()
+
+
+def _rate_scale(rows: _Rows) -> float:
+    """A path-parameter unit in which the speed limits allow s_dot ~ 1.
+
+    toppra's seidel LP has absolute bounds and tolerances (x <= 1e4, 1e-8): measured on a tool
+    circle whose path parameter was the chord length of eta (radians, x up to ~130), its backward
+    pass returns NaN at 101 to 401 grid points, and the same rows solve in a parameter ten times
+    smaller. Each solve therefore runs in sigma = s / scale with median(max s_dot) = scale.
+    """
+    finite = rows.xmax[np.isfinite(rows.xmax) & (rows.xmax > 0)]
+    return float(np.sqrt(np.median(finite))) if finite.size else 1.0
+
+
+def _scaled(rows: _Rows, scale: float) -> _Rows:
+    """The rows in sigma = s / scale: u_s = scale u_sigma, x_s = scale^2 x_sigma."""
+    return _Rows(
+        rows.alpha * scale, rows.beta * scale**2, rows.gamma, rows.group, rows.xmax / scale**2, rows.xmax_by
+    )
 
 
 def _solve(path: SplinePath, rows: _Rows, grid: Array, solver: str, interpolate: bool) -> Array | None:
@@ -607,8 +627,10 @@ def _solve(path: SplinePath, rows: _Rows, grid: Array, solver: str, interpolate:
     """
     import toppra.algorithm as ta
 
-    constraint = _toppra_constraint(rows, interpolate)
-    inst = ta.TOPPRA([constraint], _toppra_path(path), gridpoints=grid, solver_wrapper=solver)
+    scale = _rate_scale(rows)
+    constraint = _toppra_constraint(_scaled(rows, scale), interpolate)
+    grid = grid / scale
+    inst = ta.TOPPRA([constraint], _toppra_path(path, scale), gridpoints=grid, solver_wrapper=solver)
     K = inst.compute_controllable_sets(0.0, 0.0)
     if not np.all(np.isfinite(K)) or K[0, 1] < 0.0:
         return None
@@ -632,16 +654,21 @@ def _solve(path: SplinePath, rows: _Rows, grid: Array, solver: str, interpolate:
     finally:
         sw.close_solver()
     x[-1] = 0.0
-    return x
+    return x * scale**2
 
 
-def feasible_speed(path: SplinePath, rows: _Rows, grid: Array, solver: str = "seidel") -> Array:
-    """Largest s_dot each group of rows allows at each grid point on its own (the limit curves)."""
+def feasible_speed(path: SplinePath, rows: _Rows, grid: Array, solver: str = "seidel", scale: float = 1.0) -> Array:
+    """Largest s_dot each group of rows allows at each grid point on its own (the limit curves).
+
+    ``scale`` is the parameter unit of the solve (see :func:`_rate_scale`).
+    """
     import toppra.algorithm as ta
 
-    inst = ta.TOPPRA([_toppra_constraint(rows, False)], _toppra_path(path), gridpoints=grid, solver_wrapper=solver)
+    sub = _scaled(rows, scale)
+    inst = ta.TOPPRA([_toppra_constraint(sub, False)], _toppra_path(path, scale), gridpoints=grid / scale,
+                     solver_wrapper=solver)
     X = inst.compute_feasible_sets()
-    return np.sqrt(np.maximum(X[:, 1], 0.0))
+    return np.sqrt(np.maximum(X[:, 1], 0.0)) * scale
 
 
 # ---------------------------------------------------------------------------------------------
@@ -888,7 +915,7 @@ def time_optimal(
             if gname in ("speed", "tool_speed"):
                 limit_curves[gname] = np.sqrt(sub.xmax)
             else:
-                limit_curves[gname] = feasible_speed(path, sub, s_grid, solver)
+                limit_curves[gname] = feasible_speed(path, sub, s_grid, solver, _rate_scale(rows))
     s_grid.setflags(write=False)
     for a in (sd, sdd, dense, T, w, pd.tool, *limit_curves.values()):
         a.setflags(write=False)
