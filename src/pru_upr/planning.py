@@ -619,42 +619,21 @@ def _scaled(rows: _Rows, scale: float) -> _Rows:
 def _solve(path: SplinePath, rows: _Rows, grid: Array, solver: str, interpolate: bool) -> Array | None:
     """The squared path rate x = s_dot^2 at the grid points (toppra, rest to rest), or None when toppra finds none.
 
-    toppra computes the controllable sets (its backward pass); the forward pass is run here with
-    toppra's own stage LP but without the margin toppra's forward pass takes, which lowers each
-    x[i+1] by 0.01 % below x[i] + 2 delta u[i]: on a fine grid that bends s_ddot = dx / (2 delta)
-    by several percent (5 % of a typical s_ddot at 1,000 points), enough to cross a torque limit
-    between grid points. Here x[i+1] = x[i] + 2 delta u[i] holds to rounding.
+    toppra's backward pass (controllable sets) and forward pass, in the rescaled parameter of
+    :func:`_rate_scale`. The trajectory is then built from x alone (s_ddot = dx / (2 delta) on each
+    segment), so it is consistent whatever margin toppra's forward pass takes (1e-8 on x).
     """
     import toppra.algorithm as ta
 
     scale = _rate_scale(rows)
     constraint = _toppra_constraint(_scaled(rows, scale), interpolate)
-    grid = grid / scale
-    inst = ta.TOPPRA([constraint], _toppra_path(path, scale), gridpoints=grid, solver_wrapper=solver)
-    K = inst.compute_controllable_sets(0.0, 0.0)
-    if not np.all(np.isfinite(K)) or K[0, 1] < 0.0:
+    inst = ta.TOPPRA([constraint], _toppra_path(path, scale), gridpoints=grid / scale, solver_wrapper=solver)
+    _, sd, _ = inst.compute_parameterization(0.0, 0.0)
+    if sd is None or not np.all(np.isfinite(sd)):
         return None
-    sw = inst.solver_wrapper
-    deltas = np.diff(grid)
-    x = np.zeros(grid.size)
-    g = np.zeros(sw.get_no_vars())
-    sw.setup_solver()
-    try:
-        for i in range(grid.size - 1):
-            g[0], g[1] = -2.0 * deltas[i], -1.0
-            for attempt in range(6):
-                res = sw.solve_stagewise_optim(i, None, g, x[i], x[i], K[i + 1, 0], K[i + 1, 1])
-                if np.isfinite(res[0]):
-                    break
-                # numerically just outside the controllable set: lower x[i] a little (rare)
-                x[i] = max(0.0, x[i] * (1.0 - 1e-9 * 10**attempt) - 1e-15)
-            else:
-                return None
-            x[i + 1] = min(K[i + 1, 1], max(K[i + 1, 0], x[i] + 2.0 * deltas[i] * float(res[0])))
-    finally:
-        sw.close_solver()
-    x[-1] = 0.0
-    return x * scale**2
+    x = np.asarray(sd, dtype=float) ** 2 * scale**2
+    x[[0, -1]] = 0.0
+    return x
 
 
 def feasible_speed(path: SplinePath, rows: _Rows, grid: Array, solver: str = "seidel", scale: float = 1.0) -> Array:
