@@ -240,7 +240,9 @@ def test_limit_curves_and_binding(helix_plan):
         assert np.all(on_grid <= curve * (1 + PLAN_OVERSHOOT) + 1e-12)
     b = r.binding()
     assert b.shape == r.t.shape and set(b) <= set(r.use)
-    fig = P.plot_plan(r)
+    from pru_upr.plots import plan_figure
+
+    fig = plan_figure(r)
     assert len(fig.axes) == 2 and len(fig.axes[0].lines) == 3
 
 

@@ -41,7 +41,6 @@ the limits of the neighbouring grid points are tightened and the problem solved 
 
 from __future__ import annotations
 
-import argparse
 import logging
 import math
 import time
@@ -55,12 +54,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import _jets as J
 from pru_upr import kinematics as kin
+from pru_upr import options
 from pru_upr.drives import DriveArrays, motor_speed, motor_torque
 from pru_upr.errors import ConvergenceError, InputError, SingularityError, WorkspaceError
 from pru_upr.trajectory import Trajectory
 
 if TYPE_CHECKING:
-    from matplotlib.figure import Figure
     from scipy.interpolate import CubicSpline
 
     from pru_upr.robot import Robot
@@ -73,7 +72,7 @@ logger = logging.getLogger(__name__)
 KINDS = ("tool", "eta")
 
 #: toppra's solver wrappers this module accepts (those installed here: seidel and cvxpy).
-SOLVERS = ("seidel", "cvxpy", "hotqpoases", "qpoases", "ecos")
+TOPPRA_SOLVERS = ("seidel", "cvxpy", "hotqpoases", "qpoases", "ecos")
 
 #: Sides of the polygon that holds the tool acceleration inside its disc (cos(pi/32) = 0.9952).
 ACCEL_SIDES = 32
@@ -410,7 +409,7 @@ def _tool_motion(eta: Array, eta_dot: Array, eta_ddot: Array, H: float) -> tuple
 
 
 def limit_use(
-    robot: Robot, trajectory: Trajectory, limits: PlanLimits, solver: str = "screw"
+    robot: Robot, trajectory: Trajectory, limits: PlanLimits, solver: options.Solver = "screw"
 ) -> tuple[dict[str, Array], Array, Array]:
     """Use of each limit at each sample of a trajectory (1.0 = at the limit).
 
@@ -454,7 +453,7 @@ class _Rows:
     xmax_by: Array  # (n, n_limits): the x bound each speed-type limit alone gives
 
 
-def _dynamics_coefficients(robot: Robot, p: PathSample, backend: str) -> tuple[Array, Array, Array]:
+def _dynamics_coefficients(robot: Robot, p: PathSample, backend: options.Backend) -> tuple[Array, Array, Array]:
     """a, b, c (n, 3) of tau = a s_ddot + b s_dot^2 + c, exact, from three screw-solver calls."""
     n = p.s.size
     zeros = np.zeros_like(p.eta)
@@ -770,8 +769,8 @@ def time_optimal(
     solver: str = "seidel",
     tolerance: float = 0.005,
     max_rounds: int = 8,
-    check_solver: str = "screw",
-    backend: str = "auto",
+    check_solver: options.Solver = "screw",
+    backend: options.Backend = "auto",
     curves: bool = True,
 ) -> TimeOptimal:
     """The fastest rest-to-rest motion along a path through waypoints, within the drives' limits.
@@ -810,8 +809,10 @@ def time_optimal(
             still overshoots after ``max_rounds``.
     """
     t_start = time.perf_counter()
-    if solver not in SOLVERS:
-        raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}", name="solver")
+    if solver not in TOPPRA_SOLVERS:
+        raise InputError(f"solver must be one of toppra's {TOPPRA_SOLVERS}, got {solver!r}", name="solver")
+    check_solver = options.check_solver(check_solver)
+    backend = options.check_backend(backend)
     if isinstance(grid, bool) or not isinstance(grid, int | np.integer) or grid < 10:
         raise InputError(f"grid must be a whole number of grid points >= 10, got {grid!r}", name="grid")
     if not (isinstance(tolerance, int | float) and 0 < tolerance < 1):
@@ -965,7 +966,7 @@ def uniform_time_scaling(
     tool_acceleration: float | None = None,
     peak_torque: ArrayLike | None = None,
     max_speed: ArrayLike | None = None,
-    solver: str = "screw",
+    solver: options.Solver = "screw",
 ) -> UniformScaling:
     """The largest k such that ``trajectory`` run k times faster stays within the limits (its samples).
 
@@ -1038,7 +1039,7 @@ def paper_waypoints(robot: Robot, samples: int = 121) -> Array:
 
 
 # ---------------------------------------------------------------------------------------------
-# Files, figure and command line
+# Waypoint files
 # ---------------------------------------------------------------------------------------------
 def read_waypoints(path: str | Path) -> Array:
     """Waypoints (M, 3) from a CSV file: three numbers a line, an optional header line first.
@@ -1070,95 +1071,3 @@ def read_waypoints(path: str | Path) -> Array:
     if not rows:
         raise InputError(f"{p}: no waypoints (three numbers a line)", name="waypoints")
     return np.array(rows)
-
-
-def plot_plan(result: TimeOptimal, title: str | None = None) -> Figure:
-    """Two panels: s_dot over s under the limit curves, and the motor torques against their peaks.
-
-    Returns a bare :class:`matplotlib.figure.Figure` (no pyplot state); save it with ``savefig``.
-    """
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(8.0, 7.0), layout="constrained")
-    ax1, ax2 = fig.subplots(2, 1)
-    styles = {"torque": "C3", "speed": "C1", "tool_speed": "C2", "tool_acceleration": "C4"}
-    for name, curve in result.limit_curves.items():
-        ax1.plot(result.grid, curve, color=styles.get(name, "k"), lw=1.0, ls="--", label=f"{name} limit")
-    ax1.plot(result.s, result.s_dot, color="k", lw=1.6, label="planned s_dot")
-    peak_sd = float(np.max(result.s_dot))
-    highest = max([float(np.max(c)) for c in result.limit_curves.values()] + [peak_sd])
-    ax1.set_ylim(0.0, max(1.3 * peak_sd, min(1.1 * highest, 4.0 * peak_sd)))
-    ax1.set_xlabel("s (path length of the waypoints)")
-    ax1.set_ylabel("s_dot (per s)")
-    ax1.legend(loc="upper right", fontsize=8)
-    ax1.set_title(title or f"time-optimal plan: {result.duration:.4f} s")
-    assert result.limits is not None
-    for i in range(3):
-        ax2.plot(result.t, result.motor_torque[:, i], color=f"C{i}", lw=1.2, label=f"motor {i + 1}")
-        peak = float(result.limits.peak_torque[i])
-        ax2.axhline(peak, color=f"C{i}", lw=0.8, ls=":")
-        ax2.axhline(-peak, color=f"C{i}", lw=0.8, ls=":")
-    ax2.set_xlabel("t (s)")
-    ax2.set_ylabel("motor torque (N m); dotted: peaks")
-    ax2.legend(loc="upper right", fontsize=8)
-    return fig
-
-
-def summary(result: TimeOptimal) -> str:
-    """Duration, the largest use of each limit and the share of time each limit binds."""
-    share = result.binding_share()
-    lines = [
-        f"duration {result.duration:.6f} s over {result.grid.size} grid points "
-        f"({result.rounds} solve{'s' if result.rounds > 1 else ''}, toppra {result.solver}, {result.elapsed:.2f} s)",
-        f"{'limit':<18} {'max use':>8} {'time at >= 98 %':>16}",
-    ]
-    for name, u in result.max_use.items():
-        lines.append(f"{name:<18} {u:8.4f} {100 * share[name]:15.1f}%")
-    binding = [k for k, v in share.items() if v > 0]
-    lines.append("binding: " + (", ".join(sorted(binding, key=lambda k: -share[k])) if binding else "none"))
-    return "\n".join(lines)
-
-
-def cmd_plan(args: argparse.Namespace) -> int:
-    """``pru-upr plan``: plan, write plan.csv and plan.png, print the duration and binding limits."""
-    from pru_upr.parameters import Parameters
-    from pru_upr.robot import Robot
-    from pru_upr.trajectory import paper_helix
-
-    robot = Robot(Parameters.from_toml(args.params) if args.params else Parameters.paper())
-    if args.path == "paper":
-        waypoints, kind = paper_waypoints(robot), "tool"
-    else:
-        waypoints, kind = read_waypoints(args.path), args.kind
-    result = time_optimal(
-        robot, waypoints, kind, tool_speed=args.feed, tool_acceleration=args.acceleration, grid=args.grid
-    )
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    print(summary(result))
-    if args.path == "paper":
-        helix = paper_helix(samples=601, H=robot.geometry.H)
-        uni = uniform_time_scaling(robot, helix, tool_speed=args.feed, tool_acceleration=args.acceleration)
-        print(
-            f"eq. 48 helix: paper 0.6 s; best uniform time scaling {uni.duration:.4f} s (x{uni.factor:.3f}, "
-            f"bound by {uni.binding}); time-optimal {result.duration:.4f} s ({0.6 / result.duration:.2f}x the paper)"
-        )
-    csv_path = out / "plan.csv"
-    result.to_csv(csv_path)
-    png = out / "plan.png"
-    plot_plan(result).savefig(png, dpi=120)
-    print(f"wrote {csv_path}")
-    print(f"wrote {png}")
-    return 0
-
-
-def add_plan_subcommand(sub: Any, parents: list[argparse.ArgumentParser]) -> None:
-    """Register ``pru-upr plan`` on the CLI's subparsers."""
-    s = sub.add_parser("plan", parents=parents, help="time-optimal motion along a tool path (toppra)")
-    s.add_argument("--path", default="paper", help="'paper' (the eq. 48 helix) or a CSV of waypoints (x, y, z)")
-    s.add_argument("--kind", choices=KINDS, default="tool", help="waypoints are tool points (default) or eta")
-    s.add_argument("--feed", type=float, metavar="M_PER_S", help="tool-point speed limit (m/s)")
-    s.add_argument("--acceleration", type=float, metavar="M_PER_S2", help="tool-point acceleration limit (m/s^2)")
-    s.add_argument("--grid", type=int, default=DEFAULT_GRID, help=f"grid points (default {DEFAULT_GRID})")
-    s.add_argument("--out", default="out/plan", help="output folder (default out/plan)")
-    s.set_defaults(func=cmd_plan)
