@@ -81,6 +81,11 @@ def test_helix_limits_and_speed_up(robot, helix_plan):
     uni = P.uniform_time_scaling(robot, pru_upr.paper_helix())
     assert max(uni.max_use.values()) <= 1.0 + 1e-9 and max(uni.max_use.values()) >= 1.0 - 1e-6
     assert r.duration < uni.duration < 0.6, (r.duration, uni.duration)
+    # issue 11's sizing report finds the same uniform speed-up (it also checks the RMS torque,
+    # which binds later on the helix)
+    sizing = robot.size_drives(pru_upr.paper_helix())
+    assert sizing.limiting == ("peak speed", 2)
+    assert uni.factor == pytest.approx(sizing.speed_up, rel=1e-9)
 
 
 def test_random_paths_respect_every_limit_on_the_dense_check(random_plans):

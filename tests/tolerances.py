@@ -292,6 +292,42 @@ REACTION_RESIDUAL = 1e-10
 #: Screw-built weld constraint Jacobian against Pinocchio's, entries (m, dimensionless).
 CONSTRAINT_JACOBIAN_MATCH = 1e-12
 
+# --- drive loads and the sizing report (test_sizing.py) -----------------------------------------
+#: motor_loads against the section-7 formula written out by hand, absolute (N m, rad/s, W).
+DRIVES_FORMULA = 1e-10
+#: Motor torque from the two solvers' forces, absolute (N m): SOLVER_AGREEMENT through the screw.
+DRIVES_SOLVER_AGREEMENT = 1e-10
+#: Step of the central difference of the energies in the power balance (s).
+DRIVES_POWER_STEP = 1e-6
+#: Motor power = d(E_mech + E_drive)/dt + losses, relative to the largest motor power.
+DRIVES_POWER_BALANCE = 1e-6
+#: Worst limit use at the speed-up found, re-evaluated on the time-scaled trajectory, absolute.
+DRIVES_SPEED_UP_USE = 1e-9
+#: Relative step above the speed-up at which some limit must fail.
+DRIVES_SPEED_UP_STEP = 1e-6
+#: RMS torque of a non-uniformly sampled helix against a dense uniform one, relative.
+DRIVES_RMS_OVER_TIME = 1e-4
+
+# --- MJCF export, MuJoCo and Pinocchio's MJCF reader (test_mjcf.py) -----------------------------
+#: Closed-loop inverse dynamics from Pinocchio's reading of the MJCF against the package's (N).
+#: The 1e-12 kg floor MuJoCo needs on the massless bodies (mjcf.BOUND_MASS) moves it by ~5e-11 N.
+MJCF_ID_AGREEMENT = 1e-9
+#: Weld residual of the keyframe and of Pinocchio's closures at closed configurations (m, rad).
+MJCF_CLOSED = 1e-12
+#: The closure target of issue 15 along the paper helix at MuJoCo's 2 ms step (m).
+MJCF_CLOSURE_TARGET = 1e-4
+#: Tool error of the PD-assisted helix in MuJoCo (Euler, 2 ms: O(dt) lag ~2.3e-4 m measured) (m).
+MJCF_TRACK_PD = 4e-4
+#: Tool error of the open-loop helix over its first 0.2 s (2.6e-4 m measured) (m).
+MJCF_TRACK_OPEN_LOOP = 5e-4
+#: Drift of the home keyframe held by its ctrl for 0.2 s (m, rad).
+MJCF_HOME_HOLD = 1e-5
+#: MuJoCo's closest-pair distance (mj_geomDistance on the explicit pairs) against Coal's, along the
+#: helix (m); 1.8e-9 m measured. On the closest pair (cross_3, the limb-3 rod) the cross's convex hull,
+#: which MuJoCo collides, meets the rod where Coal's triangle mesh does; on other pairs the hull of
+#: the tube differs from Coal's mesh distance by up to ~4e-5 m.
+MJCF_CLEARANCE_MATCH = 1e-6
+
 # --- time-optimal planning (test_planning.py) ---------------------------------------------------
 #: Largest accepted overshoot of any limit on the dense check (the issue's 0.5 %).
 PLAN_OVERSHOOT = 0.005

@@ -13,6 +13,7 @@ from pru_upr.errors import (
     ConvergenceError,
     DescriptionError,
     InputError,
+    MissingDependencyError,
     ParameterError,
     PruUprError,
     SingularityError,
@@ -21,11 +22,13 @@ from pru_upr.errors import (
     WorkspaceError,
 )
 from pru_upr.kinematics import PoseReport
+from pru_upr.mjcf import export_mjcf, load_mujoco
 from pru_upr.options import DEFAULT_SOLVER, Backend, Solver
 from pru_upr.parameters import Bodies, BodyInertia, Geometry, Limits, Parameters
 from pru_upr.planning import TimeOptimal
 from pru_upr.results import InverseDynamics, Mobility, Reactions, Simulation, TreeMotion
 from pru_upr.robot import Robot
+from pru_upr.sizing import DriveSizing, LimitCheck, MotorLoads
 from pru_upr.topology import TREE_JOINT_NAMES
 from pru_upr.trajectory import Trajectory, paper_helix, quintic, tool_path
 
@@ -62,11 +65,15 @@ __all__ = [
     "ConvergenceError",
     "DescriptionError",
     "Drive",
+    "DriveSizing",
     "Geometry",
     "InputError",
     "InverseDynamics",
+    "LimitCheck",
     "Limits",
+    "MissingDependencyError",
     "Mobility",
+    "MotorLoads",
     "ParameterError",
     "Parameters",
     "PinocchioDescription",
@@ -84,6 +91,8 @@ __all__ = [
     "ViewerError",
     "WorkspaceError",
     "__version__",
+    "export_mjcf",
+    "load_mujoco",
     "load_pinocchio",
     "load_yourdfpy",
     "package_dirs",

@@ -159,3 +159,19 @@ DOWNSTREAM: tuple[tuple[int, ...], ...] = (
     (5, 6),  # piston_3_joint: piston_3, platform
     (6,),  # platform_joint: platform
 )
+
+# --------------------------------------------------------------------------------------------
+# Collision geometry and the equivalent trees of the simulators
+# --------------------------------------------------------------------------------------------
+#: Geometry pairs (URDF collision names) that touch by design at a U-joint centre, with why; the
+#: self-collision check (Coal) and the MJCF export both leave them out.
+DESIGNED_CONTACTS: dict[frozenset[str], str] = {
+    frozenset({"link_1", "platform_a1_side"}): "link 1 ends in the U joint at A1, inside the platform plate",
+    frozenset({"link_2", "platform_a2_side"}): "link 2 ends in the U joint at A2, inside the platform plate",
+    frozenset({"cylinder_3", "post_3"}): "the limb-3 tube starts at the U joint B3 on top of its post",
+}
+
+#: Share of the platform's spatial inertia moved onto each welded limb end ``end_i`` in the trees
+#: that simulate (Pinocchio's simulation model and the MJCF): the massless crosses and ends make
+#: the URDF tree's mass matrix singular, and the closed chain's dynamics do not change.
+END_INERTIA_SHARE = 0.1

@@ -45,6 +45,8 @@ COMMANDS: tuple[str, ...] = (
     "urdf",  # urdf
     "dme",  # dme
     "pose",  # ik, fk, check
+    "drives",  # drives
+    "mjcf",  # mjcf
     "plan",  # plan
 )
 

@@ -36,22 +36,19 @@ import pinocchio as pin
 import trimesh
 from numpy.typing import ArrayLike, NDArray
 
-from pru_upr import description
+from pru_upr import description, topology
 from pru_upr import kinematics as kin
 from pru_upr.errors import DescriptionError, InputError
 from pru_upr.pinocchio.model import ClosedLoopModel
 from pru_upr.trajectory import Trajectory
 
+#: Pairs that touch by design (:data:`pru_upr.topology.DESIGNED_CONTACTS`).
+DESIGNED_CONTACTS = topology.DESIGNED_CONTACTS
+
 logger = logging.getLogger(__name__)
 
 Array = NDArray[np.float64]
 
-#: Geometry pairs (URDF collision names) that touch by design at a U-joint centre, with why.
-DESIGNED_CONTACTS: dict[frozenset[str], str] = {
-    frozenset({"link_1", "platform_a1_side"}): "link 1 ends in the U joint at A1, inside the platform plate",
-    frozenset({"link_2", "platform_a2_side"}): "link 2 ends in the U joint at A2, inside the platform plate",
-    frozenset({"cylinder_3", "post_3"}): "the limb-3 tube starts at the U joint B3 on top of its post",
-}
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as kin
+from pru_upr import topology
 from pru_upr.errors import InputError, ParameterError
 from pru_upr.pinocchio import closures
 from pru_upr.results import Simulation
@@ -39,7 +40,7 @@ logger = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 
 #: Share of the platform's spatial inertia moved onto each ``end_i`` for forward dynamics.
-END_INERTIA_SHARE = 0.1
+END_INERTIA_SHARE = topology.END_INERTIA_SHARE
 
 
 def _readonly(*arrays: NDArray[Any]) -> None:
