@@ -12,7 +12,8 @@ Targets (issue 4 and 6):
 - (issue 16) one call on one sample through ``Robot.inverse_dynamics``, as a controller calls
   it once per tick: screw solver at most 20 us, Pinocchio at most 100 us;
 - (issue 14, ``bench/identify.py``) the regressor over 10,000 samples in at most 0.5 s and
-  ``Robot.identify`` on 10 s of 1 kHz data in at most 10 s.
+  ``Robot.identify`` on 10 s of 1 kHz data in at most 10 s;
+- the time-optimal plan of the helix on 1,000 grid points, check included, at most 1 s (bench/plan.py).
 
 The CSV reader's speed and memory are measured by ``bench/csv_read.py``.
 """
@@ -135,6 +136,10 @@ def main() -> int:
     ok = t_screw_batch <= t_rnea and t_pin <= 15 * t_rnea and t_screw_one <= 200e-6 and t_map <= 1.0
     ok = ok and t_loads <= 2.0 * t_screw_batch
     ok = ok and t_robot_screw <= 20e-6 and t_robot_pin <= 100e-6
+    import plan  # bench/plan.py, beside this file
+
+    plan_ok = plan.report(max(2, args.repeats // 2))
+    ok = ok and plan_ok
     print("all targets met" if ok else "SOME TARGETS MISSED")
 
     # identification (issue 14): regressor and identify, in the same run (bench/identify.py)

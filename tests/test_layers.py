@@ -37,6 +37,7 @@ CORE: dict[str, tuple[str, ...]] = {
     "pru_upr.description": (),
     "pru_upr.robot": (),
     "pru_upr.compare": (),
+    "pru_upr.planning": (),
     "pru_upr.screw": (),
     "pru_upr.screw.reactions": (),
     "pru_upr.screw._kernel": ("numba",),
@@ -66,6 +67,7 @@ NO_PINOCCHIO = (
     "pru_upr.description",
     "pru_upr.robot",
     "pru_upr.compare",
+    "pru_upr.planning",
     "pru_upr.screw",
     "pru_upr.identification",
 )

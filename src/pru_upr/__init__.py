@@ -26,6 +26,7 @@ from pru_upr.kinematics import PoseReport
 from pru_upr.mjcf import export_mjcf, load_mujoco
 from pru_upr.options import DEFAULT_SOLVER, Backend, Solver
 from pru_upr.parameters import Bodies, BodyInertia, Geometry, Limits, Parameters
+from pru_upr.planning import TimeOptimal
 from pru_upr.results import InverseDynamics, Mobility, Reactions, Simulation, TreeMotion
 from pru_upr.robot import Robot
 from pru_upr.sizing import DriveSizing, LimitCheck, MotorLoads
@@ -85,6 +86,7 @@ __all__ = [
     "Simulation",
     "SingularityError",
     "Solver",
+    "TimeOptimal",
     "Trajectory",
     "TrajectoryError",
     "TreeMotion",

@@ -362,7 +362,7 @@ def workspace_violations(
             qi = r.q[:, i]
             bad = (qi < lo[i]) | (qi > hi[i])
             checks.append(
-                (bad, T.ACTUATOR_LIMIT, i + 1, qi, (lo[i], hi[i]), f"q{i + 1} within its actuator limits")
+                (bad, T.ACTUATOR_LIMIT, i + 1, qi, (float(lo[i]), float(hi[i])), f"q{i + 1} within its actuator limits")
             )
         for name, (plo, phi) in limits.passive.items():
             k = TREE_JOINT_NAMES.index(name)

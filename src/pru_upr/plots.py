@@ -8,6 +8,8 @@ A bare ``Figure`` saves to PNG/PDF/SVG on its own and shows itself as a notebook
 - :func:`plot_dme_maps`: the paper's Figs. 3 and 4 (dynamic manipulability maps).
 - :func:`forces_figure`, :func:`plot_forces`: the paper's Fig. 2 (actuator forces of both
   solvers along a trajectory, and their difference).
+- :func:`plan_figure`: a time-optimal plan (:class:`pru_upr.planning.TimeOptimal`): s_dot under
+  the limit curves, and the motor torques against their peaks.
 """
 
 from __future__ import annotations
@@ -25,9 +27,10 @@ from pru_upr.errors import InputError
 if TYPE_CHECKING:
     from pru_upr.compare import Comparison
     from pru_upr.manipulability import DmeMap
+    from pru_upr.planning import TimeOptimal
     from pru_upr.sizing import DriveSizing
 
-__all__ = ["forces_figure", "plot_dme_maps", "plot_forces"]
+__all__ = ["forces_figure", "plan_figure", "plot_dme_maps", "plot_forces"]
 
 
 def _row_scale(maps: Sequence[DmeMap], key: str) -> float:
@@ -166,4 +169,34 @@ def plot_drive_sizing(report: DriveSizing) -> Figure:
     for ax in (ax_t, ax_s):
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize="small", ncol=3)
+    return fig
+
+
+def plan_figure(result: TimeOptimal, title: str | None = None) -> Figure:
+    """Two panels: s_dot over s under the limit curves, and the motor torques against their peaks.
+
+    Returns a bare :class:`matplotlib.figure.Figure` (no pyplot state); save it with ``savefig``.
+    """
+    fig = Figure(figsize=(8.0, 7.0), layout="constrained")
+    ax1, ax2 = fig.subplots(2, 1)
+    styles = {"torque": "C3", "speed": "C1", "tool_speed": "C2", "tool_acceleration": "C4"}
+    for name, curve in result.limit_curves.items():
+        ax1.plot(result.grid, curve, color=styles.get(name, "k"), lw=1.0, ls="--", label=f"{name} limit")
+    ax1.plot(result.s, result.s_dot, color="k", lw=1.6, label="planned s_dot")
+    peak_sd = float(np.max(result.s_dot))
+    highest = max([float(np.max(c)) for c in result.limit_curves.values()] + [peak_sd])
+    ax1.set_ylim(0.0, max(1.3 * peak_sd, min(1.1 * highest, 4.0 * peak_sd)))
+    ax1.set_xlabel("s (path length of the waypoints)")
+    ax1.set_ylabel("s_dot (per s)")
+    ax1.legend(loc="upper right", fontsize=8)
+    ax1.set_title(title or f"time-optimal plan: {result.duration:.4f} s")
+    assert result.limits is not None
+    for i in range(3):
+        ax2.plot(result.t, result.motor_torque[:, i], color=f"C{i}", lw=1.2, label=f"motor {i + 1}")
+        peak = float(result.limits.peak_torque[i])
+        ax2.axhline(peak, color=f"C{i}", lw=0.8, ls=":")
+        ax2.axhline(-peak, color=f"C{i}", lw=0.8, ls=":")
+    ax2.set_xlabel("t (s)")
+    ax2.set_ylabel("motor torque (N m); dotted: peaks")
+    ax2.legend(loc="upper right", fontsize=8)
     return fig

@@ -3,7 +3,8 @@
 Everything here formats results the core modules computed: the kinematics and actuator-force
 tables the CLI prints, the two-solver comparison (:class:`pru_upr.compare.Comparison`) as a
 table and ``compare.csv``, and the dynamic manipulability maps
-(:class:`pru_upr.manipulability.DmeMap`) as CSV and their statistics as a Markdown table.
+(:class:`pru_upr.manipulability.DmeMap`) as CSV and their statistics as a Markdown table, and a
+time-optimal plan's duration and limit use (:class:`pru_upr.planning.TimeOptimal`).
 Figures are in :mod:`pru_upr.plots`. This module imports neither matplotlib nor argparse.
 """
 
@@ -23,6 +24,7 @@ from pru_upr.manipulability import COLLAPSE_THRESHOLD, DmeMap, DmeStatistics, dm
 
 if TYPE_CHECKING:
     from pru_upr.compare import Comparison
+    from pru_upr.planning import TimeOptimal
 
 logger = logging.getLogger(__name__)
 
@@ -34,6 +36,7 @@ __all__ = [
     "comparison_table",
     "forces_table",
     "kinematics_table",
+    "plan_table",
     "statistics_table",
     "write_comparison_csv",
     "write_dme_csv",
@@ -227,3 +230,18 @@ def write_dme_outputs(maps: Sequence[DmeMap], out_dir: str | Path, stem: str = "
         raise PruUprError(f"cannot write the DME outputs to {out}: {exc}") from exc
     logger.info("wrote %s, %s, %s", png, csv_path, md)
     return DmeOutputs(png, csv_path, md)
+
+
+def plan_table(result: TimeOptimal) -> str:
+    """Duration, the largest use of each limit and the share of time each limit binds."""
+    share = result.binding_share()
+    lines = [
+        f"duration {result.duration:.6f} s over {result.grid.size} grid points "
+        f"({result.rounds} solve{'s' if result.rounds > 1 else ''}, toppra {result.solver}, {result.elapsed:.2f} s)",
+        f"{'limit':<18} {'max use':>8} {'time at >= 98 %':>16}",
+    ]
+    for name, u in result.max_use.items():
+        lines.append(f"{name:<18} {u:8.4f} {100 * share[name]:15.1f}%")
+    binding = [k for k, v in share.items() if v > 0]
+    lines.append("binding: " + (", ".join(sorted(binding, key=lambda k: -share[k])) if binding else "none"))
+    return "\n".join(lines)

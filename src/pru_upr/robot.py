@@ -30,6 +30,7 @@ if TYPE_CHECKING:
     from pru_upr.manipulability import DmeMap, Manipulability
     from pru_upr.pinocchio import ClosedLoopModel
     from pru_upr.pinocchio.collision import Clearance, SelfCollision
+    from pru_upr.planning import TimeOptimal
     from pru_upr.sizing import DriveSizing, MotorLoads
     from pru_upr.trajectory import Trajectory
 
@@ -374,3 +375,54 @@ class Robot:
         from pru_upr.identification.estimate import identify
 
         return identify(self, t, q, tau, **kwargs)
+
+    # Planning ---------------------------------------------------------------------------------
+    def time_optimal(
+        self,
+        waypoints: ArrayLike,
+        kind: str = "tool",
+        *,
+        tool_speed: float | None = None,
+        tool_acceleration: float | None = None,
+        peak_torque: ArrayLike | None = None,
+        max_speed: ArrayLike | None = None,
+        grid: int = 1000,
+        solver: str = "seidel",
+        tolerance: float = 0.005,
+        **options: Any,
+    ) -> TimeOptimal:
+        """The fastest rest-to-rest motion along a C2 path through waypoints, within the drives' limits.
+
+        Returns a :class:`~pru_upr.planning.TimeOptimal`, which is a :class:`Trajectory` (write it
+        with ``to_csv``, give it to every command) that also holds the timing s(t), the motor
+        torques and speeds, and the use of every limit at every sample (``use``, ``max_use``,
+        ``binding()``). Method, further ``options`` and errors: :func:`pru_upr.planning.time_optimal`
+        and ``docs/planning.md``.
+
+        Args:
+            waypoints: (M, 3), M >= 2: tool points o' (m, fixed frame) or eta (m, rad).
+            kind: ``"tool"`` or ``"eta"``: what the waypoints are.
+            tool_speed: Bound on the tool point's speed (m/s), e.g. a machining feed; None for none.
+            tool_acceleration: Bound on its acceleration (m/s^2); None for none.
+            peak_torque: Motor torque bound (N m), scalar or (3,); the drives' peak torque by default.
+            max_speed: Motor speed bound (rad/s), scalar or (3,); the drives' maximum speed by default.
+            grid: Planning grid points; the check runs on a grid ten times denser.
+            solver: toppra's solver wrapper (``"seidel"``, ``"cvxpy"``, ...).
+            tolerance: Largest overshoot of any limit accepted on the dense check (0.005 = 0.5 %).
+            **options: ``max_rounds``, ``check_solver``, ``backend``, ``curves``.
+        """
+        from pru_upr.planning import time_optimal
+
+        return time_optimal(
+            self,
+            waypoints,
+            kind,
+            tool_speed=tool_speed,
+            tool_acceleration=tool_acceleration,
+            peak_torque=peak_torque,
+            max_speed=max_speed,
+            grid=grid,
+            solver=solver,
+            tolerance=tolerance,
+            **options,
+        )

@@ -48,6 +48,7 @@ COMMANDS: tuple[str, ...] = (
     "drives",  # drives
     "mjcf",  # mjcf
     "identify",  # identify, excitation
+    "plan",  # plan
 )
 
 
