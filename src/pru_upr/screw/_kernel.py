@@ -371,6 +371,129 @@ def _body_frames(com, geo, Rb, c):  # pragma: no cover - compiled
 # ---------------------------------------------------------------------------------------------
 # Acceleration level and virtual work (steps 5-6)
 # ---------------------------------------------------------------------------------------------
+@njit(inline="always", **_JIT)
+def _tau_eta(
+    z, zd, ad, bd, zdd, add, bdd, wr, iw, has_wrench, ca, sa, ta, k, mass, com, moments, nb,
+    geo, S, L, H, Pb, Rb, c, rates, accs, work,
+):  # pragma: no cover - compiled  # fmt: skip
+    """Steps 5-6 at one pose after :func:`_velocity_level`: the generalized force tau_eta (eq. 46).
+
+    ``z`` is the pose's height, ``zd, ad, bd`` its rates, ``zdd, add, bdd`` its accelerations,
+    ``wr[iw]`` the load at o' (read when ``has_wrench``) and ``ca, sa, ta`` what
+    :func:`_velocity_level` returned. Fills the joint rates ``rates`` and accelerations
+    ``accs`` (12,) (eqs. 19, 32), the body frames ``Rb``, ``c`` and the body wrenches ``F``, and
+    returns ``(tau_eta_z, tau_eta_alpha, tau_eta_beta)``. Inlined into its callers, so that
+    its many array arguments cost nothing. ``work`` is the tuple (Sr, Vl, Bk, Vb, Ab, F) of
+    :func:`tau_range` (a call site takes at most 30 arguments, or numba cannot inline it).
+    """
+    Sr, Vl, Bk, Vb, Ab, F = work
+    p = _row3(geo, _P)
+
+    # joint rates (eq. 19)
+    for kk in range(12):
+        rates[kk] = H[kk, 0] * zd + H[kk, 1] * ad + H[kk, 2] * bd
+    # platform twist and acceleration at o (J_e and its rate), then at O:
+    # V_O = (w; v_o + p x w) (eq. 16), A_O = (w_dot; a_o + p x w_dot + v_o x w) (eq. 29)
+    sec2 = 1.0 / ca**2
+    w = (-ad, ca * bd, -sa * bd)
+    v_o = (0.0, ta * zd + z / ca**2 * ad, zd)
+    w_dot = (-add, ca * bdd + (-sa * ad) * bd, -sa * bdd + (-ca * ad) * bd)
+    a_o = (
+        0.0,
+        (ta * zdd + z / ca**2 * add) + (sec2 * ad * zd + (zd * sec2 + 2.0 * z * ta * sec2 * ad) * ad),
+        zdd,
+    )
+    pwd, vw, pw = _x(p, w_dot), _x(v_o, w), _x(p, w)
+    A_O = (
+        w_dot[0], w_dot[1], w_dot[2],
+        a_o[0] + (pwd[0] + vw[0]), a_o[1] + (pwd[1] + vw[1]), a_o[2] + (pwd[2] + vw[2]),
+    )  # fmt: skip
+    V_O = (w[0], w[1], w[2], v_o[0] + pw[0], v_o[1] + pw[1], v_o[2] + pw[2])
+
+    # running twists along each limb after its joints 1-3 (eqs. 15-17)
+    for kk in range(12):
+        for i in range(6):
+            Sr[kk, i] = S[kk, i] * rates[kk]
+    for limb in range(3):
+        for i in range(6):
+            Vl[limb, 0, i] = Sr[4 * limb, i]
+            Vl[limb, 1, i] = Vl[limb, 0, i] + Sr[4 * limb + 1, i]
+            Vl[limb, 2, i] = Vl[limb, 1, i] + Sr[4 * limb + 2, i]
+    # Lie-bracket terms [V_{k-1}, S_k theta_dot_k] (eqs. 29-31), S_L, joint accelerations (eq. 32)
+    for limb in range(3):
+        for m in range(3):
+            kk = 4 * limb + m + 1
+            Vk = (Vl[limb, m, 0], Vl[limb, m, 1], Vl[limb, m, 2], Vl[limb, m, 3], Vl[limb, m, 4], Vl[limb, m, 5])
+            Sk = (Sr[kk, 0], Sr[kk, 1], Sr[kk, 2], Sr[kk, 3], Sr[kk, 4], Sr[kk, 5])
+            br = _bracket(Vk, Sk)
+            for i in range(6):
+                Bk[limb, m, i] = br[i]
+        for m in range(4):
+            kk = 4 * limb + m
+            acc = 0.0
+            for i in range(6):
+                acc += L[kk, i] * (A_O[i] - (Bk[limb, 0, i] + Bk[limb, 1, i] + Bk[limb, 2, i]))
+            accs[kk] = acc
+
+    # body motion, internal order (eq. 29), referred to O
+    for i in range(6):
+        Vb[0, i] = Vl[0, 0, i]
+        Vb[1, i] = Vl[0, 1, i]
+        Vb[2, i] = Vl[1, 0, i]
+        Vb[3, i] = Vl[1, 1, i]
+        Vb[4, i] = Vl[2, 1, i]
+        Vb[5, i] = V_O[i]
+        Vb[6, i] = Vl[2, 2, i]
+        Ab[0, i] = S[0, i] * accs[0]
+        Ab[1, i] = S[1, i] * accs[1] + (Ab[0, i] + Bk[0, 0, i])
+        Ab[2, i] = S[4, i] * accs[4]
+        Ab[3, i] = S[5, i] * accs[5] + (Ab[2, i] + Bk[1, 0, i])
+        Ab[4, i] = S[9, i] * accs[9] + (S[8, i] * accs[8] + Bk[2, 0, i])
+        Ab[6, i] = S[10, i] * accs[10] + (Ab[4, i] + Bk[2, 1, i])
+        Ab[5, i] = A_O[i]
+
+    # wrenches (eqs. 38-41) at the centroids, referred to O
+    _body_frames(com, geo, Rb, c)
+    gx, gy, gz = k[GX], k[GY], k[GZ]
+    for b in range(nb):
+        omega = (Vb[b, 0], Vb[b, 1], Vb[b, 2])
+        omega_dot = (Ab[b, 0], Ab[b, 1], Ab[b, 2])
+        cb_ = (c[b, 0], c[b, 1], c[b, 2])
+        wc0 = _x(omega, cb_)  # omega x c
+        wc1 = _x(omega_dot, cb_)  # omega_dot x c
+        v_c = (Vb[b, 3] + wc0[0], Vb[b, 4] + wc0[1], Vb[b, 5] + wc0[2])
+        Iw = _inertia(Rb, b, moments, omega)
+        Iwd = _inertia(Rb, b, moments, omega_dot)
+        wx0 = _x(omega, v_c)  # omega x v_c
+        wx1 = _x(omega, Iw)  # omega x I omega
+        m = mass[b]
+        f = (
+            (gx - ((Ab[b, 3] + wc1[0]) + wx0[0])) * m,
+            (gy - ((Ab[b, 4] + wc1[1]) + wx0[1])) * m,
+            (gz - ((Ab[b, 5] + wc1[2]) + wx0[2])) * m,
+        )  # m (g - a_c)
+        cf = _x(cb_, f)
+        for i in range(3):
+            F[b, i] = f[i]
+            F[b, 3 + i] = cf[i] - (Iwd[i] + wx1[i])  # c x f - I w_dot - w x I w
+    if has_wrench:  # the load at o' = p + H w acts on the platform (internal body 5)
+        tool = (p[0] + k[H_TOOL] * geo[_W, 0], p[1] + k[H_TOOL] * geo[_W, 1], p[2] + k[H_TOOL] * geo[_W, 2])
+        tf = _x(tool, (wr[iw, 0], wr[iw, 1], wr[iw, 2]))
+        for i in range(3):
+            F[5, i] += wr[iw, i]
+            F[5, 3 + i] += wr[iw, 3 + i] + tf[i]
+
+    # virtual work (eqs. 45-47): tau_eta = -sum_b F_b . P_b, tau = J_d^-T tau_eta
+    te0 = te1 = te2 = 0.0
+    for b in range(nb):
+        for i in range(3):
+            te0 += F[b, 3 + i] * Pb[b, 0, i] + F[b, i] * Pb[b, 0, 3 + i]
+            te1 += F[b, 3 + i] * Pb[b, 1, i] + F[b, i] * Pb[b, 1, 3 + i]
+            te2 += F[b, 3 + i] * Pb[b, 2, i] + F[b, i] * Pb[b, 2, 3 + i]
+    te0, te1, te2 = -te0, -te1, -te2
+    return te0, te1, te2
+
+
 @njit(**_JIT)
 def tau_range(
     start, stop, eta, ed, edd, wr, has_wrench, k, mass, com, moments, nb, lo, hi, has_passive, tau, flags
@@ -396,6 +519,7 @@ def tau_range(
     Vb = np.zeros((7, 6))
     Ab = np.zeros((7, 6))
     F = np.zeros((7, 6))
+    work = (Sr, Vl, Bk, Vb, Ab, F)
     one_ed, one_edd, one_wr = ed.shape[0] == 1, edd.shape[0] == 1, wr.shape[0] == 1
     for s in range(start, stop):
         ie = 0 if one_ed else s  # rows of ed, edd and wr to read
@@ -406,113 +530,10 @@ def tau_range(
             tau[s, 0] = tau[s, 1] = tau[s, 2] = math.nan
             flags[s] = flag
             continue
-        z = eta[s, 0]
-        zd, ad, bd = ed[ie, 0], ed[ie, 1], ed[ie, 2]
-        zdd, add, bdd = edd[ia, 0], edd[ia, 1], edd[ia, 2]
-        p = _row3(geo, _P)
-
-        # joint rates (eq. 19)
-        for kk in range(12):
-            rates[kk] = H[kk, 0] * zd + H[kk, 1] * ad + H[kk, 2] * bd
-        # platform twist and acceleration at o (J_e and its rate), then at O:
-        # V_O = (w; v_o + p x w) (eq. 16), A_O = (w_dot; a_o + p x w_dot + v_o x w) (eq. 29)
-        sec2 = 1.0 / ca**2
-        w = (-ad, ca * bd, -sa * bd)
-        v_o = (0.0, ta * zd + z / ca**2 * ad, zd)
-        w_dot = (-add, ca * bdd + (-sa * ad) * bd, -sa * bdd + (-ca * ad) * bd)
-        a_o = (
-            0.0,
-            (ta * zdd + z / ca**2 * add) + (sec2 * ad * zd + (zd * sec2 + 2.0 * z * ta * sec2 * ad) * ad),
-            zdd,
-        )
-        pwd, vw, pw = _x(p, w_dot), _x(v_o, w), _x(p, w)
-        A_O = (
-            w_dot[0], w_dot[1], w_dot[2],
-            a_o[0] + (pwd[0] + vw[0]), a_o[1] + (pwd[1] + vw[1]), a_o[2] + (pwd[2] + vw[2]),
+        te0, te1, te2 = _tau_eta(
+            eta[s, 0], ed[ie, 0], ed[ie, 1], ed[ie, 2], edd[ia, 0], edd[ia, 1], edd[ia, 2], wr, iw, has_wrench,
+            ca, sa, ta, k, mass, com, moments, nb, geo, S, L, H, Pb, Rb, c, rates, accs, work,
         )  # fmt: skip
-        V_O = (w[0], w[1], w[2], v_o[0] + pw[0], v_o[1] + pw[1], v_o[2] + pw[2])
-
-        # running twists along each limb after its joints 1-3 (eqs. 15-17)
-        for kk in range(12):
-            for i in range(6):
-                Sr[kk, i] = S[kk, i] * rates[kk]
-        for limb in range(3):
-            for i in range(6):
-                Vl[limb, 0, i] = Sr[4 * limb, i]
-                Vl[limb, 1, i] = Vl[limb, 0, i] + Sr[4 * limb + 1, i]
-                Vl[limb, 2, i] = Vl[limb, 1, i] + Sr[4 * limb + 2, i]
-        # Lie-bracket terms [V_{k-1}, S_k theta_dot_k] (eqs. 29-31), S_L, joint accelerations (eq. 32)
-        for limb in range(3):
-            for m in range(3):
-                kk = 4 * limb + m + 1
-                Vk = (Vl[limb, m, 0], Vl[limb, m, 1], Vl[limb, m, 2], Vl[limb, m, 3], Vl[limb, m, 4], Vl[limb, m, 5])
-                Sk = (Sr[kk, 0], Sr[kk, 1], Sr[kk, 2], Sr[kk, 3], Sr[kk, 4], Sr[kk, 5])
-                br = _bracket(Vk, Sk)
-                for i in range(6):
-                    Bk[limb, m, i] = br[i]
-            for m in range(4):
-                kk = 4 * limb + m
-                acc = 0.0
-                for i in range(6):
-                    acc += L[kk, i] * (A_O[i] - (Bk[limb, 0, i] + Bk[limb, 1, i] + Bk[limb, 2, i]))
-                accs[kk] = acc
-
-        # body motion, internal order (eq. 29), referred to O
-        for i in range(6):
-            Vb[0, i] = Vl[0, 0, i]
-            Vb[1, i] = Vl[0, 1, i]
-            Vb[2, i] = Vl[1, 0, i]
-            Vb[3, i] = Vl[1, 1, i]
-            Vb[4, i] = Vl[2, 1, i]
-            Vb[5, i] = V_O[i]
-            Vb[6, i] = Vl[2, 2, i]
-            Ab[0, i] = S[0, i] * accs[0]
-            Ab[1, i] = S[1, i] * accs[1] + (Ab[0, i] + Bk[0, 0, i])
-            Ab[2, i] = S[4, i] * accs[4]
-            Ab[3, i] = S[5, i] * accs[5] + (Ab[2, i] + Bk[1, 0, i])
-            Ab[4, i] = S[9, i] * accs[9] + (S[8, i] * accs[8] + Bk[2, 0, i])
-            Ab[6, i] = S[10, i] * accs[10] + (Ab[4, i] + Bk[2, 1, i])
-            Ab[5, i] = A_O[i]
-
-        # wrenches (eqs. 38-41) at the centroids, referred to O
-        _body_frames(com, geo, Rb, c)
-        gx, gy, gz = k[GX], k[GY], k[GZ]
-        for b in range(nb):
-            omega = (Vb[b, 0], Vb[b, 1], Vb[b, 2])
-            omega_dot = (Ab[b, 0], Ab[b, 1], Ab[b, 2])
-            cb_ = (c[b, 0], c[b, 1], c[b, 2])
-            wc0 = _x(omega, cb_)  # omega x c
-            wc1 = _x(omega_dot, cb_)  # omega_dot x c
-            v_c = (Vb[b, 3] + wc0[0], Vb[b, 4] + wc0[1], Vb[b, 5] + wc0[2])
-            Iw = _inertia(Rb, b, moments, omega)
-            Iwd = _inertia(Rb, b, moments, omega_dot)
-            wx0 = _x(omega, v_c)  # omega x v_c
-            wx1 = _x(omega, Iw)  # omega x I omega
-            m = mass[b]
-            f = (
-                (gx - ((Ab[b, 3] + wc1[0]) + wx0[0])) * m,
-                (gy - ((Ab[b, 4] + wc1[1]) + wx0[1])) * m,
-                (gz - ((Ab[b, 5] + wc1[2]) + wx0[2])) * m,
-            )  # m (g - a_c)
-            cf = _x(cb_, f)
-            for i in range(3):
-                F[b, i] = f[i]
-                F[b, 3 + i] = cf[i] - (Iwd[i] + wx1[i])  # c x f - I w_dot - w x I w
-        if has_wrench:  # the load at o' = p + H w acts on the platform (internal body 5)
-            tool = (p[0] + k[H_TOOL] * geo[_W, 0], p[1] + k[H_TOOL] * geo[_W, 1], p[2] + k[H_TOOL] * geo[_W, 2])
-            tf = _x(tool, (wr[iw, 0], wr[iw, 1], wr[iw, 2]))
-            for i in range(3):
-                F[5, i] += wr[iw, i]
-                F[5, 3 + i] += wr[iw, 3 + i] + tf[i]
-
-        # virtual work (eqs. 45-47): tau_eta = -sum_b F_b . P_b, tau = J_d^-T tau_eta
-        te0 = te1 = te2 = 0.0
-        for b in range(nb):
-            for i in range(3):
-                te0 += F[b, 3 + i] * Pb[b, 0, i] + F[b, i] * Pb[b, 0, 3 + i]
-                te1 += F[b, 3 + i] * Pb[b, 1, i] + F[b, i] * Pb[b, 1, 3 + i]
-                te2 += F[b, 3 + i] * Pb[b, 2, i] + F[b, i] * Pb[b, 2, 3 + i]
-        te0, te1, te2 = -te0, -te1, -te2
         for i in range(3):
             tau[s, i] = Jd_inv[0, i] * te0 + Jd_inv[1, i] * te1 + Jd_inv[2, i] * te2
         finite = math.isfinite(tau[s, 0]) and math.isfinite(tau[s, 1]) and math.isfinite(tau[s, 2])
@@ -522,6 +543,33 @@ def tau_range(
 # ---------------------------------------------------------------------------------------------
 # Reduced inertia M_eta
 # ---------------------------------------------------------------------------------------------
+@njit(inline="always", **_JIT)
+def _inertia_sample(mass, moments, Pb, Rb, c, M, s):  # pragma: no cover - compiled
+    """``M[s] = M_eta`` (eqs. 26-28, 38) from the partial screws and body frames of one pose.
+
+    Called after :func:`_velocity_level` and :func:`_body_frames`; inlined into its callers.
+    """
+    for j in range(3):
+        for kk in range(3):
+            M[s, j, kk] = 0.0
+    for b in range(7):
+        cb_ = (c[b, 0], c[b, 1], c[b, 2])
+        Om0 = (Pb[b, 0, 0], Pb[b, 0, 1], Pb[b, 0, 2])
+        Om1 = (Pb[b, 1, 0], Pb[b, 1, 1], Pb[b, 1, 2])
+        Om2 = (Pb[b, 2, 0], Pb[b, 2, 1], Pb[b, 2, 2])
+        x0, x1, x2 = _x(Om0, cb_), _x(Om1, cb_), _x(Om2, cb_)
+        V0 = (Pb[b, 0, 3] + x0[0], Pb[b, 0, 4] + x0[1], Pb[b, 0, 5] + x0[2])
+        V1 = (Pb[b, 1, 3] + x1[0], Pb[b, 1, 4] + x1[1], Pb[b, 1, 5] + x1[2])
+        V2 = (Pb[b, 2, 3] + x2[0], Pb[b, 2, 4] + x2[1], Pb[b, 2, 5] + x2[2])
+        I0, I1, I2 = _inertia(Rb, b, moments, Om0), _inertia(Rb, b, moments, Om1), _inertia(Rb, b, moments, Om2)
+        Om, Vc, IOm = (Om0, Om1, Om2), (V0, V1, V2), (I0, I1, I2)
+        for j in range(3):
+            for kk in range(3):
+                lin = Vc[j][0] * Vc[kk][0] + Vc[j][1] * Vc[kk][1] + Vc[j][2] * Vc[kk][2]
+                ang = Om[j][0] * IOm[kk][0] + Om[j][1] * IOm[kk][1] + Om[j][2] * IOm[kk][2]
+                M[s, j, kk] += mass[b] * lin + ang
+
+
 @njit(**_JIT)
 def inertia_range(start, stop, eta, k, mass, com, moments, lo, hi, has_passive, M, flags):  # pragma: no cover
     """``M_eta = sum_b m_b V_b^T V_b + Omega_b^T I_b Omega_b`` of samples start .. stop - 1.
@@ -542,25 +590,7 @@ def inertia_range(start, stop, eta, k, mass, com, moments, lo, hi, has_passive, 
         flag, _, _, _, _ = _velocity_level(eta, s, k, lo, hi, has_passive, geo, S, L, JeO, H, Jd_inv, Pb)
         if flag == 0:
             _body_frames(com, geo, Rb, c)
-            for j in range(3):
-                for kk in range(3):
-                    M[s, j, kk] = 0.0
-            for b in range(7):
-                cb_ = (c[b, 0], c[b, 1], c[b, 2])
-                Om0 = (Pb[b, 0, 0], Pb[b, 0, 1], Pb[b, 0, 2])
-                Om1 = (Pb[b, 1, 0], Pb[b, 1, 1], Pb[b, 1, 2])
-                Om2 = (Pb[b, 2, 0], Pb[b, 2, 1], Pb[b, 2, 2])
-                x0, x1, x2 = _x(Om0, cb_), _x(Om1, cb_), _x(Om2, cb_)
-                V0 = (Pb[b, 0, 3] + x0[0], Pb[b, 0, 4] + x0[1], Pb[b, 0, 5] + x0[2])
-                V1 = (Pb[b, 1, 3] + x1[0], Pb[b, 1, 4] + x1[1], Pb[b, 1, 5] + x1[2])
-                V2 = (Pb[b, 2, 3] + x2[0], Pb[b, 2, 4] + x2[1], Pb[b, 2, 5] + x2[2])
-                I0, I1, I2 = _inertia(Rb, b, moments, Om0), _inertia(Rb, b, moments, Om1), _inertia(Rb, b, moments, Om2)
-                Om, Vc, IOm = (Om0, Om1, Om2), (V0, V1, V2), (I0, I1, I2)
-                for j in range(3):
-                    for kk in range(3):
-                        lin = Vc[j][0] * Vc[kk][0] + Vc[j][1] * Vc[kk][1] + Vc[j][2] * Vc[kk][2]
-                        ang = Om[j][0] * IOm[kk][0] + Om[j][1] * IOm[kk][1] + Om[j][2] * IOm[kk][2]
-                        M[s, j, kk] += mass[b] * lin + ang
+            _inertia_sample(mass, moments, Pb, Rb, c, M, s)
             for j in range(3):
                 for kk in range(3):
                     if not math.isfinite(M[s, j, kk]):
