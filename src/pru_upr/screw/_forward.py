@@ -1,0 +1,364 @@
+"""Compiled (numba) forward dynamics in eta and the sampled-data control loop of the screw path.
+
+The model is that of :mod:`pru_upr.screw._kernel`, whose scalar routines this module calls
+(:func:`~pru_upr.screw._kernel._velocity_level`, :func:`~pru_upr.screw._kernel._tau_eta`,
+:func:`~pru_upr.screw._kernel._inertia_sample`): no second copy of the geometry or of the
+acceleration level. At a state (eta, eta_dot), one evaluation gives
+
+- ``M = M_eta + J_d^T diag(m_a) J_d`` (the reduced inertia with the drives' reflected armature;
+  ``m_a = 0`` without drives), and
+- ``b = tau_eta(eta, eta_dot, 0) + J_d^T (friction(q_dot) + m_a J_d_dot eta_dot)``, the forces at
+  zero acceleration (gravity, velocity terms, the load wrench, the drives),
+
+so that the plant moves by ``M eta_ddot = J_d^T u - b`` under the force ``u`` (N) the drives
+deliver on the linear side: the equation whose inverse is ``Robot.inverse_dynamics(drives=True)``
+(``u = J_d^-T (M eta_ddot + b)``). ``J_d_dot eta_dot`` is the actuated joints' acceleration
+at zero eta_ddot, which the kernel's acceleration level (eq. 32) already computes.
+
+:func:`run` integrates with RK4 at a fixed step, ``sub`` steps per control sample, the force
+held over each sample (zero-order hold). At each sample it records the state, measures q and
+q_dot (encoder quantization, noise drawn beforehand), evaluates the controller and saturates
+the command. Controllers (``mode``): 0 the forces of ``U[k]`` (a Python callable's, or a
+constant), 1 PD on q, 2 feed-forward ``FF[k]`` plus PD on q, 3 computed torque in eta on a
+model's parameters (its own constants, inertia and drives), from eta and eta_dot estimated from
+the measured q and q_dot by Newton's method on the model's closed-form kinematics.
+
+Nothing is raised here: a flag from the kernel (a workspace margin, cond(J_d) near its limit,
+a non-finite value) stops the loop, and the caller reports why from the numpy path, at the
+state that was being evaluated (``bad``).
+
+Tuples (numba passes them as structs; the per-stage code is inlined, so no array is reference
+counted per stage):
+
+- plant ``P`` and model ``Pm``: ``(k, mass, com, moments, nb, lo, hi, has_passive, wr,
+  has_wrench, drv)``, the kernel's arguments plus ``wr`` (1, 6) a constant load at o' and
+  ``drv`` (3, 3) rows armature m_a (kg), coulomb (N), viscous (N s/m) per actuator;
+- controller ``C``: ``(mode, gains, ref, qref, FF, U, lim)``: ``gains`` (2, 3) kp, kd (N/m, N s/m
+  for PD on q; 1/s^2, 1/s for computed torque), ``ref`` (n, 9) eta, eta_dot, eta_ddot of the
+  reference at the samples, ``qref`` (n, 6) q and q_dot of the reference, ``FF`` (n, 3),
+  ``U`` (n, 3), ``lim`` (2, 3) the largest force the drive delivers when motoring (u q_dot >= 0)
+  and when braking (inf: no saturation);
+- measurement ``S``: ``(quantum, noise, differencing, rate)``: ``quantum`` (3,) m per encoder
+  count (0: none), ``noise`` (n + 1, 6) drawn position and rate noise, ``differencing``
+  whether q_dot is the backward difference of the measured q;
+- outputs ``O``: ``(X, QQ, QM, EST, UC, UA, SAT, QDD)``: ``X`` (n + 1, 6) true eta and eta_dot
+  at the samples, ``QQ`` (n + 1, 6) true q and q_dot, ``QM`` (n + 1, 6) measured, ``EST``
+  (n + 1, 6) the computed-torque estimate of eta and eta_dot, ``UC`` (n, 3) the commands,
+  ``UA`` (n, 3) the applied forces, ``SAT`` (n, 3) uint8 where saturated, ``QDD`` (n, 3) the
+  actuator accelerations at the start of each hold.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from pru_upr.screw._kernel import (
+    _A3,
+    _B1,
+    _B2,
+    _B3,
+    _GEO_ROWS,
+    _JIT,
+    NONFINITE,
+    _inertia_sample,
+    _tau_eta,
+    _velocity_level,
+)
+
+#: Controller modes of :func:`run`.
+EXTERNAL, PD, FF_PD, COMPUTED_TORQUE = 0, 1, 2, 3
+#: Newton iterations of the computed-torque pose estimate, and its tolerance on q (m).
+FK_ITERATIONS = 8
+FK_TOLERANCE = 1e-13
+#: Flag of a pose estimate whose Newton iterations did not converge.
+NO_ESTIMATE = 8
+
+
+@njit(**_JIT)
+def workspace():  # pragma: no cover - compiled
+    """The work arrays of one evaluation (allocated once per :func:`run` call)."""
+    geo = np.zeros((_GEO_ROWS, 3))
+    S = np.zeros((12, 6))
+    L = np.zeros((12, 6))
+    JeO = np.zeros((3, 6))
+    H = np.zeros((12, 3))
+    Jd_inv = np.zeros((3, 3))
+    Pb = np.zeros((7, 3, 6))
+    Rb = np.zeros((7, 3, 3))
+    c = np.zeros((7, 3))
+    rates = np.zeros(12)
+    accs = np.zeros(12)
+    Sr, Vl, Bk = np.zeros((12, 6)), np.zeros((3, 3, 6)), np.zeros((3, 3, 6))
+    work = (Sr, Vl, Bk, np.zeros((7, 6)), np.zeros((7, 6)), np.zeros((7, 6)))
+    M = np.zeros((1, 3, 3))
+    e1 = np.zeros((1, 3))
+    return geo, S, L, JeO, H, Jd_inv, Pb, Rb, c, rates, accs, work, M, e1
+
+
+@njit(inline="always", **_JIT)
+def _sign(x):  # pragma: no cover - compiled
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+@njit(inline="always", **_JIT)
+def _dynamics(z, al, be, zd, ad, bd, P, W, mb):  # pragma: no cover - compiled
+    """M and b of the module docstring at one state into ``mb`` (21,): M (9), b (3), J_d (9).
+
+    Returns the kernel's flag (0 when the state is valid). ``W`` then holds the pose's
+    geometry, ``Jd_inv`` and the joint rates (``rates[0], rates[4], rates[10]`` = q_dot).
+    """
+    k, mass, com, moments, nb, lo, hi, has_passive, wr, has_wrench, drv = P
+    geo, S, L, JeO, H, Jd_inv, Pb, Rb, c, rates, accs, work, M, e1 = W
+    e1[0, 0], e1[0, 1], e1[0, 2] = z, al, be
+    flag, _, ca, sa, ta = _velocity_level(e1, 0, k, lo, hi, has_passive, geo, S, L, JeO, H, Jd_inv, Pb)
+    if flag != 0:
+        return flag
+    te0, te1, te2 = _tau_eta(
+        z, zd, ad, bd, 0.0, 0.0, 0.0, wr, 0, has_wrench, ca, sa, ta, k, mass, com, moments, nb,
+        geo, S, L, H, Pb, Rb, c, rates, accs, work,
+    )  # fmt: skip
+    _inertia_sample(mass, moments, Pb, Rb, c, M, 0)
+    # drives: f_i = friction + m_a J_d_dot eta_dot on actuator i; b = tau_eta + J_d^T f
+    f0 = drv[1, 0] * _sign(rates[0]) + drv[2, 0] * rates[0] + drv[0, 0] * accs[0]
+    f1 = drv[1, 1] * _sign(rates[4]) + drv[2, 1] * rates[4] + drv[0, 1] * accs[4]
+    f2 = drv[1, 2] * _sign(rates[10]) + drv[2, 2] * rates[10] + drv[0, 2] * accs[10]
+    for j in range(3):
+        mb[9 + j] = (te0, te1, te2)[j] + H[0, j] * f0 + H[4, j] * f1 + H[10, j] * f2
+        mb[12 + j] = H[0, j]
+        mb[15 + j] = H[4, j]
+        mb[18 + j] = H[10, j]
+        for i in range(3):
+            mb[3 * j + i] = M[0, j, i] + (
+                drv[0, 0] * H[0, j] * H[0, i] + drv[0, 1] * H[4, j] * H[4, i] + drv[0, 2] * H[10, j] * H[10, i]
+            )
+    for i in range(12):
+        if not math.isfinite(mb[i]):
+            return NONFINITE
+    return 0
+
+
+@njit(inline="always", **_JIT)
+def _solve(mb, u0, u1, u2):  # pragma: no cover - compiled
+    """``M^-1 (J_d^T u - b)`` from ``mb`` (adjugate of the symmetric 3x3 M)."""
+    r0 = mb[12] * u0 + mb[15] * u1 + mb[18] * u2 - mb[9]
+    r1 = mb[13] * u0 + mb[16] * u1 + mb[19] * u2 - mb[10]
+    r2 = mb[14] * u0 + mb[17] * u1 + mb[20] * u2 - mb[11]
+    a, b_, c_, d, e, f = mb[0], mb[1], mb[2], mb[4], mb[5], mb[8]
+    A = d * f - e * e
+    B = c_ * e - b_ * f
+    Cc = b_ * e - c_ * d
+    D = a * f - c_ * c_
+    E = b_ * c_ - a * e
+    F = a * d - b_ * b_
+    det = a * A + b_ * B + c_ * Cc
+    return (A * r0 + B * r1 + Cc * r2) / det, (B * r0 + D * r1 + E * r2) / det, (Cc * r0 + E * r1 + F * r2) / det
+
+
+@njit(inline="always", **_JIT)
+def _q_of(W):  # pragma: no cover - compiled
+    """Actuated coordinates of the pose last evaluated into ``W``: slider 1, slider 2, |A3 - B3|."""
+    geo = W[0]
+    dx, dy, dz = geo[_A3, 0] - geo[_B3, 0], geo[_A3, 1] - geo[_B3, 1], geo[_A3, 2] - geo[_B3, 2]
+    return geo[_B1, 1], -geo[_B2, 1], math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(**_JIT)
+def accelerations(X, U, P, out, flags):  # pragma: no cover - compiled
+    """eta_ddot (N, 3) of N states ``X`` (N, 6) under forces ``U`` (N, 3) into ``out``; flags (N,)."""
+    W = workspace()
+    mb = np.zeros(21)
+    for s in range(X.shape[0]):
+        flag = _dynamics(X[s, 0], X[s, 1], X[s, 2], X[s, 3], X[s, 4], X[s, 5], P, W, mb)
+        if flag == 0:
+            a0, a1, a2 = _solve(mb, U[s, 0], U[s, 1], U[s, 2])
+            out[s, 0], out[s, 1], out[s, 2] = a0, a1, a2
+            if not (math.isfinite(a0) and math.isfinite(a1) and math.isfinite(a2)):
+                flag = NONFINITE
+        else:
+            out[s, 0] = out[s, 1] = out[s, 2] = math.nan
+        flags[s] = flag
+
+
+@njit(**_JIT)
+def bias_and_inertia(X, P, out, flags):  # pragma: no cover - compiled
+    """``mb`` rows (N, 21) (M, b, J_d of the module docstring) of N states ``X`` (N, 6)."""
+    W = workspace()
+    for s in range(X.shape[0]):
+        flags[s] = _dynamics(X[s, 0], X[s, 1], X[s, 2], X[s, 3], X[s, 4], X[s, 5], P, W, out[s])
+
+
+@njit(inline="always", **_JIT)
+def _estimate(q0, q1, q2, qd0, qd1, qd2, e, Pm, W):  # pragma: no cover - compiled
+    """Pose and rates from measured q, q_dot on the model (Newton from ``e`` (6,), updated in place)."""
+    k, lo, hi, has_passive = Pm[0], Pm[5], Pm[6], Pm[7]
+    geo, S, L, JeO, H, Jd_inv, Pb, e1 = W[0], W[1], W[2], W[3], W[4], W[5], W[6], W[13]
+    for it in range(FK_ITERATIONS + 1):
+        e1[0, 0], e1[0, 1], e1[0, 2] = e[0], e[1], e[2]
+        flag, _, _, _, _ = _velocity_level(e1, 0, k, lo, hi, has_passive, geo, S, L, JeO, H, Jd_inv, Pb)
+        if flag != 0:
+            return flag
+        p0, p1, p2 = _q_of(W)
+        r0, r1, r2 = q0 - p0, q1 - p1, q2 - p2
+        if max(abs(r0), abs(r1), abs(r2)) <= FK_TOLERANCE:
+            break
+        if it == FK_ITERATIONS:
+            return NO_ESTIMATE
+        for i in range(3):
+            e[i] += Jd_inv[i, 0] * r0 + Jd_inv[i, 1] * r1 + Jd_inv[i, 2] * r2
+    for i in range(3):
+        e[3 + i] = Jd_inv[i, 0] * qd0 + Jd_inv[i, 1] * qd1 + Jd_inv[i, 2] * qd2
+    return 0
+
+
+@njit(inline="always", **_JIT)
+def _clip(u, qd, motoring, braking):  # pragma: no cover - compiled
+    """``u`` clipped to the force the drive delivers (motoring when u q_dot >= 0), and 1 if it was."""
+    top = motoring if u * qd >= 0.0 else braking
+    if u > top:
+        return top, 1
+    if u < -top:
+        return -top, 1
+    return u, 0
+
+
+@njit(**_JIT)
+def run(k0, k1, sub, dt, x, head, est, P, Pm, C, Sm, O, bad):  # pragma: no cover - compiled
+    """Control samples k0 .. k1 - 1 from the state ``x`` (6,), updated in place.
+
+    ``head`` (21,) holds M, b, J_d at the current sample's state (the first RK4 stage), filled
+    here when ``k0 == 0`` and at the end of every sample, so that a Python controller can be
+    called between two calls. ``est`` (6,) is the computed-torque estimate of eta, eta_dot.
+    Returns ``(k, flag)``: the sample reached and 0, or the sample whose hold failed and the
+    kernel's flag, with the state that failed in ``bad`` (6,).
+
+    Each RK4 step evaluates the plant four times, at the stages x2, x3, x4 and at the new state
+    (which is the first stage of the next step): one inlined evaluation site in the loop, so
+    that the compiled code holds one copy of the model for the plant and one for the controller.
+    """
+    mode, gains, ref, qref, FF, U, lim = C
+    quantum, noise, differencing, rate = Sm
+    X, QQ, QM, EST, UC, UA, SAT, QDD = O
+    W = workspace()
+    mb = np.zeros(21)
+    if k0 == 0:
+        flag = _dynamics(x[0], x[1], x[2], x[3], x[4], x[5], P, W, head)
+        if flag != 0:
+            for i in range(6):
+                bad[i] = x[i]
+            return 0, flag
+        _record(0, x, W, quantum, noise, differencing, X, QQ, QM, EST, rate)
+    xs = np.zeros(6)  # the stage state being evaluated
+    acc = np.zeros((4, 3))  # eta_ddot of the four stages
+    vel = np.zeros((4, 3))  # eta_dot of the four stages
+    for kk in range(k0, k1):
+        # the controller, on the measured q, q_dot of sample kk
+        qm0, qm1, qm2, qdm0, qdm1, qdm2 = QM[kk, 0], QM[kk, 1], QM[kk, 2], QM[kk, 3], QM[kk, 4], QM[kk, 5]
+        if mode == EXTERNAL:
+            u0, u1, u2 = U[kk, 0], U[kk, 1], U[kk, 2]
+        elif mode == COMPUTED_TORQUE:
+            flag = _estimate(qm0, qm1, qm2, qdm0, qdm1, qdm2, est, Pm, W)
+            if flag == 0:
+                flag = _dynamics(est[0], est[1], est[2], est[3], est[4], est[5], Pm, W, mb)
+            if flag != 0:
+                for i in range(6):
+                    bad[i] = est[i]
+                return kk, flag
+            v0 = ref[kk, 6] + gains[1, 0] * (ref[kk, 3] - est[3]) + gains[0, 0] * (ref[kk, 0] - est[0])
+            v1 = ref[kk, 7] + gains[1, 1] * (ref[kk, 4] - est[4]) + gains[0, 1] * (ref[kk, 1] - est[1])
+            v2 = ref[kk, 8] + gains[1, 2] * (ref[kk, 5] - est[5]) + gains[0, 2] * (ref[kk, 2] - est[2])
+            # u = J_d^-T (M v + b) of the model
+            g0 = mb[0] * v0 + mb[1] * v1 + mb[2] * v2 + mb[9]
+            g1 = mb[3] * v0 + mb[4] * v1 + mb[5] * v2 + mb[10]
+            g2 = mb[6] * v0 + mb[7] * v1 + mb[8] * v2 + mb[11]
+            Ji = W[5]
+            u0 = Ji[0, 0] * g0 + Ji[1, 0] * g1 + Ji[2, 0] * g2
+            u1 = Ji[0, 1] * g0 + Ji[1, 1] * g1 + Ji[2, 1] * g2
+            u2 = Ji[0, 2] * g0 + Ji[1, 2] * g1 + Ji[2, 2] * g2
+            for i in range(6):
+                EST[kk, i] = est[i]
+        else:
+            u0 = gains[0, 0] * (qref[kk, 0] - qm0) + gains[1, 0] * (qref[kk, 3] - qdm0)
+            u1 = gains[0, 1] * (qref[kk, 1] - qm1) + gains[1, 1] * (qref[kk, 4] - qdm1)
+            u2 = gains[0, 2] * (qref[kk, 2] - qm2) + gains[1, 2] * (qref[kk, 5] - qdm2)
+            if mode == FF_PD:
+                u0 += FF[kk, 0]
+                u1 += FF[kk, 1]
+                u2 += FF[kk, 2]
+        UC[kk, 0], UC[kk, 1], UC[kk, 2] = u0, u1, u2
+        # saturation: the force the drive delivers at the true rate (motoring or braking)
+        u0, s0 = _clip(u0, QQ[kk, 3], lim[0, 0], lim[1, 0])
+        u1, s1 = _clip(u1, QQ[kk, 4], lim[0, 1], lim[1, 1])
+        u2, s2 = _clip(u2, QQ[kk, 5], lim[0, 2], lim[1, 2])
+        UA[kk, 0], UA[kk, 1], UA[kk, 2] = u0, u1, u2
+        SAT[kk, 0], SAT[kk, 1], SAT[kk, 2] = s0, s1, s2
+        # RK4, sub steps with the force held; stage 1 of the first step is ``head``
+        for i in range(21):
+            mb[i] = head[i]
+        for step in range(sub):
+            a0, a1, a2 = _solve(mb, u0, u1, u2)
+            acc[0, 0], acc[0, 1], acc[0, 2] = a0, a1, a2
+            vel[0, 0], vel[0, 1], vel[0, 2] = x[3], x[4], x[5]
+            if step == 0:  # q_ddot = J_d eta_ddot + J_d_dot eta_dot at the start of the hold
+                QDD[kk, 0] = mb[12] * a0 + mb[13] * a1 + mb[14] * a2
+                QDD[kk, 1] = mb[15] * a0 + mb[16] * a1 + mb[17] * a2
+                QDD[kk, 2] = mb[18] * a0 + mb[19] * a1 + mb[20] * a2
+            for stage in range(1, 5):
+                if stage < 4:  # x + h k_{stage}, h = dt/2, dt/2, dt
+                    h = dt if stage == 3 else 0.5 * dt
+                    for i in range(3):
+                        xs[i] = x[i] + h * vel[stage - 1, i]
+                        xs[3 + i] = x[3 + i] + h * acc[stage - 1, i]
+                else:  # the new state
+                    h6 = dt / 6.0
+                    for i in range(3):
+                        xs[i] = x[i] + h6 * (vel[0, i] + 2.0 * vel[1, i] + 2.0 * vel[2, i] + vel[3, i])
+                        xs[3 + i] = x[3 + i] + h6 * (acc[0, i] + 2.0 * acc[1, i] + 2.0 * acc[2, i] + acc[3, i])
+                    for i in range(6):
+                        x[i] = xs[i]
+                flag = _dynamics(xs[0], xs[1], xs[2], xs[3], xs[4], xs[5], P, W, mb)
+                if flag != 0:
+                    for i in range(6):
+                        bad[i] = xs[i]
+                    return kk, flag
+                if stage < 4:
+                    a0, a1, a2 = _solve(mb, u0, u1, u2)
+                    if not (math.isfinite(a0) and math.isfinite(a1) and math.isfinite(a2)):
+                        for i in range(6):
+                            bad[i] = xs[i]
+                        return kk, NONFINITE
+                    acc[stage, 0], acc[stage, 1], acc[stage, 2] = a0, a1, a2
+                    vel[stage, 0], vel[stage, 1], vel[stage, 2] = xs[3], xs[4], xs[5]
+        # the next sample: mb holds the evaluation at its state, its first RK4 stage
+        for i in range(21):
+            head[i] = mb[i]
+        _record(kk + 1, x, W, quantum, noise, differencing, X, QQ, QM, EST, rate)
+        if mode == COMPUTED_TORQUE:  # predict the next estimate one sample ahead
+            for i in range(3):
+                est[i] += est[3 + i] / rate
+    return k1, 0
+
+
+@njit(inline="always", **_JIT)
+def _record(kk, x, W, quantum, noise, differencing, X, QQ, QM, EST, rate):  # pragma: no cover - compiled
+    """State, true and measured q, q_dot of sample kk (``W`` holds the evaluation at ``x``)."""
+    rates = W[9]
+    q = _q_of(W)
+    qd = (rates[0], rates[4], rates[10])
+    for i in range(6):
+        X[kk, i] = x[i]
+        EST[kk, i] = math.nan
+    for i in range(3):
+        QQ[kk, i] = q[i]
+        QQ[kk, 3 + i] = qd[i]
+        qm = q[i] + noise[kk, i]
+        if quantum[i] > 0.0:
+            qm = math.floor(qm / quantum[i] + 0.5) * quantum[i]
+        if differencing and kk > 0:
+            qdm = (qm - QM[kk - 1, i]) * rate
+        else:
+            qdm = qd[i] + noise[kk, 3 + i]
+        QM[kk, i] = qm
+        QM[kk, 3 + i] = qdm
