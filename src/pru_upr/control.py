@@ -45,6 +45,7 @@ servo drive computes); without one it is the true rate plus its noise.
 from __future__ import annotations
 
 import csv
+import functools
 import logging
 import math
 from collections.abc import Callable
@@ -56,7 +57,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as K
-from pru_upr.drives import DriveArrays, friction_force, motor_torque
+from pru_upr.drives import Drive, DriveArrays, friction_force, motor_torque
 from pru_upr.errors import InputError
 from pru_upr.parameters import Parameters
 from pru_upr.screw import forward as F
@@ -67,6 +68,8 @@ logger = logging.getLogger(__name__)
 
 #: Closed-loop natural frequency of the default gains as a fraction of the sample rate (Hz / Hz).
 BANDWIDTH_FRACTION = 1.0 / 20.0
+#: Reference poses at which the default PD gains look for the largest inertia.
+GAIN_POSES = 25
 #: Lowest sample rate accepted (Hz).
 MIN_RATE = 50.0
 #: Names of the built-in controllers (CLI and :func:`controller_from_name`).
@@ -315,7 +318,7 @@ def sample_reference(reference: Trajectory, rate: float) -> Trajectory:
     if not isinstance(reference, Trajectory):
         raise InputError(f"reference must be a pru_upr.Trajectory, got {type(reference).__name__}", name="reference")
     t0 = float(reference.t[0])
-    n = int(math.floor((float(reference.t[-1]) - t0) * rate + 1e-6))
+    n = math.floor((float(reference.t[-1]) - t0) * rate + 1e-6)
     if n < 1:
         raise InputError(f"the reference lasts {reference.duration:.6g} s, less than one sample at {rate:g} Hz",
                          name="reference")  # fmt: skip
@@ -333,29 +336,41 @@ def sample_reference(reference: Trajectory, rate: float) -> Trajectory:
     return Trajectory(t, pos(t), vel(t), vel(t, 1))
 
 
+@functools.lru_cache(maxsize=16)
+def _drive_arrays(drives: tuple[Drive, Drive, Drive]) -> DriveArrays:
+    return DriveArrays.of(drives)
+
+
 def actuator_inertia(model: Parameters, eta: ArrayLike) -> Array:
     """Actuator-space inertia with the drives, ``J_d^-T (M_eta + J_d^T diag(m_a) J_d) J_d^-1`` (N, 3, 3) (kg)."""
-    from pru_upr.screw import actuator_jacobian, reduced_inertia
+    from pru_upr.screw import reduced_inertia
 
     e, _ = K.as_batch(eta, "eta")
-    J = actuator_jacobian(model, e)
+    J = K.actuator_jacobian(model.geometry, e)
     M = reduced_inertia(model, e, enforce_limits=False)
     Ji = np.linalg.inv(J)
-    return np.einsum("nji,njk,nkl->nil", Ji, M, Ji) + np.diag(DriveArrays.of(model.drives).armature)
+    return np.einsum("nji,njk,nkl->nil", Ji, M, Ji) + np.diag(_drive_arrays(model.drives).armature)
 
 
-def default_gains(controller: PD | ComputedTorque, model: Parameters, eta: ArrayLike, rate: float) -> tuple[Array, Array]:
-    """(kp, kd) by the module docstring's rule, for the reference poses ``eta`` (N, 3) and the sample rate."""
+def default_gains(
+    controller: PD | ComputedTorque, model: Parameters, eta: ArrayLike, rate: float
+) -> tuple[Array, Array]:
+    """(kp, kd) by the module docstring's rule, for the reference poses ``eta`` (N, 3) and the sample rate.
+
+    The inertia's maximum is taken over at most :data:`GAIN_POSES` poses evenly spread along the reference.
+    """
     omega = 2.0 * math.pi * rate * BANDWIDTH_FRACTION
     if isinstance(controller, ComputedTorque):
         return np.full(3, omega**2), np.full(3, 2.0 * omega)
-    m = np.diagonal(actuator_inertia(model, eta), axis1=1, axis2=2).max(axis=0)
+    e, _ = K.as_batch(eta, "eta")
+    e = e[np.unique(np.linspace(0, e.shape[0] - 1, min(e.shape[0], GAIN_POSES)).round().astype(np.intp))]
+    m = np.diagonal(actuator_inertia(model, e), axis1=1, axis2=2).max(axis=0)
     return m * omega**2, 2.0 * m * omega
 
 
 def force_limits(params: Parameters) -> Array:
     """(2, 3) the largest force each drive delivers when motoring and when braking (N)."""
-    d = DriveArrays.of(params.drives)
+    d = _drive_arrays(params.drives)
     return np.stack([d.peak_torque * d.ratio * d.efficiency, d.peak_torque * d.ratio / d.back_efficiency])
 
 
@@ -456,7 +471,7 @@ def _setup(
             name="controller",
         )
     lim = force_limits(plant) if saturation else np.full((2, 3), np.inf)
-    d = DriveArrays.of(plant.drives)
+    d = _drive_arrays(plant.drives)
     quantum = np.zeros(3) if sensors.counts_per_rev is None else d.lead / sensors.counts_per_rev
     return _Setup(
         ref=ref, mode=mode, gains=np.ascontiguousarray(gains), qref=np.ascontiguousarray(qref),
@@ -517,7 +532,8 @@ def track(
             period itself, or its largest divisor not above 1 ms.
         sensors: Encoder quantization and noise (:class:`Sensors`); exact by default.
         saturation: Clip the forces to what the motors' peak torque delivers.
-        eta0: Initial pose (the reference's first one by default); ``eta_dot0`` its rates.
+        eta0: Initial pose (the reference's first one by default).
+        eta_dot0: Initial rates (the reference's first ones by default).
         solver: "screw" (compiled, fast) or "pinocchio" (constraintDynamics, the independent check).
         backend: For the screw path: "auto", "compiled" or "numpy" (which runs the same loop in
             Python on the numpy model; slow).
@@ -600,7 +616,7 @@ def _result(
     tool = K.tool_point(plant.geometry, X[:, :3])
     tool_ref = K.tool_point(plant.geometry, eta_ref)
     err = np.linalg.norm(tool - tool_ref, axis=1)
-    d = DriveArrays.of(plant.drives)
+    d = _drive_arrays(plant.drives)
     qd, qdd = QQ[: kk - 1, 3:], QDD
     rigid = UA - d.armature * qdd - friction_force(d, qd)
     torque = motor_torque(d, rigid, qd, qdd) if kk > 1 else np.zeros((0, 3))

@@ -26,9 +26,11 @@ from pru_upr.results import Mobility, Reactions, Simulation
 
 if TYPE_CHECKING:
     # Types only: importing these modules at run time would import Pinocchio.
+    from pru_upr.control import TrackResult
     from pru_upr.manipulability import DmeMap, Manipulability
     from pru_upr.pinocchio import ClosedLoopModel
     from pru_upr.pinocchio.collision import Clearance, SelfCollision
+    from pru_upr.screw.forward import ScrewSimulation
     from pru_upr.sizing import DriveSizing, MotorLoads
     from pru_upr.trajectory import Trajectory
 
@@ -296,9 +298,52 @@ class Robot:
         """Tree dof, constraint rows, rank, mobility and redundant directions of the closures (Pinocchio)."""
         return self.pinocchio.mobility(eta)
 
-    def simulate(self, eta0: ArrayLike, eta_dot0: ArrayLike | None = None, **kwargs: Any) -> Simulation:
-        """Forward dynamics with constrained dynamics; see :meth:`pru_upr.pinocchio.ClosedLoopModel.simulate`."""
+    def simulate(
+        self, eta0: ArrayLike, eta_dot0: ArrayLike | None = None, *, solver: Solver = "pinocchio", **kwargs: Any
+    ) -> Simulation | ScrewSimulation:
+        """Forward dynamics from a pose: RK4 on either solver's model.
+
+        ``solver="pinocchio"``: constrained dynamics of the tree
+        (:meth:`pru_upr.pinocchio.ClosedLoopModel.simulate`, reports the closure drift);
+        ``solver="screw"``: the ODE in eta (:func:`pru_upr.screw.forward.simulate`, compiled,
+        no drift; also takes ``drives=True`` and ``wrench``). Both integrate the same motion.
+        The default stays ``"pinocchio"`` (unlike the other methods) so that existing callers keep
+        getting a :class:`~pru_upr.results.Simulation` with its closure drift.
+        """
+        check_solver(solver)
+        if solver == "screw":
+            from pru_upr.screw.forward import simulate
+
+            return simulate(self.params, eta0, eta_dot0, **kwargs)
         return self.pinocchio.simulate(eta0, eta_dot0, **kwargs)
+
+    def forward_dynamics(
+        self,
+        eta: ArrayLike,
+        eta_dot: ArrayLike,
+        tau: ArrayLike,
+        *,
+        wrench: ArrayLike | None = None,
+        drives: bool = False,
+        backend: Backend = "auto",
+    ) -> Array:
+        """Platform accelerations under actuator forces (screw path; :func:`pru_upr.screw.forward.forward_dynamics`).
+
+        With ``drives=True``, tau is the force the drives deliver, as ``inverse_dynamics(drives=True)`` returns.
+        """
+        from pru_upr.screw.forward import forward_dynamics
+
+        return forward_dynamics(self.params, eta, eta_dot, tau, wrench, drives=drives, backend=backend)
+
+    def track(self, reference: Trajectory, controller: Any, rate: float = 1000.0, **kwargs: Any) -> TrackResult:
+        """Track a reference with a sampled controller on this robot and its drives (:func:`pru_upr.control.track`).
+
+        ``controller`` is "pd", "ff-pd", "computed-torque", a controller of :mod:`pru_upr.control`
+        or a callable ``(t, q, q_dot) -> (3,)``; ``model=`` another parameter set for the controller.
+        """
+        from pru_upr.control import track
+
+        return track(self.params, reference, controller, rate, **kwargs)
 
     def manipulability(self, eta: ArrayLike, *, solver: Solver = DEFAULT_SOLVER) -> Manipulability:
         """Dynamic manipulability indices omega_R, omega_T and the ellipsoid axes (section VI)."""

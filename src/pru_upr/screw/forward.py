@@ -106,7 +106,12 @@ def drive_rows(params: Parameters, drives: bool) -> Array:
     """(3, 3) rows armature (kg), coulomb (N), viscous (N s/m) of the drives, zero without them."""
     if not drives:
         return _ro(np.zeros((3, 3)))
-    d = DriveArrays.of(params.drives)
+    return _drive_rows(params.drives)
+
+
+@functools.lru_cache(maxsize=16)
+def _drive_rows(drives: tuple[Any, ...]) -> Array:
+    d = DriveArrays.of(drives)
     return _ro(np.stack([d.armature, d.coulomb, d.viscous]))
 
 
@@ -429,4 +434,4 @@ def _simulate_python(
         X[k + 1] = x
         last = k + 1
     TAU[last] = force(last * dt, X[last])
-    return _finish(params, X[: last + 1], dt * np.arange(last + 1), TAU[: last + 1], reason, dt, enforce_limits)
+    return _finish(params, X[: last + 1], np.arange(last + 1, dtype=np.float64) * dt, TAU[: last + 1], reason, dt, enforce_limits)
