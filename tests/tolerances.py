@@ -327,3 +327,23 @@ MJCF_HOME_HOLD = 1e-5
 #: which MuJoCo collides, meets the rod where Coal's triangle mesh does; on other pairs the hull of
 #: the tube differs from Coal's mesh distance by up to ~4e-5 m.
 MJCF_CLEARANCE_MATCH = 1e-6
+
+# --- forward dynamics in eta, screw path (test_forward.py) --------------------------------------
+#: Forward dynamics fed with inverse-dynamics forces returns the motion's eta_ddot, relative to max |eta_ddot|.
+FWD_ROUND_TRIP = 1e-12
+#: Compiled against numpy forward dynamics, relative to max |eta_ddot|.
+FWD_BACKENDS = 1e-12
+#: Screw-path and Pinocchio-path simulations of the helix with its feed-forward forces, tool point (m).
+FWD_SOLVERS_AGREE = 1e-7
+#: Energy drift of a free fall over its span (RK4, 1 ms), relative to the energy released.
+FWD_ENERGY_DRIFT = 1e-6
+#: Compiled loop against the Python RK4 loop of the same simulation (m, rad).
+FWD_LOOPS_AGREE = 1e-12
+
+# --- sampled-data control (test_control.py) ------------------------------------------------------
+#: Computed torque, exact model, no noise, 1 kHz, paper helix: tool error after the first 50 ms (m).
+CTRL_COMPUTED_TORQUE = 1e-6
+#: The built-in PD and the same PD as a Python callable, all recorded arrays (m, N).
+CTRL_CALLABLE_MATCH = 1e-12
+#: Screw and Pinocchio plants under the same PD: tool points (m) over 0.3 s.
+CTRL_SOLVERS_AGREE = 1e-7
