@@ -94,7 +94,7 @@ def _gains(value: ArrayLike | None, name: str) -> Array | None:
     bad = ~(np.isfinite(a) & (a >= 0.0))
     if bad.any():
         i = int(np.argmax(bad))
-        raise InputError(f"{name}[{i}] = {a[i]!r}: gains must be finite and >= 0", name=name, shape=a.shape)
+        raise InputError(f"{name}[{i}] = {float(a[i])}: gains must be finite and >= 0", name=name, shape=a.shape)
     a.setflags(write=False)
     return a
 
