@@ -517,6 +517,7 @@ def track(
     eta_dot0: ArrayLike | None = None,
     solver: str = "screw",
     backend: str = "auto",
+    pinocchio_model: Any = None,
 ) -> TrackResult:
     """Track a reference with a sampled controller on the plant (module docstring).
 
@@ -535,8 +536,9 @@ def track(
         eta0: Initial pose (the reference's first one by default).
         eta_dot0: Initial rates (the reference's first ones by default).
         solver: "screw" (compiled, fast) or "pinocchio" (constraintDynamics, the independent check).
-        backend: For the screw path: "auto", "compiled" or "numpy" (which runs the same loop in
-            Python on the numpy model; slow).
+        backend: For the screw path: "auto" or "compiled" (the loop needs numba).
+        pinocchio_model: For ``solver="pinocchio"``, the plant's
+            :class:`~pru_upr.model.ClosedLoopModel` if built already (``Robot.pinocchio``).
 
     Returns:
         A :class:`TrackResult`. A run that leaves the workspace stops there: ``stop_reason``
@@ -554,7 +556,7 @@ def track(
     if solver == "pinocchio":
         from pru_upr._pinocchio_plant import track_pinocchio
 
-        X, QQ, QM, UC, UA, SAT, QDD, closure, k, reason = track_pinocchio(plant, model, s)
+        X, QQ, QM, UC, UA, SAT, QDD, closure, k, reason = track_pinocchio(plant, model, s, pinocchio_model)
     else:
         X, QQ, QM, UC, UA, SAT, QDD, k, reason = _track_screw(plant, model, s, backend)
         closure = np.zeros(k + 1)

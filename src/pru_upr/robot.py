@@ -343,6 +343,8 @@ class Robot:
         """
         from pru_upr.control import track
 
+        if kwargs.get("solver") == "pinocchio":
+            kwargs.setdefault("pinocchio_model", self.pinocchio)
         return track(self.params, reference, controller, rate, **kwargs)
 
     def manipulability(self, eta: ArrayLike, *, solver: Solver = DEFAULT_SOLVER) -> Manipulability:

@@ -182,14 +182,6 @@ def accelerations(X, U, P, out, flags):  # pragma: no cover - compiled
         flags[s] = flag
 
 
-@njit(**_JIT)
-def bias_and_inertia(X, P, out, flags):  # pragma: no cover - compiled
-    """``mb`` rows (N, 21) (M, b, J_d of the module docstring) of N states ``X`` (N, 6)."""
-    W = workspace()
-    for s in range(X.shape[0]):
-        flags[s] = _dynamics(X[s, 0], X[s, 1], X[s, 2], X[s, 3], X[s, 4], X[s, 5], P, W, out[s])
-
-
 @njit(inline="always", **_JIT)
 def _estimate(q0, q1, q2, qd0, qd1, qd2, e, Pm, W):  # pragma: no cover - compiled
     """Pose and rates from measured q, q_dot on the model (Newton from ``e`` (6,), updated in place)."""
@@ -222,6 +214,44 @@ def _clip(u, qd, motoring, braking):  # pragma: no cover - compiled
     if u < -top:
         return -top, 1
     return u, 0
+
+
+@njit(inline="always", **_JIT)
+def _ct_law(qm0, qm1, qm2, qdm0, qdm1, qdm2, est, ref, kk, gains, Pm, W, mb):  # pragma: no cover - compiled
+    """Computed torque at sample kk: ``(flag, u)`` with ``u = J_d^-T (M v + b)`` on the model.
+
+    ``v = eta_ddot_ref + kd (eta_dot_ref - eta_dot) + kp (eta_ref - eta)`` on the estimate
+    ``est`` (6,) of eta and eta_dot from the measured q, q_dot (updated in place).
+    """
+    flag = _estimate(qm0, qm1, qm2, qdm0, qdm1, qdm2, est, Pm, W)
+    if flag == 0:
+        flag = _dynamics(est[0], est[1], est[2], est[3], est[4], est[5], Pm, W, mb)
+    if flag != 0:
+        return flag, math.nan, math.nan, math.nan
+    v0 = ref[kk, 6] + gains[1, 0] * (ref[kk, 3] - est[3]) + gains[0, 0] * (ref[kk, 0] - est[0])
+    v1 = ref[kk, 7] + gains[1, 1] * (ref[kk, 4] - est[4]) + gains[0, 1] * (ref[kk, 1] - est[1])
+    v2 = ref[kk, 8] + gains[1, 2] * (ref[kk, 5] - est[5]) + gains[0, 2] * (ref[kk, 2] - est[2])
+    g0 = mb[0] * v0 + mb[1] * v1 + mb[2] * v2 + mb[9]
+    g1 = mb[3] * v0 + mb[4] * v1 + mb[5] * v2 + mb[10]
+    g2 = mb[6] * v0 + mb[7] * v1 + mb[8] * v2 + mb[11]
+    Ji = W[5]
+    u0 = Ji[0, 0] * g0 + Ji[1, 0] * g1 + Ji[2, 0] * g2
+    u1 = Ji[0, 1] * g0 + Ji[1, 1] * g1 + Ji[2, 1] * g2
+    u2 = Ji[0, 2] * g0 + Ji[1, 2] * g1 + Ji[2, 2] * g2
+    return 0, u0, u1, u2
+
+
+@njit(**_JIT)
+def ct_force(qm, est, ref, kk, gains, Pm, out):  # pragma: no cover - compiled
+    """The computed-torque force of sample kk into ``out`` (3,); returns the flag.
+
+    ``qm`` (6,) the measured q, q_dot. For loops run outside :func:`run` (the Pinocchio plant).
+    """
+    W = workspace()
+    mb = np.zeros(21)
+    flag, u0, u1, u2 = _ct_law(qm[0], qm[1], qm[2], qm[3], qm[4], qm[5], est, ref, kk, gains, Pm, W, mb)
+    out[0], out[1], out[2] = u0, u1, u2
+    return flag
 
 
 @njit(**_JIT)
@@ -259,24 +289,11 @@ def run(k0, k1, sub, dt, x, head, est, P, Pm, C, Sm, O, bad):  # pragma: no cove
         if mode == EXTERNAL:
             u0, u1, u2 = U[kk, 0], U[kk, 1], U[kk, 2]
         elif mode == COMPUTED_TORQUE:
-            flag = _estimate(qm0, qm1, qm2, qdm0, qdm1, qdm2, est, Pm, W)
-            if flag == 0:
-                flag = _dynamics(est[0], est[1], est[2], est[3], est[4], est[5], Pm, W, mb)
+            flag, u0, u1, u2 = _ct_law(qm0, qm1, qm2, qdm0, qdm1, qdm2, est, ref, kk, gains, Pm, W, mb)
             if flag != 0:
                 for i in range(6):
                     bad[i] = est[i]
                 return kk, flag
-            v0 = ref[kk, 6] + gains[1, 0] * (ref[kk, 3] - est[3]) + gains[0, 0] * (ref[kk, 0] - est[0])
-            v1 = ref[kk, 7] + gains[1, 1] * (ref[kk, 4] - est[4]) + gains[0, 1] * (ref[kk, 1] - est[1])
-            v2 = ref[kk, 8] + gains[1, 2] * (ref[kk, 5] - est[5]) + gains[0, 2] * (ref[kk, 2] - est[2])
-            # u = J_d^-T (M v + b) of the model
-            g0 = mb[0] * v0 + mb[1] * v1 + mb[2] * v2 + mb[9]
-            g1 = mb[3] * v0 + mb[4] * v1 + mb[5] * v2 + mb[10]
-            g2 = mb[6] * v0 + mb[7] * v1 + mb[8] * v2 + mb[11]
-            Ji = W[5]
-            u0 = Ji[0, 0] * g0 + Ji[1, 0] * g1 + Ji[2, 0] * g2
-            u1 = Ji[0, 1] * g0 + Ji[1, 1] * g1 + Ji[2, 1] * g2
-            u2 = Ji[0, 2] * g0 + Ji[1, 2] * g1 + Ji[2, 2] * g2
             for i in range(6):
                 EST[kk, i] = est[i]
         else:

@@ -434,4 +434,5 @@ def _simulate_python(
         X[k + 1] = x
         last = k + 1
     TAU[last] = force(last * dt, X[last])
-    return _finish(params, X[: last + 1], np.arange(last + 1, dtype=np.float64) * dt, TAU[: last + 1], reason, dt, enforce_limits)
+    T = np.arange(last + 1, dtype=np.float64) * dt
+    return _finish(params, X[: last + 1], T, TAU[: last + 1], reason, dt, enforce_limits)

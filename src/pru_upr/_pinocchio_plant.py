@@ -1,0 +1,184 @@
+"""The Pinocchio plant of :func:`pru_upr.control.track` (``solver="pinocchio"``): the independent check.
+
+The same sampled loop as the compiled screw path, on the twelve-joint tree closed by its two welds:
+RK4 on the tree state (q, v) with ``pinocchio.constraintDynamics`` accelerations (proximal KKT
+solve and Baumgarte correction, as :meth:`pru_upr.model.ClosedLoopModel.simulate`), on
+:meth:`~pru_upr.model.ClosedLoopModel.simulation_model` with the drives added the way Pinocchio
+models them: the armature m_a on the actuated joints (``model.armature``, added to the mass
+matrix by the CRBA) and the friction subtracted from the joint force. The armature on the tree's
+actuated joint carries the whole actuator acceleration, so the ``m_a J_d_dot eta_dot`` term of
+the screw path comes out by itself.
+
+The loop keeps only what a step needs: four KKT solves, no closure or workspace check per stage.
+After the run the samples are checked in one batch (workspace and limits of the recovered eta;
+the run is cut at the first bad one, with the reason) and the closure drift is measured.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from pru_upr import kinematics as K
+from pru_upr.control import _drive_arrays, _Setup, checked_force
+from pru_upr.drives import friction_force
+from pru_upr.model import ClosedLoopModel, eta_dot_from_twist, eta_from_platform
+from pru_upr.parameters import Parameters
+
+if TYPE_CHECKING:
+    from types import ModuleType
+
+Array = NDArray[np.float64]
+logger = logging.getLogger(__name__)
+
+#: Proximal KKT settings and Baumgarte gains (those of ClosedLoopModel.simulate's defaults).
+MU = 1e-5
+ITERATIONS = 20
+BAUMGARTE = (400.0, 40.0)
+
+
+class _Plant:
+    """The simulation tree with drives, its fresh constraint models and datas."""
+
+    def __init__(self, owner: ClosedLoopModel, armature: Array) -> None:
+        self.owner = owner
+        self.model = owner.simulation_model()
+        arm = np.array(self.model.armature)
+        arm[owner._act_v] += armature
+        self.model.armature = arm
+        # fresh constraint models and datas (changing shared ones corrupts Pinocchio's memory)
+        self.cms = pin.StdVec_RigidConstraintModel()
+        for cm in owner.constraint_models:
+            new = pin.RigidConstraintModel(
+                cm.type, self.model, cm.joint1_id, cm.joint1_placement, cm.joint2_id, cm.joint2_placement,
+                cm.reference_frame,
+            )  # fmt: skip
+            new.name = cm.name
+            new.setBaumgarteCorrectorParameters(pin.BaumgarteCorrectorParameters(*BAUMGARTE))
+            self.cms.append(new)
+        self.cds = pin.StdVec_RigidConstraintData([cm.createData() for cm in self.cms])
+        self.data = self.model.createData()
+        self.kin_data = self.model.createData()
+        pin.initConstraintDynamics(self.model, self.data, self.cms, self.cds)
+        self.prox = pin.ProximalSettings(1e-14, MU, ITERATIONS)
+
+    def state_eta(self, q: Array, v: Array) -> tuple[Array, Array, Array]:
+        """eta, eta_dot and the tool point of a tree state."""
+        m, d, o = self.model, self.kin_data, self.owner
+        pin.forwardKinematics(m, d, q, v)
+        pin.updateFramePlacement(m, d, o._platform)
+        pin.updateFramePlacement(m, d, o._tool)
+        oMp = d.oMf[o._platform]
+        eta = eta_from_platform(oMp.rotation, oMp.translation)
+        tw = pin.getFrameVelocity(m, d, o._platform, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        return eta, eta_dot_from_twist(eta, tw.angular, tw.linear), np.array(d.oMf[o._tool].translation)
+
+
+def _computed_torque(model: Parameters) -> tuple[ModuleType, Any]:
+    from pru_upr.screw import _forward
+    from pru_upr.screw import forward as F
+
+    return _forward, F.plant_tuple(model, drives=True, enforce_limits=False)
+
+
+def track_pinocchio(
+    plant: Parameters, model: Parameters, s: _Setup, owner: ClosedLoopModel | None = None
+) -> tuple[Any, ...]:
+    """Run the loop of :func:`pru_upr.control.track` on the Pinocchio plant; arrays as the screw path's."""
+    from pru_upr.screw import _forward as FW
+
+    owner = ClosedLoopModel(plant) if owner is None else owner
+    d = _drive_arrays(plant.drives)
+    P = _Plant(owner, d.armature)
+    n = s.ref.t.size - 1
+    dt, sub, rate = s.dt, s.sub, s.rate
+    aq, av = owner._act_q, owner._act_v
+    q0, v0, _ = owner._pinocchio_motion(s.x0[None, :3], s.x0[None, 3:], np.zeros((1, 3)), limits=True)
+    q, v = np.array(q0[0]), np.array(v0[0])
+    Q = np.empty((n + 1, q.size))
+    V = np.empty((n + 1, v.size))
+    QM = np.empty((n + 1, 6))
+    UC, UA = np.zeros((n, 3)), np.zeros((n, 3))
+    SAT = np.zeros((n, 3), dtype=np.uint8)
+    QDD = np.zeros((n, 3))
+    tau_tree = np.zeros(owner.model.nv)
+    model_, data, cms, cds, prox = P.model, P.data, P.cms, P.cds, P.prox
+    lo, hi = np.asarray(plant.limits.actuator_lower), np.asarray(plant.limits.actuator_upper)
+    gains, qref, ff, lim = s.gains, s.qref, s.ff, s.lim
+    ct = _computed_torque(model) if s.mode == FW.COMPUTED_TORQUE else None
+    est = s.x0.copy()
+    ref9 = np.ascontiguousarray(np.hstack([s.ref.eta, s.ref.eta_dot, s.ref.eta_ddot]))
+    ct_out = np.zeros(3)
+    reason = ""
+    k = 0
+
+    def accel(q: Array, v: Array, u: Array) -> Array:
+        tau_tree[av] = u - friction_force(d, v[av])
+        return pin.constraintDynamics(model_, data, q, v, tau_tree, cms, cds, prox)
+
+    for k in range(n + 1):
+        Q[k], V[k] = q, v
+        qa, qda = q[aq], v[av]
+        qm = qa + s.noise[k, :3]
+        if s.quantum.any():
+            nz = s.quantum > 0
+            qm[nz] = np.floor(qm[nz] / s.quantum[nz] + 0.5) * s.quantum[nz]
+        qdm = (qm - QM[k - 1, :3]) * rate if (s.differencing and k > 0) else qda + s.noise[k, 3:]
+        QM[k, :3], QM[k, 3:] = qm, qdm
+        if not (np.isfinite(q).all() and np.isfinite(v).all()):
+            reason = f"non-finite state at t = {s.ref.t[k]:.6g} s (the KKT solve failed)"
+            k -= 1
+            break
+        if np.any(qa <= lo) or np.any(qa >= hi):
+            break  # the batch check below names the limit
+        if k == n:
+            break
+        if s.callback is not None:
+            u = checked_force(s.callback(float(s.ref.t[k]), qm.copy(), qdm.copy()), float(s.ref.t[k]))
+        elif ct is not None:
+            mod, Pm = ct
+            flag = mod.ct_force(np.concatenate([qm, qdm]), est, ref9, k, gains, Pm, ct_out)
+            if flag != 0:
+                reason = f"the computed-torque estimate failed at t = {s.ref.t[k]:.6g} s (flag {flag})"
+                break
+            u = ct_out.copy()
+            est[:3] += est[3:] / rate
+        else:
+            u = gains[0] * (qref[k, :3] - qm) + gains[1] * (qref[k, 3:] - qdm) + ff[k]
+        UC[k] = u
+        top = np.where(u * qda >= 0.0, lim[0], lim[1])
+        sat = np.abs(u) > top
+        u = np.clip(u, -top, top)
+        UA[k], SAT[k] = u, sat
+        for step in range(sub):
+            a1 = np.array(accel(q, v, u))
+            if step == 0:
+                QDD[k] = a1[av]
+            q2, v2 = q + 0.5 * dt * v, v + 0.5 * dt * a1
+            a2 = np.array(accel(q2, v2, u))
+            q3, v3 = q + 0.5 * dt * v2, v + 0.5 * dt * a2
+            a3 = np.array(accel(q3, v3, u))
+            q4, v4 = q + dt * v3, v + dt * a3
+            a4 = accel(q4, v4, u)
+            q = q + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+            v = v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    last = k
+    X = np.empty((last + 1, 6))
+    closure = np.empty(last + 1)
+    for i in range(last + 1):
+        eta, eta_dot, _ = P.state_eta(Q[i], V[i])
+        X[i, :3], X[i, 3:] = eta, eta_dot
+        closure[i] = np.max(np.abs(owner._residual(Q[i])))
+    err = K.first_violation(plant.geometry, X[:, :3], plant.limits)
+    if err is not None:
+        bad = int(err.index or 0)
+        where = f"eta = {np.array2string(X[bad, :3], precision=6)}"
+        reason = f"stopped before t = {s.ref.t[bad]:.6g} s: {where} is outside the workspace ({err})"
+        last = bad - 1
+        X, closure = X[: last + 1], closure[: last + 1]
+    QQ = np.hstack([Q[: last + 1][:, aq], V[: last + 1][:, av]])
+    return X, QQ, QM[: last + 1], UC, UA, SAT, QDD, closure, last, reason
