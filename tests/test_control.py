@@ -11,7 +11,7 @@ import pru_upr
 from pru_upr import control as C
 from pru_upr import kinematics as kin
 from pru_upr.errors import InputError, WorkspaceError
-from tolerances import CTRL_CALLABLE_MATCH, CTRL_COMPUTED_TORQUE
+from tolerances import CTRL_CALLABLE_MATCH, CTRL_COMPUTED_TORQUE, CTRL_SOLVERS_AGREE
 
 
 @pytest.fixture(scope="module")
@@ -171,3 +171,16 @@ def test_reference_between_samples_is_interpolated(robot):
     r = robot.track(coarse, "computed-torque")
     assert r.t.shape == (601,)
     assert np.abs(r.eta_reference - fine.eta).max() <= 1e-7
+
+
+@pytest.mark.parametrize("name", ["pd", "computed-torque"])
+def test_pinocchio_plant_agrees_with_the_screw_plant(robot, name):
+    """Two plants: the compiled ODE in eta and Pinocchio's constrained tree with the armature on its joints."""
+    ref = pru_upr.paper_helix(np.arange(301) / 1000.0)
+    a = robot.track(ref, name)
+    b = robot.track(ref, name, solver="pinocchio")
+    assert a.stop_reason == b.stop_reason == "" and a.t.shape == b.t.shape
+    assert np.abs(a.tool - b.tool).max() <= CTRL_SOLVERS_AGREE
+    assert np.abs(a.force - b.force).max() <= 1e-4
+    assert b.solver == "pinocchio" and 0 < b.closure_position.max() <= 1e-9
+    assert np.all(a.closure_position == 0.0)

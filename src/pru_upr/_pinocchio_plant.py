@@ -35,9 +35,11 @@ if TYPE_CHECKING:
 Array = NDArray[np.float64]
 logger = logging.getLogger(__name__)
 
-#: Proximal KKT settings and Baumgarte gains (those of ClosedLoopModel.simulate's defaults).
+#: Proximal KKT settings and Baumgarte gains. mu and the gains are ClosedLoopModel.simulate's
+#: defaults; 5 proximal iterations reach its 20-iteration accelerations to 1e-13 (measured on the
+#: helix: 1.7e-2, 4.6e-6, 1.3e-9 after 1, 2, 3 iterations) at a third less cost per solve.
 MU = 1e-5
-ITERATIONS = 20
+ITERATIONS = 5
 BAUMGARTE = (400.0, 40.0)
 
 
@@ -66,16 +68,37 @@ class _Plant:
         pin.initConstraintDynamics(self.model, self.data, self.cms, self.cds)
         self.prox = pin.ProximalSettings(1e-14, MU, ITERATIONS)
 
-    def state_eta(self, q: Array, v: Array) -> tuple[Array, Array, Array]:
-        """eta, eta_dot and the tool point of a tree state."""
+    def samples(self, Q: Array, V: Array) -> tuple[Array, Array]:
+        """(K, 6) eta, eta_dot from the platform's pose and twist, and (K,) the closure error.
+
+        The closure error of a sample is the largest, over the two welds, of the distance
+        between the welded frames (m) and the angle between them (rad).
+        """
         m, d, o = self.model, self.kin_data, self.owner
-        pin.forwardKinematics(m, d, q, v)
-        pin.updateFramePlacement(m, d, o._platform)
-        pin.updateFramePlacement(m, d, o._tool)
-        oMp = d.oMf[o._platform]
-        eta = eta_from_platform(oMp.rotation, oMp.translation)
-        tw = pin.getFrameVelocity(m, d, o._platform, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        return eta, eta_dot_from_twist(eta, tw.angular, tw.linear), np.array(d.oMf[o._tool].translation)
+        k = Q.shape[0]
+        R, p, w, vo = np.empty((k, 3, 3)), np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
+        welds = [(c.joint1_id, c.joint1_placement.homogeneous, c.joint2_id, c.joint2_placement.homogeneous)
+                 for c in self.cms]  # fmt: skip
+        T = np.empty((len(welds), 2, k, 4, 4))
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        for i in range(k):
+            pin.forwardKinematics(m, d, Q[i], V[i])
+            oMp = pin.updateFramePlacement(m, d, o._platform)
+            R[i], p[i] = oMp.rotation, oMp.translation
+            tw = pin.getFrameVelocity(m, d, o._platform, lwa)
+            w[i], vo[i] = tw.angular, tw.linear
+            for j, (j1, _, j2, _) in enumerate(welds):
+                T[j, 0, i], T[j, 1, i] = d.oMi[j1].homogeneous, d.oMi[j2].homogeneous
+        closure = np.zeros(k)
+        for j, (_, P1, _, P2) in enumerate(welds):
+            A, B = T[j, 0] @ P1, T[j, 1] @ P2
+            dist = np.linalg.norm(A[:, :3, 3] - B[:, :3, 3], axis=1)
+            Rr = np.einsum("nji,njk->nik", A[:, :3, :3], B[:, :3, :3])  # R1^T R2
+            axis = np.stack([Rr[:, 2, 1] - Rr[:, 1, 2], Rr[:, 0, 2] - Rr[:, 2, 0], Rr[:, 1, 0] - Rr[:, 0, 1]], axis=1)
+            angle = np.arctan2(0.5 * np.linalg.norm(axis, axis=1), 0.5 * (np.trace(Rr, axis1=1, axis2=2) - 1.0))
+            closure = np.maximum(closure, np.maximum(dist, angle))
+        eta = eta_from_platform(R, p)
+        return np.hstack([eta, eta_dot_from_twist(eta, w, vo)]), closure
 
 
 def _computed_torque(model: Parameters) -> tuple[ModuleType, Any]:
@@ -116,24 +139,39 @@ def track_pinocchio(
     reason = ""
     k = 0
 
+    friction = bool(np.any(d.coulomb) or np.any(d.viscous))
+    exact = not (s.differencing or s.noise.any())
+    unlimited = bool(np.isinf(lim).all())
+    nz = s.quantum > 0
+    q_unit = np.where(nz, s.quantum, 1.0)
+
     def accel(q: Array, v: Array, u: Array) -> Array:
-        tau_tree[av] = u - friction_force(d, v[av])
+        if friction:
+            tau_tree[av] = u - friction_force(d, v[av])
         return pin.constraintDynamics(model_, data, q, v, tau_tree, cms, cds, prox)
 
+    nq = q.size
+    x = np.concatenate([q, v])
+    x2, x3, x4 = np.empty_like(x), np.empty_like(x), np.empty_like(x)
+    a1, a2, a3 = np.empty(nq), np.empty(nq), np.empty(nq)
+    h2, h6 = 0.5 * dt, dt / 6.0
+    q, v = x[:nq], x[nq:]
     for k in range(n + 1):
         Q[k], V[k] = q, v
         qa, qda = q[aq], v[av]
-        qm = qa + s.noise[k, :3]
-        if s.quantum.any():
-            nz = s.quantum > 0
-            qm[nz] = np.floor(qm[nz] / s.quantum[nz] + 0.5) * s.quantum[nz]
-        qdm = (qm - QM[k - 1, :3]) * rate if (s.differencing and k > 0) else qda + s.noise[k, 3:]
+        if exact:
+            qm, qdm = qa, qda
+        else:
+            qm = qa + s.noise[k, :3]
+            if s.differencing:
+                qm = np.where(nz, np.floor(qm / q_unit + 0.5) * q_unit, qm)
+            qdm = (qm - QM[k - 1, :3]) * rate if (s.differencing and k > 0) else qda + s.noise[k, 3:]
         QM[k, :3], QM[k, 3:] = qm, qdm
-        if not (np.isfinite(q).all() and np.isfinite(v).all()):
+        if not (np.isfinite(qa).all() and np.isfinite(qda).all()):
             reason = f"non-finite state at t = {s.ref.t[k]:.6g} s (the KKT solve failed)"
             k -= 1
             break
-        if np.any(qa <= lo) or np.any(qa >= hi):
+        if (qa <= lo).any() or (qa >= hi).any():
             break  # the batch check below names the limit
         if k == n:
             break
@@ -150,29 +188,37 @@ def track_pinocchio(
         else:
             u = gains[0] * (qref[k, :3] - qm) + gains[1] * (qref[k, 3:] - qdm) + ff[k]
         UC[k] = u
-        top = np.where(u * qda >= 0.0, lim[0], lim[1])
-        sat = np.abs(u) > top
-        u = np.clip(u, -top, top)
-        UA[k], SAT[k] = u, sat
+        if unlimited:
+            UA[k] = u
+        else:
+            top = np.where(u * qda >= 0.0, lim[0], lim[1])
+            sat = np.abs(u) > top
+            u = np.clip(u, -top, top)
+            UA[k], SAT[k] = u, sat
+        tau_tree[av] = u
         for step in range(sub):
-            a1 = np.array(accel(q, v, u))
+            # RK4 on x = (q, v): k_i = (v_i, a_i); one buffer per stage
+            np.copyto(a1, accel(x[:nq], x[nq:], u))
             if step == 0:
                 QDD[k] = a1[av]
-            q2, v2 = q + 0.5 * dt * v, v + 0.5 * dt * a1
-            a2 = np.array(accel(q2, v2, u))
-            q3, v3 = q + 0.5 * dt * v2, v + 0.5 * dt * a2
-            a3 = np.array(accel(q3, v3, u))
-            q4, v4 = q + dt * v3, v + dt * a3
-            a4 = accel(q4, v4, u)
-            q = q + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            np.multiply(x[nq:], h2, out=x2[:nq])
+            np.multiply(a1, h2, out=x2[nq:])
+            x2 += x
+            np.copyto(a2, accel(x2[:nq], x2[nq:], u))
+            np.multiply(x2[nq:], h2, out=x3[:nq])
+            np.multiply(a2, h2, out=x3[nq:])
+            x3 += x
+            np.copyto(a3, accel(x3[:nq], x3[nq:], u))
+            np.multiply(x3[nq:], dt, out=x4[:nq])
+            np.multiply(a3, dt, out=x4[nq:])
+            x4 += x
+            a4 = accel(x4[:nq], x4[nq:], u)
+            # x += dt/6 (k1 + 2 k2 + 2 k3 + k4): velocities are x, x2, x3, x4's v parts
+            x[:nq] += h6 * (x[nq:] + 2.0 * (x2[nq:] + x3[nq:]) + x4[nq:])
+            x[nq:] += h6 * (a1 + 2.0 * (a2 + a3) + a4)
+        q, v = x[:nq], x[nq:]
     last = k
-    X = np.empty((last + 1, 6))
-    closure = np.empty(last + 1)
-    for i in range(last + 1):
-        eta, eta_dot, _ = P.state_eta(Q[i], V[i])
-        X[i, :3], X[i, 3:] = eta, eta_dot
-        closure[i] = np.max(np.abs(owner._residual(Q[i])))
+    X, closure = P.samples(Q[: last + 1], V[: last + 1])
     err = K.first_violation(plant.geometry, X[:, :3], plant.limits)
     if err is not None:
         bad = int(err.index or 0)
