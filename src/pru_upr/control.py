@@ -145,6 +145,22 @@ class ComputedTorque:
 Controller = PD | ComputedTorque | Callable[[float, Array, Array], ArrayLike]
 
 
+def scale_inertias(params: Parameters, factor: float) -> Parameters:
+    """The parameter set with every body's principal moments (Table 1) times ``factor``; masses kept."""
+    import dataclasses
+
+    if isinstance(factor, bool) or not isinstance(factor, int | float) or not (math.isfinite(factor) and factor > 0):
+        raise InputError(f"the inertia scale must be a finite number > 0, got {factor!r}", name="factor")
+    def scaled(b: Any) -> Any:
+        ix, iy, iz = b.moments
+        return dataclasses.replace(b, moments=(factor * ix, factor * iy, factor * iz))
+
+    bodies = {n: scaled(b) for n, b in params.bodies.items()}
+    return dataclasses.replace(
+        params, bodies=dataclasses.replace(params.bodies, **bodies), name=f"{params.name}, moments x {factor:g}"
+    )
+
+
 def controller_from_name(name: str) -> PD | ComputedTorque:
     """The built-in controller called ``name`` (one of :data:`CONTROLLER_NAMES`), default gains."""
     table: dict[str, Callable[[], PD | ComputedTorque]] = {

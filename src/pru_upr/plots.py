@@ -24,6 +24,7 @@ from pru_upr.errors import InputError
 
 if TYPE_CHECKING:
     from pru_upr.compare import Comparison
+    from pru_upr.control import TrackResult
     from pru_upr.manipulability import DmeMap
     from pru_upr.sizing import DriveSizing
 
@@ -167,3 +168,26 @@ def plot_drive_sizing(report: DriveSizing) -> Figure:
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize="small", ncol=3)
     return fig
+
+
+def tool_error_figure(results: Sequence[TrackResult]) -> Figure:
+    """Tool-point error (m, log scale) of each tracking run against time (:mod:`pru_upr.control`)."""
+    fig = Figure(figsize=(8, 4.5), layout="constrained")
+    ax = fig.subplots()
+    for r in results:
+        label = f"{r.controller} (max {r.summary.max_tool_error:.2e} m)"
+        ax.semilogy(r.t, np.maximum(r.tool_error, 1e-12), label=label)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("tool-point error [m]")
+    if results:
+        ax.set_title(f"tracking at {results[0].rate:g} Hz, {results[0].solver} plant")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    return fig
+
+
+def plot_tool_error(results: Sequence[TrackResult], path: str | Path) -> Path:
+    """Draw :func:`tool_error_figure` and save it to ``path``."""
+    path = Path(path)
+    tool_error_figure(results).savefig(path, dpi=120)
+    return path

@@ -47,6 +47,7 @@ COMMANDS: tuple[str, ...] = (
     "pose",  # ik, fk, check
     "drives",  # drives
     "mjcf",  # mjcf
+    "track",  # track
 )
 
 

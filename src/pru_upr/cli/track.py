@@ -1,0 +1,89 @@
+"""``pru-upr track``: closed-loop tracking of a trajectory with sampled controllers (:mod:`pru_upr.control`).
+
+Prints one summary row per controller and writes ``track_<controller>.csv``, ``tool_error.png``
+and (unless ``--no-html``) the viewer page ``track.html`` of the last controller's run, with the
+reference tool path beside the actual one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pru_upr.cli._common import load_params
+
+log = logging.getLogger("pru_upr")
+
+#: The controllers ``--controller`` accepts (those of :data:`pru_upr.control.CONTROLLER_NAMES`).
+CONTROLLERS = ("pd", "ff-pd", "computed-torque")
+
+
+def add_parser(subparsers: Any, parents: Sequence[argparse.ArgumentParser]) -> None:
+    """Register ``track``."""
+    s = subparsers.add_parser("track", parents=list(parents), help="closed-loop tracking with a sampled controller")
+    s.add_argument("--trajectory", default="paper", help="'paper' (eq. 48) or a trajectory CSV")
+    s.add_argument(
+        "--controller",
+        action="append",
+        choices=CONTROLLERS,
+        help="pd, ff-pd or computed-torque; repeat to compare (default: all three)",
+    )
+    s.add_argument("--model-params", metavar="FILE", help="the controller's parameter set (TOML); default the plant's")
+    s.add_argument("--rate", type=float, default=1000.0, help="sample rate in Hz (default 1000)")
+    s.add_argument(
+        "--inertia-scale", type=float, default=1.0,
+        help="scale the plant's principal moments (Table 1) by this factor, not the model's (default 1)",
+    )  # fmt: skip
+    s.add_argument("--solver", choices=("screw", "pinocchio"), default="screw")
+    s.add_argument("--out", default="out/track", help="output folder (default out/track)")
+    s.add_argument("--no-html", action="store_true", help="skip the viewer page (track.html)")
+    s.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Track a trajectory with each controller: summaries, one CSV each, tool_error.png, track.html."""
+    from pru_upr import plots
+    from pru_upr.control import scale_inertias
+    from pru_upr.parameters import Parameters
+    from pru_upr.robot import Robot
+    from pru_upr.trajectory import Trajectory, paper_helix
+
+    plant = load_params(args)
+    model = Parameters.from_toml(args.model_params) if args.model_params else plant
+    if args.inertia_scale != 1.0:
+        plant = scale_inertias(plant, args.inertia_scale)
+    robot = Robot(plant)
+    if args.trajectory == "paper":
+        rate = args.rate if args.rate > 0 else 1.0
+        ref = paper_helix(np.arange(round(0.6 * rate) + 1) / rate, H=plant.geometry.H)
+    else:
+        ref = Trajectory.from_csv(args.trajectory)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results = []
+    print(f"{'controller':<16} {'max error [m]':>14} {'RMS error [m]':>14} {'torque use':>11} {'saturated':>10}")
+    for name in args.controller or list(CONTROLLERS):
+        log.info("tracking with %s", name)
+        r = robot.track(ref, name, rate=args.rate, model=model, solver=args.solver)
+        results.append(r)
+        s = r.summary
+        print(f"{name:<16} {s.max_tool_error:14.3e} {s.rms_tool_error:14.3e} {100 * s.max_torque_use:10.1f}% "
+              f"{s.saturated_samples:10d}")  # fmt: skip
+        if r.stop_reason:
+            print(f"  {name}: {r.stop_reason}")
+    written = [r.to_csv(out / f"track_{r.controller}.csv") for r in results]
+    written.append(plots.plot_tool_error(results, out / "tool_error.png"))
+    if not args.no_html:
+        from pru_upr import viewer
+
+        last = results[-1]
+        motion = Trajectory(last.t, last.eta, last.eta_dot, np.zeros_like(last.eta))
+        written.append(viewer.export_html(motion, out / "track.html", plant))
+    for path in written:
+        print(f"wrote {path}")
+    return 0
