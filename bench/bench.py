@@ -19,6 +19,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -26,6 +27,9 @@ import pinocchio as pin
 import pru_upr
 from pru_upr import screw
 from pru_upr.manipulability import default_angles, dme_map
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import control as control_bench  # noqa: E402  (bench/control.py, the closed-loop figures)
 
 
 def best_of(fn: Callable[[], object], repeats: int, inner: int = 1) -> float:
@@ -115,6 +119,8 @@ def main() -> int:
     print(f"{'compiled screw backend, first call in a new process':<52} {t_first:9.2f} s")
     ok = t_screw_batch <= t_rnea and t_pin <= 15 * t_rnea and t_screw_one <= 200e-6 and t_map <= 1.0
     ok = ok and t_loads <= 2.0 * t_screw_batch
+    print()
+    ok = control_bench.report(control_bench.measure(args.repeats)) and ok  # issue 12, same run
     print("all targets met" if ok else "SOME TARGETS MISSED")
     return 0
 
