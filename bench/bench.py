@@ -29,7 +29,7 @@ from pru_upr import screw
 from pru_upr.manipulability import default_angles, dme_map
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import control as control_bench  # noqa: E402  (bench/control.py, the closed-loop figures)
+import control as control_bench  # bench/control.py: the closed-loop figures
 
 
 def best_of(fn: Callable[[], object], repeats: int, inner: int = 1) -> float:
