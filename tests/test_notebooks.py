@@ -33,6 +33,13 @@ EXPECTED = {
         "tool-point error",
     ],
     "03_dynamic_manipulability.ipynb": ["omega_T =", "relative difference", "<iframe"],
+    "04_control.ipynb": [
+        "screw path minus Pinocchio path, tool point:",
+        "computed torque after the first 50 ms: max tool-point error",
+        "with the wrong model: max tool error",
+        "my PD through the encoder",
+        "<iframe",
+    ],
 }
 
 
