@@ -40,6 +40,9 @@ CORE: dict[str, tuple[str, ...]] = {
     "pru_upr.screw": (),
     "pru_upr.screw.reactions": (),
     "pru_upr.screw._kernel": ("numba",),
+    "pru_upr.screw.forward": (),
+    "pru_upr.screw._forward": ("numba",),
+    "pru_upr.control": (),
     "pru_upr.pinocchio": ("pinocchio",),
     "pru_upr.pinocchio.loader": ("pinocchio",),
     "pru_upr.pinocchio.model": ("pinocchio",),
@@ -47,6 +50,7 @@ CORE: dict[str, tuple[str, ...]] = {
     "pru_upr.pinocchio.dynamics": ("pinocchio",),
     "pru_upr.pinocchio.simulate": ("pinocchio",),
     "pru_upr.pinocchio.collision": ("pinocchio", "coal", "trimesh"),
+    "pru_upr.pinocchio.track": ("pinocchio",),
 }
 #: Modules that sit above the Pinocchio subpackage and must not import pinocchio.
 NO_PINOCCHIO = (
@@ -64,6 +68,8 @@ NO_PINOCCHIO = (
     "pru_upr.robot",
     "pru_upr.compare",
     "pru_upr.screw",
+    "pru_upr.screw.forward",
+    "pru_upr.control",
 )
 
 _PROBE = """

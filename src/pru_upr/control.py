@@ -554,7 +554,7 @@ def track(
         solver: "screw" (compiled, fast) or "pinocchio" (constraintDynamics, the independent check).
         backend: For the screw path: "auto" or "compiled" (the loop needs numba).
         pinocchio_model: For ``solver="pinocchio"``, the plant's
-            :class:`~pru_upr.model.ClosedLoopModel` if built already (``Robot.pinocchio``).
+            :class:`~pru_upr.pinocchio.ClosedLoopModel` if built already (``Robot.pinocchio``).
 
     Returns:
         A :class:`TrackResult`. A run that leaves the workspace stops there: ``stop_reason``
@@ -570,9 +570,11 @@ def track(
     s = _setup(plant, reference, controller, rate, model, dt, sensors, saturation, eta0, eta_dot0)
     model = plant if model is None else model
     if solver == "pinocchio":
-        from pru_upr._pinocchio_plant import track_pinocchio
+        from pru_upr.pinocchio.track import track_pinocchio
 
-        X, QQ, QM, UC, UA, SAT, QDD, closure, k, reason = track_pinocchio(plant, model, s, pinocchio_model)
+        X, QQ, QM, UC, UA, SAT, QDD, closure, k, reason = track_pinocchio(
+            plant, model, s, pinocchio_model, checked_force
+        )
     else:
         X, QQ, QM, UC, UA, SAT, QDD, k, reason = _track_screw(plant, model, s, backend)
         closure = np.zeros(k + 1)

@@ -16,11 +16,10 @@ from typing import Any
 import numpy as np
 
 from pru_upr.cli._common import load_params
+from pru_upr.control import CONTROLLER_NAMES as CONTROLLERS
 
 log = logging.getLogger("pru_upr")
 
-#: The controllers ``--controller`` accepts (those of :data:`pru_upr.control.CONTROLLER_NAMES`).
-CONTROLLERS = ("pd", "ff-pd", "computed-torque")
 
 
 def add_parser(subparsers: Any, parents: Sequence[argparse.ArgumentParser]) -> None:

@@ -47,7 +47,7 @@ logger = logging.getLogger(__name__)
 class ScrewSimulation:
     """Result of :func:`simulate` (``Robot.simulate(..., solver="screw")``), K samples.
 
-    The fields shared with :class:`pru_upr.model.Simulation` have the same names and meaning;
+    The fields shared with :class:`pru_upr.results.Simulation` have the same names and meaning;
     the screw path has no tree state and no closure drift (the closures hold by construction).
 
     Attributes:
@@ -262,7 +262,7 @@ def simulate(
 ) -> ScrewSimulation:
     """Forward dynamics in eta (module docstring) with RK4 at the step ``dt``.
 
-    Arguments as :meth:`pru_upr.model.ClosedLoopModel.simulate` (``tau`` a constant (3,) or a
+    Arguments as :meth:`pru_upr.pinocchio.ClosedLoopModel.simulate` (``tau`` a constant (3,) or a
     function of time evaluated at every RK4 stage; or ``controller(t, eta, eta_dot)`` at every
     stage), plus:
 

@@ -2,8 +2,8 @@
 
 The same sampled loop as the compiled screw path, on the twelve-joint tree closed by its two welds:
 RK4 on the tree state (q, v) with ``pinocchio.constraintDynamics`` accelerations (proximal KKT
-solve and Baumgarte correction, as :meth:`pru_upr.model.ClosedLoopModel.simulate`), on
-:meth:`~pru_upr.model.ClosedLoopModel.simulation_model` with the drives added the way Pinocchio
+solve and Baumgarte correction, as :meth:`pru_upr.pinocchio.ClosedLoopModel.simulate`), on
+:meth:`~pru_upr.pinocchio.ClosedLoopModel.simulation_model` with the drives added the way Pinocchio
 models them: the armature m_a on the actuated joints (``model.armature``, added to the mass
 matrix by the CRBA) and the friction subtracted from the joint force. The armature on the tree's
 actuated joint carries the whole actuator acceleration, so the ``m_a J_d_dot eta_dot`` term of
@@ -24,13 +24,16 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from pru_upr import kinematics as K
-from pru_upr.control import _drive_arrays, _Setup, checked_force
-from pru_upr.drives import friction_force
-from pru_upr.model import ClosedLoopModel, eta_dot_from_twist, eta_from_platform
+from pru_upr.drives import DriveArrays, friction_force
+from pru_upr.kinematics import eta_dot_from_twist, eta_from_platform
 from pru_upr.parameters import Parameters
+from pru_upr.pinocchio.model import ClosedLoopModel
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
     from types import ModuleType
+
+    from pru_upr.control import _Setup
 
 Array = NDArray[np.float64]
 logger = logging.getLogger(__name__)
@@ -50,7 +53,7 @@ class _Plant:
         self.owner = owner
         self.model = owner.simulation_model()
         arm = np.array(self.model.armature)
-        arm[owner._act_v] += armature
+        arm[owner.act_v] += armature
         self.model.armature = arm
         # fresh constraint models and datas (changing shared ones corrupts Pinocchio's memory)
         self.cms = pin.StdVec_RigidConstraintModel()
@@ -83,9 +86,9 @@ class _Plant:
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         for i in range(k):
             pin.forwardKinematics(m, d, Q[i], V[i])
-            oMp = pin.updateFramePlacement(m, d, o._platform)
+            oMp = pin.updateFramePlacement(m, d, o.platform_frame)
             R[i], p[i] = oMp.rotation, oMp.translation
-            tw = pin.getFrameVelocity(m, d, o._platform, lwa)
+            tw = pin.getFrameVelocity(m, d, o.platform_frame, lwa)
             w[i], vo[i] = tw.angular, tw.linear
             for j, (j1, _, j2, _) in enumerate(welds):
                 T[j, 0, i], T[j, 1, i] = d.oMi[j1].homogeneous, d.oMi[j2].homogeneous
@@ -109,18 +112,25 @@ def _computed_torque(model: Parameters) -> tuple[ModuleType, Any]:
 
 
 def track_pinocchio(
-    plant: Parameters, model: Parameters, s: _Setup, owner: ClosedLoopModel | None = None
+    plant: Parameters,
+    model: Parameters,
+    s: _Setup,
+    owner: ClosedLoopModel | None,
+    checked_force: Callable[[Any, float], Array],
 ) -> tuple[Any, ...]:
-    """Run the loop of :func:`pru_upr.control.track` on the Pinocchio plant; arrays as the screw path's."""
+    """Run the loop of :func:`pru_upr.control.track` on the Pinocchio plant; arrays as the screw path's.
+
+    ``checked_force(value, t)`` turns a Python controller's output into a (3,) array or raises.
+    """
     from pru_upr.screw import _forward as FW
 
     owner = ClosedLoopModel(plant) if owner is None else owner
-    d = _drive_arrays(plant.drives)
+    d = DriveArrays.of(plant.drives)
     P = _Plant(owner, d.armature)
     n = s.ref.t.size - 1
     dt, sub, rate = s.dt, s.sub, s.rate
-    aq, av = owner._act_q, owner._act_v
-    q0, v0, _ = owner._pinocchio_motion(s.x0[None, :3], s.x0[None, 3:], np.zeros((1, 3)), limits=True)
+    aq, av = owner.act_q, owner.act_v
+    q0, v0, _ = owner.tree_motion(s.x0[None, :3], s.x0[None, 3:], np.zeros((1, 3)))
     q, v = np.array(q0[0]), np.array(v0[0])
     Q = np.empty((n + 1, q.size))
     V = np.empty((n + 1, v.size))
