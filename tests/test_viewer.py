@@ -464,3 +464,18 @@ def test_server_stops_when_its_owner_exits_normally():
     assert out.returncode == 0, out.stderr
     pid, port = (int(x) for x in out.stdout.split())
     _wait_gone(pid, port)
+
+
+def test_a_reference_path_is_drawn_beside_the_tool_path(helix, params):
+    ref = kinematics.tool_point(params.geometry, helix.eta) + np.array([0.0, 0.0, 0.01])
+    scene = viewer._build_scene(
+        helix, params, None, None, speed=1.0, fps=30.0, force_scale=None, ellipsoid_scale=1.0, reference=ref
+    )
+    (drawn,) = [o for name, o in scene.objects if name.endswith("reference_path")]
+    assert drawn.kind == "line" and drawn.color == viewer.scene.REFERENCE_COLOR
+    np.testing.assert_allclose(drawn.points, ref, atol=VIEWER_FLOAT32_PATH)
+    assert ("reference tool path", viewer.scene.REFERENCE_COLOR) in scene.legend
+    with pytest.raises(InputError, match="reference"):
+        viewer._build_scene(
+            helix, params, None, None, speed=1.0, fps=30.0, force_scale=None, ellipsoid_scale=1.0, reference=ref[:, :2]
+        )

@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
 
         last = results[-1]
         motion = Trajectory(last.t, last.eta, last.eta_dot, np.zeros_like(last.eta))
-        written.append(viewer.export_html(motion, out / "track.html", plant))
+        written.append(viewer.export_html(motion, out / "track.html", plant, reference=last.tool_reference))
     for path in written:
         print(f"wrote {path}")
     return 0

@@ -53,6 +53,8 @@ FORCE_COLORS: dict[str, int] = {"screw": 0xE7298A, "pinocchio": 0x17BECF}
 PALETTE: tuple[int, ...] = (0x7570B3, 0x66A61E, 0xE6AB02, 0xA6761D)
 #: Colour of the tool-point path and marker.
 PATH_COLOR = 0xFFD400
+#: Colour of a reference tool path drawn beside the actual one (``reference=``).
+REFERENCE_COLOR = 0x00B4FF
 #: Colour and opacity of the ellipsoid.
 ELLIPSOID_COLOR = 0x9467BD
 ELLIPSOID_OPACITY = 0.35
@@ -389,8 +391,12 @@ def _build_scene(
     fps: float,
     force_scale: float | None,
     ellipsoid_scale: float,
+    reference: ArrayLike | None = None,
 ) -> _Scene:
     """Check every input and compute every pose the viewer will send. Starts no server.
+
+    ``reference`` is an optional (M, 3) polyline (m), e.g. a reference tool path, drawn beside
+    the trajectory's own tool path in :data:`REFERENCE_COLOR`.
 
     Raises:
         InputError: Bad shapes, non-finite values, bad speed, fps or scales.
@@ -414,6 +420,16 @@ def _build_scene(
         for name, value in forces.items():
             force_sets[str(name)] = _finite_array(value, f"forces[{name!r}]", (n, 3))
     axes = None if ellipsoids is None else _finite_array(ellipsoids, "ellipsoids", (n, 3, 3))
+    ref_path = None
+    if reference is not None:
+        ref_path = np.asarray(reference, dtype=np.float64)
+        if ref_path.ndim != 2 or ref_path.shape[0] < 2 or ref_path.shape[1] != 3:
+            raise InputError(f"reference must be an (M, 3) polyline with M >= 2, got shape {ref_path.shape}",
+                             name="reference", shape=ref_path.shape)  # fmt: skip
+        ref_path = _finite_array(ref_path, "reference", ref_path.shape)
+        if ref_path.shape[0] > MAX_PATH_POINTS:
+            keep = np.unique(np.linspace(0, ref_path.shape[0] - 1, MAX_PATH_POINTS).round().astype(np.intp))
+            ref_path = ref_path[keep]
     if force_scale is None:
         peak = max((float(np.abs(f).max()) for f in force_sets.values()), default=0.0)
         force_scale = LONGEST_ARROW / peak if peak > 0 else 0.0
@@ -454,6 +470,8 @@ def _build_scene(
         path = path[np.unique(np.linspace(0, n - 1, MAX_PATH_POINTS).round().astype(np.intp))]
     if n > 1:
         objects.append((f"{ROOT}/tool_path", Shape("line", PATH_COLOR, points=path.astype(np.float32))))
+    if ref_path is not None:
+        objects.append((f"{ROOT}/reference_path", Shape("line", REFERENCE_COLOR, points=ref_path.astype(np.float32))))
     tool_p, tool_r = frames[_TOOL_FRAME]
     objects.append((f"{ROOT}/tool_marker", Shape("sphere", PATH_COLOR, (TOOL_MARKER_RADIUS,))))
     tracks.append(_Track(f"{ROOT}/tool_marker", tool_p, tool_r, ones))
@@ -476,12 +494,14 @@ def _build_scene(
         tracks=tuple(tracks),
         force_scale=float(force_scale),
         title=f"pru-upr: {n} samples over {t[-1] - t[0]:.4g} s",
-        legend=_legend(force_sets, float(force_scale), axes is not None),
+        legend=_legend(force_sets, float(force_scale), axes is not None, ref_path is not None),
     )
 
 
-def _legend(force_sets: Mapping[str, Array], force_scale: float, ellipsoid: bool) -> tuple[tuple[str, int], ...]:
-    """The key of the overlays: one entry per force set, the tool path and the ellipsoid."""
+def _legend(
+    force_sets: Mapping[str, Array], force_scale: float, ellipsoid: bool, reference: bool = False
+) -> tuple[tuple[str, int], ...]:
+    """The key of the overlays: one entry per force set, the tool path, the reference path and the ellipsoid."""
     entries = [
         (
             f"{name} actuator forces (arrow {1e3 * force_scale * 100:.2g} mm per 100 N)",
@@ -490,6 +510,8 @@ def _legend(force_sets: Mapping[str, Array], force_scale: float, ellipsoid: bool
         for s, name in enumerate(force_sets)
     ]
     entries.append(("tool-point path o'", PATH_COLOR))
+    if reference:
+        entries.append(("reference tool path", REFERENCE_COLOR))
     if ellipsoid:
         entries.append(("manipulability ellipsoid", ELLIPSOID_COLOR))
     return tuple(entries)

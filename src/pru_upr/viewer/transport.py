@@ -326,11 +326,14 @@ def scene_html(
     fps: float = DEFAULT_FPS,
     force_scale: float | None = None,
     ellipsoid_scale: float = 1.0,
+    reference: ArrayLike | None = None,
 ) -> str:
     """The animated scene as one self-contained HTML page (no network needed to view it).
 
     Arguments as for :func:`serve`; ``loop`` repeats the animation forever, otherwise it plays
-    once and holds the last pose. A short-lived loopback server is used to assemble the page.
+    once and holds the last pose. ``reference`` (M, 3) is a path (m) drawn beside the tool
+    path, e.g. the reference of a tracking run. A short-lived loopback server is used to
+    assemble the page.
 
     Returns:
         The HTML text.
@@ -341,7 +344,7 @@ def scene_html(
     """
     scene = _build_scene(
         trajectory, params, forces, ellipsoids, speed=speed, fps=fps, force_scale=force_scale,
-        ellipsoid_scale=ellipsoid_scale,
+        ellipsoid_scale=ellipsoid_scale, reference=reference,
     )
     with _session(None) as (_server, vis):
         _load(vis, scene)
@@ -369,8 +372,8 @@ def export_html(
         params: The robot or its parameter set (default: the paper's), as for :func:`serve`.
         forces: Actuator forces per solver, name -> (N, 3) (N).
         ellipsoids: (N, 3, 3) ellipsoid semi-axes at the platform centre.
-        **options: ``loop``, ``speed``, ``fps``, ``force_scale``, ``ellipsoid_scale`` as in
-            :func:`scene_html`.
+        **options: ``loop``, ``speed``, ``fps``, ``force_scale``, ``ellipsoid_scale``,
+            ``reference`` as in :func:`scene_html`.
 
     Returns:
         The path written.
