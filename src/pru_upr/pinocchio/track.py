@@ -122,6 +122,7 @@ def track_pinocchio(
 
     ``checked_force(value, t)`` turns a Python controller's output into a (3,) array or raises.
     """
+    from pru_upr import _rk4 as rk4
     from pru_upr.screw import _forward as FW
 
     owner = ClosedLoopModel(plant) if owner is None else owner
@@ -151,7 +152,6 @@ def track_pinocchio(
 
     friction = bool(np.any(d.coulomb) or np.any(d.viscous))
     exact = not (s.differencing or s.noise.any())
-    unlimited = bool(np.isinf(lim).all())
     nz = s.quantum > 0
     q_unit = np.where(nz, s.quantum, 1.0)
 
@@ -164,7 +164,7 @@ def track_pinocchio(
     x = np.concatenate([q, v])
     x2, x3, x4 = np.empty_like(x), np.empty_like(x), np.empty_like(x)
     a1, a2, a3 = np.empty(nq), np.empty(nq), np.empty(nq)
-    h2, h6 = 0.5 * dt, dt / 6.0
+    h2 = 0.5 * dt
     q, v = x[:nq], x[nq:]
     for k in range(n + 1):
         Q[k], V[k] = q, v
@@ -198,34 +198,20 @@ def track_pinocchio(
         else:
             u = gains[0] * (qref[k, :3] - qm) + gains[1] * (qref[k, 3:] - qdm) + ff[k]
         UC[k] = u
-        if unlimited:
-            UA[k] = u
-        else:
-            top = np.where(u * qda >= 0.0, lim[0], lim[1])
-            sat = np.abs(u) > top
-            u = np.clip(u, -top, top)
-            UA[k], SAT[k] = u, sat
+        rk4.saturate(u, qda, lim, UA[k], SAT[k])
+        u = UA[k]
         tau_tree[av] = u
         for step in range(sub):
             # RK4 on x = (q, v): k_i = (v_i, a_i); one buffer per stage
             np.copyto(a1, accel(x[:nq], x[nq:], u))
             if step == 0:
                 QDD[k] = a1[av]
-            np.multiply(x[nq:], h2, out=x2[:nq])
-            np.multiply(a1, h2, out=x2[nq:])
-            x2 += x
+            rk4.stage(x, x[nq:], a1, h2, x2)
             np.copyto(a2, accel(x2[:nq], x2[nq:], u))
-            np.multiply(x2[nq:], h2, out=x3[:nq])
-            np.multiply(a2, h2, out=x3[nq:])
-            x3 += x
+            rk4.stage(x, x2[nq:], a2, h2, x3)
             np.copyto(a3, accel(x3[:nq], x3[nq:], u))
-            np.multiply(x3[nq:], dt, out=x4[:nq])
-            np.multiply(a3, dt, out=x4[nq:])
-            x4 += x
-            a4 = accel(x4[:nq], x4[nq:], u)
-            # x += dt/6 (k1 + 2 k2 + 2 k3 + k4): velocities are x, x2, x3, x4's v parts
-            x[:nq] += h6 * (x[nq:] + 2.0 * (x2[nq:] + x3[nq:]) + x4[nq:])
-            x[nq:] += h6 * (a1 + 2.0 * (a2 + a3) + a4)
+            rk4.stage(x, x3[nq:], a3, dt, x4)
+            rk4.finish(x, x2, x3, x4, a1, a2, a3, accel(x4[:nq], x4[nq:], u), dt)
         q, v = x[:nq], x[nq:]
     last = k
     X, closure = P.samples(Q[: last + 1], V[: last + 1])
