@@ -7,9 +7,11 @@ helpers do each stage's arithmetic in one call.
 
 from __future__ import annotations
 
+from typing import Any
+
 from numba import njit
 
-_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+_JIT: dict[str, Any] = {"cache": True, "nogil": True, "error_model": "numpy"}
 
 
 @njit(**_JIT)
