@@ -24,8 +24,8 @@ Default gains (:func:`default_gains`), one rule, not tuned: a closed-loop natura
 ``omega = 2 pi rate * BANDWIDTH_FRACTION`` (1/20 of the sample rate: 314 rad/s at 1 kHz),
 critically damped. For PD on q, axis i gets ``kp_i = m_i omega^2`` and ``kd_i = 2 m_i omega``
 with ``m_i`` the largest diagonal entry, along the reference, of the model's actuator-space
-inertia ``J_d^-T (M_eta + J_d^T diag(m_a) J_d) J_d^-1`` (the reflected armature dominates it on
-the prototype: about 38 kg of the 38 to 40 kg). For computed torque the error dynamics are
+inertia ``J_d^-T (M_eta + J_d^T diag(m_a) J_d) J_d^-1`` (87, 87 and 114 kg on the paper's helix
+with the prototype's drives, 38 kg of each the reflected armature). For computed torque the error dynamics are
 unit-mass per coordinate: ``kp = omega^2``, ``kd = 2 omega``.
 
 Saturation: the motor delivers at most ``peak_torque``; the largest force is the inverse of
