@@ -155,6 +155,14 @@ def test_bad_gains():
         C.FeedForwardPD(kp=[1.0, 2.0])
 
 
+def test_an_initial_error_is_corrected(robot, helix):
+    start = helix.eta[0] + np.array([1e-4, 0.0, 0.0])
+    r = robot.track(helix, "computed-torque", eta0=start)
+    assert r.tool_error[0] > 5e-5 and r.tool_error[r.t >= 0.05].max() <= CTRL_COMPUTED_TORQUE
+    with pytest.raises(InputError, match="eta0"):
+        robot.track(helix, "pd", eta0=np.tile(start, (2, 1)))
+
+
 def test_bad_sensors_and_reference(robot, helix):
     with pytest.raises(InputError, match="counts_per_rev"):
         C.Sensors(counts_per_rev=0)

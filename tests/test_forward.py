@@ -120,6 +120,8 @@ def test_simulate_bad_input(params, robot):
         F.simulate(params, [0.3, 0.0, 0.0], duration=0.01)
     with pytest.raises(InputError, match="solver"):
         robot.simulate(REF_ETA, solver="mujoco", duration=0.01)
+    with pytest.raises(InputError, match="mu"):
+        robot.simulate(REF_ETA, solver="screw", duration=0.01, mu=1e-4)
 
 
 def test_screw_controller_stage_feedback(params):

@@ -449,10 +449,12 @@ def _setup(
         raise err
     n = ref.t.size - 1
     x0 = np.concatenate([ref.eta[0], ref.eta_dot[0]])
-    if eta0 is not None:
-        x0[:3] = K.as_batch(eta0, "eta0")[0][0]
-    if eta_dot0 is not None:
-        x0[3:] = K.as_batch(eta_dot0, "eta_dot0")[0][0]
+    for name, value, cols in (("eta0", eta0, slice(0, 3)), ("eta_dot0", eta_dot0, slice(3, 6))):
+        if value is not None:
+            a, single = K.as_batch(value, name)
+            if not single:
+                raise InputError(f"{name} must have shape (3,), got {a.shape}", name=name, shape=a.shape)
+            x0[cols] = a[0]
     e0 = K.first_violation(plant.geometry, x0[None, :3], plant.limits)
     if e0 is not None:
         raise e0

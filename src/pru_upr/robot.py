@@ -314,6 +314,13 @@ class Robot:
         if solver == "screw":
             from pru_upr.screw.forward import simulate
 
+            pinocchio_only = sorted(k for k in kwargs if k in ("mu", "iterations", "baumgarte"))
+            if pinocchio_only:
+                raise InputError(
+                    f"{', '.join(pinocchio_only)}: settings of the Pinocchio path's KKT solve; "
+                    "solver='screw' solves no constraint",
+                    name=pinocchio_only[0],
+                )
             return simulate(self.params, eta0, eta_dot0, **kwargs)
         return self.pinocchio.simulate(eta0, eta_dot0, **kwargs)
 
