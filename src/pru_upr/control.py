@@ -611,9 +611,17 @@ def _track_screw(plant: Parameters, model: Parameters, s: _Setup, backend: str) 
             U[k] = checked_force(cb(float(t[k]), QM[k, :3].copy(), QM[k, 3:].copy()), float(t[k]))
             k, flag = mod.run(k, k + 1, s.sub, s.dt, x, head, est, P, Pm, C, Sm, O, bad)
     reason = ""
-    if flag != 0:
+    if flag == mod.NO_ESTIMATE:
+        reason = (
+            f"stopped at t = {s.ref.t[k]:.6g} s: the computed-torque estimate of eta from the measured q did not "
+            f"converge in {mod.FK_ITERATIONS} Newton steps on the model (last estimate "
+            f"{np.array2string(bad[:3], precision=6)})"
+        )
+    elif flag != 0:
         when = s.ref.t[0] + (k + 1) / s.rate
-        reason = f"stopped before t = {when:.6g} s: {F.why_not(plant, bad, True)}"
+        model_state = s.mode == mod.COMPUTED_TORQUE and np.array_equal(bad, est)
+        why = F.why_not(model if model_state else plant, bad, not model_state)
+        reason = f"stopped before t = {when:.6g} s: {'the model at the estimate: ' if model_state else ''}{why}"
     X, QQ, QM, _EST, UC, UA, SAT, QDD = O
     return X, QQ, QM, UC, UA, SAT, QDD, k, reason
 
