@@ -35,6 +35,9 @@ import pru_upr
 from pru_upr import screw
 from pru_upr.manipulability import default_angles, dme_map
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import control as control_bench  # bench/control.py: the closed-loop figures
+
 
 def best_of(fn: Callable[[], object], repeats: int, inner: int = 1) -> float:
     """Smallest wall time of ``inner`` calls of fn, over ``repeats`` repeats, per call (s)."""
@@ -140,6 +143,8 @@ def main() -> int:
 
     plan_ok = plan.report(max(2, args.repeats // 2))
     ok = ok and plan_ok
+    print()
+    ok = control_bench.report(control_bench.measure(args.repeats)) and ok  # issue 12, same run
     print("all targets met" if ok else "SOME TARGETS MISSED")
 
     # identification (issue 14): regressor and identify, in the same run (bench/identify.py)

@@ -41,6 +41,9 @@ CORE: dict[str, tuple[str, ...]] = {
     "pru_upr.screw": (),
     "pru_upr.screw.reactions": (),
     "pru_upr.screw._kernel": ("numba",),
+    "pru_upr.screw.forward": (),
+    "pru_upr.screw._forward": ("numba",),
+    "pru_upr.control": (),
     "pru_upr.pinocchio": ("pinocchio",),
     "pru_upr.pinocchio.loader": ("pinocchio",),
     "pru_upr.pinocchio.model": ("pinocchio",),
@@ -51,6 +54,7 @@ CORE: dict[str, tuple[str, ...]] = {
     "pru_upr.pinocchio.regressor": ("pinocchio", "scipy.linalg", "scipy.optimize", "scipy.signal"),
     "pru_upr.identification": ("scipy.linalg", "scipy.optimize", "scipy.signal"),
     "pru_upr.identification._kernel": ("numba", "scipy.linalg", "scipy.optimize", "scipy.signal"),
+    "pru_upr.pinocchio.track": ("pinocchio",),
 }
 #: Modules that sit above the Pinocchio subpackage and must not import pinocchio.
 NO_PINOCCHIO = (
@@ -70,6 +74,8 @@ NO_PINOCCHIO = (
     "pru_upr.planning",
     "pru_upr.screw",
     "pru_upr.identification",
+    "pru_upr.screw.forward",
+    "pru_upr.control",
 )
 
 _PROBE = """

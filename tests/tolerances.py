@@ -351,3 +351,23 @@ PLAN_ROWS_EXACT = 1e-9
 PLAN_SIMULATED_TOOL = 5e-6
 #: resample() at the plan's own samples against them (m, rad and rates).
 PLAN_RESAMPLE = 1e-9
+
+# --- forward dynamics in eta, screw path (test_forward.py) --------------------------------------
+#: Forward dynamics fed with inverse-dynamics forces returns the motion's eta_ddot, relative to max |eta_ddot|.
+FWD_ROUND_TRIP = 1e-12
+#: Compiled against numpy forward dynamics, relative to max |eta_ddot|.
+FWD_BACKENDS = 1e-12
+#: Screw-path and Pinocchio-path simulations of the helix with its feed-forward forces, tool point (m).
+FWD_SOLVERS_AGREE = 1e-7
+#: Energy drift of a free fall over its span (RK4, 1 ms), relative to the energy released.
+FWD_ENERGY_DRIFT = 1e-6
+#: Compiled loop against the Python RK4 loop of the same simulation (m, rad).
+FWD_LOOPS_AGREE = 1e-12
+
+# --- sampled-data control (test_control.py) ------------------------------------------------------
+#: Computed torque, exact model, no noise, 1 kHz, paper helix: tool error after the first 50 ms (m).
+CTRL_COMPUTED_TORQUE = 1e-6
+#: The built-in PD and the same PD as a Python callable, all recorded arrays (m, N).
+CTRL_CALLABLE_MATCH = 1e-12
+#: Screw and Pinocchio plants under the same PD: tool points (m) over 0.3 s.
+CTRL_SOLVERS_AGREE = 1e-7

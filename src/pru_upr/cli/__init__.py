@@ -49,6 +49,7 @@ COMMANDS: tuple[str, ...] = (
     "mjcf",  # mjcf
     "identify",  # identify, excitation
     "plan",  # plan
+    "track",  # track
 )
 
 
