@@ -85,7 +85,10 @@ def test_screw_and_pinocchio_simulations_agree_on_the_helix(robot):
 def test_free_fall_conserves_energy(params, drives):
     """Gravity alone (and the drives' armature, with no friction): T + V, armature energy included."""
     s = F.simulate(params, REF_ETA, duration=0.3, drives=drives)
-    assert s.t[-1] > 0.05 and "outside the workspace" in s.stop_reason
+    # the fall ends where the actuators could no longer hold the platform: at the workspace's edge
+    # or, first, at the singularity limit (limits.actuator_condition)
+    assert s.t[-1] > 0.05
+    assert "outside the workspace" in s.stop_reason or "limits.actuator_condition" in s.stop_reason
     T, V = screw.mechanical_energy(params, s.eta, s.eta_dot)
     E = T.sum(axis=1) + V.sum(axis=1)
     if drives:
