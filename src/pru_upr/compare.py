@@ -10,16 +10,14 @@ table, ``compare.csv`` and ``forces.png`` (the CLI also writes ``compare.html`` 
 
 from __future__ import annotations
 
-import importlib
 import time
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from pru_upr._moved import moved_names
 from pru_upr.options import Solver
 from pru_upr.robot import Robot
 from pru_upr.trajectory import Trajectory
@@ -104,14 +102,4 @@ _MOVED: dict[str, tuple[str, str]] = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    """The moved presentation names, from their new modules, with a DeprecationWarning (PEP 562)."""
-    if name in _MOVED:
-        module, new = _MOVED[name]
-        warnings.warn(
-            f"pru_upr.compare.{name} moved to {module}.{new}; the old name goes in the next release",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return getattr(importlib.import_module(module), new)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = moved_names(__name__, _MOVED)

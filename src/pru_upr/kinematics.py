@@ -135,6 +135,23 @@ def require_finite(result: Array, what: str, inputs: dict[str, Array]) -> None:
     )
 
 
+def initial_state(eta0: ArrayLike, eta_dot0: ArrayLike | None) -> tuple[Array, Array]:
+    """One initial pose and rate of a simulation, (3,) each (a rate of None is zero).
+
+    Raises:
+        InputError: Not one pose of shape (3,), or not finite.
+    """
+    e0, single = as_batch(eta0, "eta0")
+    if not single:
+        raise InputError("simulate takes one initial pose of shape (3,)", name="eta0", shape=e0.shape)
+    if eta_dot0 is None:
+        return e0[0], np.zeros(3)
+    ed, one = as_batch(eta_dot0, "eta_dot0")
+    if not one:
+        raise InputError("eta_dot0 must have shape (3,)", name="eta_dot0", shape=ed.shape)
+    return e0[0], ed[0]
+
+
 def _out(a: Array, single: bool) -> Array:
     return a[0] if single else a
 

@@ -48,10 +48,8 @@ the figure in :mod:`pru_upr.plots` and the ``pru-upr dme`` command in :mod:`pru_
 
 from __future__ import annotations
 
-import importlib
 import logging
 import sys
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -60,6 +58,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as kin
+from pru_upr._moved import moved_names
 from pru_upr.errors import InputError, SingularityError, WorkspaceError
 from pru_upr.options import SOLVERS as OPTION_SOLVERS
 from pru_upr.options import check_solver
@@ -873,14 +872,4 @@ _MOVED: dict[str, tuple[str, str]] = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    """The moved presentation names, from their new modules, with a DeprecationWarning (PEP 562)."""
-    if name in _MOVED:
-        module, new = _MOVED[name]
-        warnings.warn(
-            f"pru_upr.manipulability.{name} moved to {module}.{new}; the old name goes in the next release",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return getattr(importlib.import_module(module), new)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = moved_names(__name__, _MOVED)

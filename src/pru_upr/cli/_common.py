@@ -3,15 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
-from pru_upr.errors import PruUprError
+from pru_upr.errors import PruUprError, SingularityError, WorkspaceError
 from pru_upr.parameters import Parameters
 from pru_upr.robot import Robot
-from pru_upr.trajectory import Trajectory, paper_helix
+from pru_upr.trajectory import Trajectory, paper_helix, read_csv
 
 #: Exit status of a command that failed on bad input or an unwritable file.
 EXIT_ERROR = 2
@@ -40,6 +41,27 @@ def load_trajectory(spec: str, samples: int, robot: Robot) -> Trajectory:
     if spec == "paper":
         return helix(robot, samples)
     return Trajectory.from_csv(spec)
+
+
+def load_trajectory_with_lines(spec: str, samples: int, robot: Robot) -> tuple[Trajectory, np.ndarray]:
+    """:func:`load_trajectory` and the file line of each sample (the data rows of eq. 48 count from 2)."""
+    if spec == "paper":
+        traj = helix(robot, samples)
+        return traj, np.arange(2, len(traj) + 2)
+    return read_csv(spec)
+
+
+@contextlib.contextmanager
+def at_file_line(spec: str, lines: np.ndarray) -> Iterator[None]:
+    """Name the file and line of the sample a workspace or singularity error points at."""
+    try:
+        yield
+    except (WorkspaceError, SingularityError) as exc:
+        if exc.index is None:
+            raise
+        where = "eq. 48" if spec == "paper" else spec
+        exc.args = (f"{where}: line {lines[exc.index]}: {exc}",)
+        raise
 
 
 def add_trajectory_arguments(parser: argparse.ArgumentParser) -> None:

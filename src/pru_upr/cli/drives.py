@@ -7,9 +7,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from pru_upr.cli._common import floats, helix, load_robot
+from pru_upr.cli._common import at_file_line, floats, load_robot, load_trajectory_with_lines
 from pru_upr.options import DEFAULT_SOLVER, SOLVERS
 
 
@@ -32,25 +30,13 @@ def add_parser(subparsers: Any, parents: Sequence[argparse.ArgumentParser]) -> N
 
 def run(args: argparse.Namespace) -> int:
     """Print the sizing report; write drives.csv, drives_report.csv and drives.png."""
-    from pru_upr.errors import SingularityError, WorkspaceError
     from pru_upr.plots import plot_drive_sizing
-    from pru_upr.trajectory import read_csv
 
     robot = load_robot(args)
-    if args.trajectory == "paper":
-        traj = helix(robot, args.samples)
-        lines = np.arange(2, len(traj) + 2)
-    else:
-        traj, lines = read_csv(args.trajectory)
+    traj, lines = load_trajectory_with_lines(args.trajectory, args.samples, robot)
     wrench = floats(args.wrench, 6, "wrench") if args.wrench else None
-    try:
+    with at_file_line(args.trajectory, lines):
         report = robot.size_drives(traj, solver=args.solver, wrench=wrench, inertia_ratio_limit=args.inertia_ratio)
-    except (WorkspaceError, SingularityError) as exc:
-        if exc.index is None:
-            raise
-        where = "eq. 48" if args.trajectory == "paper" else args.trajectory
-        exc.args = (f"{where}: line {lines[exc.index]}: {exc}",)
-        raise
     print(report.table())
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pru_upr.cli._common import floats, helix, load_robot
+from pru_upr.cli._common import at_file_line, floats, load_robot, load_trajectory_with_lines
 from pru_upr.errors import PruUprError
 from pru_upr.options import DEFAULT_SOLVER, SOLVERS, Solver
 from pru_upr.reports import forces_table, write_forces_csv
@@ -65,25 +65,12 @@ def forces_with_progress(robot: Robot, traj: Trajectory, solver: Solver, wrench:
 
 def run_inverse_dynamics(args: argparse.Namespace) -> int:
     """Actuator forces of a user's trajectory (CSV) or of eq. (48), with either solver."""
-    from pru_upr.errors import SingularityError, WorkspaceError
-    from pru_upr.trajectory import read_csv
-
     robot = load_robot(args)
-    if args.input == "paper":
-        traj = helix(robot, args.samples)
-        lines = np.arange(2, len(traj) + 2)
-    else:
-        traj, lines = read_csv(args.input)
+    traj, lines = load_trajectory_with_lines(args.input, args.samples, robot)
     wrench = floats(args.wrench, 6, "wrench") if args.wrench else None
-    try:
+    with at_file_line(args.input, lines):
         robot.check_trajectory(traj)
         tau = forces_with_progress(robot, traj, args.solver, wrench)
-    except (WorkspaceError, SingularityError) as exc:
-        if exc.index is None:
-            raise
-        where = "eq. 48" if args.input == "paper" else args.input
-        exc.args = (f"{where}: line {lines[exc.index]}: {exc}",)
-        raise
     print(f"{len(traj)} samples, solver {args.solver}")
     sys.stdout.write(forces_table(traj.t, tau, max(1, len(traj) // 12)))
     if args.output:

@@ -522,15 +522,7 @@ class ClosedLoopModel:
             WorkspaceError: The initial pose is out of reach or outside the limits.
             ParameterError: The tree mass matrix cannot be made positive definite.
         """
-        e0, single = kin.as_batch(eta0, "eta0")
-        if not single:
-            raise InputError("simulate takes one initial pose of shape (3,)", name="eta0", shape=e0.shape)
-        ed0 = np.zeros(3)
-        if eta_dot0 is not None:
-            ed, one = kin.as_batch(eta_dot0, "eta_dot0")
-            if not one:
-                raise InputError("eta_dot0 must have shape (3,)", name="eta_dot0", shape=ed.shape)
-            ed0 = ed[0]
+        e0, ed0 = kin.initial_state(eta0, eta_dot0)
         simulate.check_settings(duration, dt, mu, iterations, baumgarte)
         simulate.check_budget(duration, dt, max_steps)
         if tau is not None and controller is not None:

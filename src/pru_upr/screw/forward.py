@@ -288,15 +288,7 @@ def simulate(
         WorkspaceError: The initial pose is out of reach or outside the limits.
         SingularityError: J_d is singular at the initial pose.
     """
-    e0, single = K.as_batch(eta0, "eta0")
-    if not single:
-        raise InputError("simulate takes one initial pose of shape (3,)", name="eta0", shape=e0.shape)
-    ed0 = np.zeros(3)
-    if eta_dot0 is not None:
-        ed, one = K.as_batch(eta_dot0, "eta_dot0")
-        if not one:
-            raise InputError("eta_dot0 must have shape (3,)", name="eta_dot0", shape=ed.shape)
-        ed0 = ed[0]
+    e0, ed0 = K.initial_state(eta0, eta_dot0)
     steps = check_step(duration, dt)
     if tau is not None and controller is not None:
         raise InputError("give either tau or controller, not both", name="controller")
@@ -304,9 +296,9 @@ def simulate(
         raise InputError("controller must be callable(t, eta, eta_dot) -> (3,)", name="controller")
     # the initial state: the numpy path raises its errors here
     forward_dynamics(
-        params, e0[0], ed0, np.zeros(3), wrench, drives=drives, enforce_limits=stop_at_limits, backend="numpy"
+        params, e0, ed0, np.zeros(3), wrench, drives=drives, enforce_limits=stop_at_limits, backend="numpy"
     )
-    x0 = np.concatenate([e0[0], ed0])
+    x0 = np.concatenate([e0, ed0])
     mod = compiled_module(backend)
     if controller is None and not callable(tau) and mod is not None:
         const = np.zeros(3) if tau is None else _checked_force(tau, 0.0, "tau")
