@@ -14,6 +14,8 @@ from tolerances import (
     PLAN_RESAMPLE,
     PLAN_ROWS_EXACT,
     PLAN_SIMULATED_TOOL,
+    PLAN_TRACKED_FULL,
+    PLAN_TRACKED_RESERVE,
 )
 
 GRID = 300  # planning grid of the tests (the dense check has 10x more intervals)
@@ -355,3 +357,23 @@ def test_cli_plan_paper_compares_with_the_paper_and_uniform_scaling(tmp_path, ca
     assert "eq. 48 helix: paper 0.6 s; best uniform time scaling 0.2204 s" in out
     assert "binding: speed[2]" in out and "torque[2]" in out
     assert pru_upr.Trajectory.from_csv(tmp_path / "plan.csv").duration < 0.2204
+
+
+def test_computed_torque_tracks_the_time_optimal_helix(robot):
+    """Computed torque at 1 kHz follows a time-optimal plan; a torque reserve is what feedback needs.
+
+    At the drives' full limits the plan leaves the controller no torque to correct with, so the
+    motors saturate (measured 2.4e-4 m); planned at 90 % of the peak torque the error falls
+    tenfold (2.8e-5 m). PD alone is several times worse in both cases.
+    """
+    peak = np.array([d.peak_torque for d in robot.params.drives])
+    errors = []
+    for share, bound in ((1.0, PLAN_TRACKED_FULL), (0.9, PLAN_TRACKED_RESERVE)):
+        plan = robot.time_optimal(P.paper_waypoints(robot), peak_torque=share * peak, grid=GRID)
+        ct = robot.track(plan, "computed-torque", rate=1000.0)
+        assert ct.stop_reason == "" and ct.t[-1] >= plan.duration - 1e-3
+        assert ct.summary.max_tool_error < bound, (share, ct.summary.max_tool_error)
+        pd = robot.track(plan, "pd", rate=1000.0)
+        assert pd.summary.max_tool_error > 3 * ct.summary.max_tool_error
+        errors.append(ct.summary.max_tool_error)
+    assert errors[1] < errors[0] / 5  # the reserve is what buys the precision

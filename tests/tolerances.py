@@ -371,3 +371,8 @@ CTRL_COMPUTED_TORQUE = 1e-6
 CTRL_CALLABLE_MATCH = 1e-12
 #: Screw and Pinocchio plants under the same PD: tool points (m) over 0.3 s.
 CTRL_SOLVERS_AGREE = 1e-7
+#: Computed torque (exact model, 1 kHz, no noise) along the time-optimal helix planned at the
+#: drives' full limits: the motors saturate, 2.4e-4 m measured (m).
+PLAN_TRACKED_FULL = 5e-4
+#: The same, planned at 90 % of the peak torque: 2.8e-5 m measured (m).
+PLAN_TRACKED_RESERVE = 5e-5
