@@ -33,3 +33,12 @@ def test_bad_call(robot, case):
     call, error, words = BAD_CALLS[case]
     with pytest.raises(error, match=words):
         call(robot)
+
+
+def test_a_restated_workspace_error_keeps_its_numbers():
+    e = pru_upr.WorkspaceError("q1 over", limb=1, condition="actuator_limit", value=0.5, limit=(0.03, 0.45), index=7)
+    r = e.restated("waypoint 3: q1 over", 3)
+    assert (str(r), r.limb, r.condition, r.value, r.limit, r.index) == (
+        "waypoint 3: q1 over", 1, "actuator_limit", 0.5, (0.03, 0.45), 3
+    )
+    assert e.restated("again").index == 7

@@ -70,6 +70,17 @@ class WorkspaceError(PruUprError, ValueError):
         self.limit = limit
         self.index = index
 
+    def restated(self, message: str, index: int | None = None) -> WorkspaceError:
+        """The same error (limb, condition, value, limit) with a caller's message and sample index."""
+        return WorkspaceError(
+            message,
+            limb=self.limb,
+            condition=self.condition,
+            value=self.value,
+            limit=self.limit,
+            index=self.index if index is None else index,
+        )
+
 
 class SingularityError(PruUprError, ValueError):
     """A pose is at (or numerically too close to) a singular configuration.

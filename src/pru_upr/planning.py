@@ -253,13 +253,8 @@ def fit_path(robot: Robot, waypoints: ArrayLike, kind: str = "tool", check_sampl
         err = kin.first_violation(geometry, eta_w, limits)
     if err is not None:
         i = int(err.index or 0)
-        raise WorkspaceError(
-            f"waypoint {i} ({kind} {np.array2string(W[i], precision=6)}) is outside the workspace: {err}",
-            limb=err.limb,
-            condition=err.condition,
-            value=err.value,
-            limit=err.limit,
-            index=i,
+        raise err.restated(
+            f"waypoint {i} ({kind} {np.array2string(W[i], precision=6)}) is outside the workspace: {err}", i
         )
     knots = np.concatenate([[0.0], np.cumsum(chord)])
     W.setflags(write=False)
@@ -298,14 +293,7 @@ def _check_path(robot: Robot, path: SplinePath, sample: PathSample) -> None:
     err = kin.first_violation(geometry, sample.eta, limits)
     if err is not None:
         i = int(err.index or 0)
-        raise WorkspaceError(
-            f"the path leaves the workspace {_where(path, sample, i)}: {err}",
-            limb=err.limb,
-            condition=err.condition,
-            value=err.value,
-            limit=err.limit,
-            index=i,
-        )
+        raise err.restated(f"the path leaves the workspace {_where(path, sample, i)}: {err}", i)
     Jd = kin.actuator_jacobian(geometry, sample.eta)
     cond = np.linalg.cond(Jd)
     det = np.linalg.det(Jd)

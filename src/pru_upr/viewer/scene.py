@@ -452,13 +452,8 @@ def _build_scene(
         tree = kinematics.joint_positions(params.geometry, eta, params.limits)
     except WorkspaceError as exc:
         i = exc.index if exc.index is not None else 0
-        raise WorkspaceError(
-            f"cannot show this trajectory: it leaves the workspace at sample {i} (t = {t[i]:.6g} s): {exc}",
-            limb=exc.limb,
-            condition=exc.condition,
-            value=exc.value,
-            limit=exc.limit,
-            index=i,
+        raise exc.restated(
+            f"cannot show this trajectory: it leaves the workspace at sample {i} (t = {t[i]:.6g} s): {exc}", i
         ) from exc
     tree = tree.reshape(n, -1)
     singular = kinematics.first_singularity(
