@@ -183,14 +183,44 @@ def test_reference_between_samples_is_interpolated(robot):
     assert np.abs(r.eta_reference - fine.eta).max() <= 1e-7
 
 
-@pytest.mark.parametrize("name", ["pd", "computed-torque"])
+@pytest.mark.parametrize("name", ["pd", "ff-pd", "computed-torque", "callable"])
 def test_pinocchio_plant_agrees_with_the_screw_plant(robot, name):
-    """Two plants: the compiled ODE in eta and Pinocchio's constrained tree with the armature on its joints."""
+    """Two plants: the compiled ODE in eta and Pinocchio's constrained tree with the armature on its joints.
+
+    The sensors add seeded noise, so that both loops' measurement paths are compared too.
+    """
     ref = pru_upr.paper_helix(np.arange(301) / 1000.0)
-    a = robot.track(ref, name)
-    b = robot.track(ref, name, solver="pinocchio")
+    sensors = C.Sensors(position_noise=1e-7, velocity_noise=1e-5, seed=3)
+    if name == "callable":
+        kp, kd = C.default_gains(C.PD(), robot.params, ref.eta, 1000.0)
+        q, qd, _ = robot.actuator_motion(ref.eta, ref.eta_dot, ref.eta_ddot)
+
+        def name(t, qm, qdm):
+            k = round(t * 1000.0)
+            return kp * (q[k] - qm) + kd * (qd[k] - qdm)
+
+    a = robot.track(ref, name, sensors=sensors)
+    b = robot.track(ref, name, sensors=sensors, solver="pinocchio")
     assert a.stop_reason == b.stop_reason == "" and a.t.shape == b.t.shape
     assert np.abs(a.tool - b.tool).max() <= CTRL_SOLVERS_AGREE
+    assert np.abs(a.q_measured - b.q_measured).max() <= CTRL_SOLVERS_AGREE
     assert np.abs(a.force - b.force).max() <= 1e-4
     assert b.solver == "pinocchio" and 0 < b.closure_position.max() <= 1e-9
     assert np.all(a.closure_position == 0.0)
+
+
+def test_pinocchio_plant_frames_are_pinocchios(robot):
+    """The compiled tree kinematics of the Pinocchio plant's samples give pinocchio.forwardKinematics' frames."""
+    from pru_upr.drives import DriveArrays
+    from pru_upr.pinocchio.track import _Plant
+
+    owner = robot.pinocchio
+    plant = _Plant(owner, DriveArrays.of(robot.params.drives).armature)
+    ref = pru_upr.paper_helix(np.linspace(0.0, 0.6, 61))
+    Q, V, _ = owner.tree_motion(ref.eta, ref.eta_dot, np.zeros((61, 3)))
+    g = np.random.default_rng(1)
+    Q, V = Q + g.normal(0.0, 1e-3, Q.shape), V + g.normal(0.0, 0.1, V.shape)  # off the closure as well
+    a, ca = plant.samples(Q, V)
+    b, cb = plant.samples(Q, V, compiled=False)
+    assert np.abs(a - b).max() <= 1e-14 and np.abs(ca - cb).max() <= 1e-15
+    assert 1e-4 < ca.max() < 1e-1  # the perturbed states are open by that much

@@ -369,8 +369,9 @@ FWD_LOOPS_AGREE = 1e-12
 CTRL_COMPUTED_TORQUE = 1e-6
 #: The built-in PD and the same PD as a Python callable, all recorded arrays (m, N).
 CTRL_CALLABLE_MATCH = 1e-12
-#: Screw and Pinocchio plants under the same PD: tool points (m) over 0.3 s.
-CTRL_SOLVERS_AGREE = 1e-7
+#: Screw and Pinocchio plants under the same controller: tool points and measured q (m) over 0.3 s
+#: (about 5e-13 m measured; the issue asks 1e-7 m).
+CTRL_SOLVERS_AGREE = 1e-10
 #: Computed torque (exact model, 1 kHz, no noise) along the time-optimal helix planned at the
 #: drives' full limits: the motors saturate, 2.4e-4 m measured (m).
 PLAN_TRACKED_FULL = 5e-4

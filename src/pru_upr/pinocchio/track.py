@@ -9,9 +9,12 @@ matrix by the CRBA) and the friction subtracted from the joint force. The armatu
 actuated joint carries the whole actuator acceleration, so the ``m_a J_d_dot eta_dot`` term of
 the screw path comes out by itself.
 
-The loop keeps only what a step needs: four KKT solves, no closure or workspace check per stage.
-After the run the samples are checked in one batch (workspace and limits of the recovered eta;
-the run is cut at the first bad one, with the reason) and the closure drift is measured.
+The loop keeps only what a step needs: four KKT solves, no closure or workspace check per stage,
+and the arithmetic between them in small compiled calls (:mod:`pru_upr._rk4`: on this machine
+a numpy operation on a short vector costs 1-3 us, a KKT solve 15-20 us). After the run the
+samples are checked in one batch (workspace and limits of the recovered eta; the run is cut at
+the first bad one, with the reason) and the closure drift is measured, from one compiled pass
+of the tree's forward kinematics (:mod:`pru_upr.pinocchio._tree_fk`).
 """
 
 from __future__ import annotations
@@ -24,9 +27,10 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from pru_upr import kinematics as K
-from pru_upr.drives import DriveArrays, friction_force
+from pru_upr.drives import DriveArrays
 from pru_upr.kinematics import eta_dot_from_twist, eta_from_platform
 from pru_upr.parameters import Parameters
+from pru_upr.pinocchio import _tree_fk
 from pru_upr.pinocchio.model import ClosedLoopModel
 
 if TYPE_CHECKING:
@@ -38,11 +42,13 @@ if TYPE_CHECKING:
 Array = NDArray[np.float64]
 logger = logging.getLogger(__name__)
 
-#: Proximal KKT settings and Baumgarte gains. mu and the gains are ClosedLoopModel.simulate's
-#: defaults; 5 proximal iterations reach its 20-iteration accelerations to 1e-13 (measured on the
-#: helix: 1.7e-2, 4.6e-6, 1.3e-9 after 1, 2, 3 iterations) at a third less cost per solve.
-MU = 1e-5
-ITERATIONS = 5
+#: Proximal KKT settings and Baumgarte gains (the gains are ClosedLoopModel.simulate's). The
+#: proximal iterations converge faster the smaller mu is: on 11 helix states with random forces
+#: (accelerations up to 277), against 100 iterations at mu = 1e-5, two iterations at mu = 1e-9
+#: differ by 4e-13 (five at mu = 1e-5, simulate's default: 2.6e-13), and cost about a fifth less
+#: per solve. mu = 0 is refused by the three redundant closure rows (NaN).
+MU = 1e-9
+ITERATIONS = 2
 BAUMGARTE = (400.0, 40.0)
 
 
@@ -71,37 +77,56 @@ class _Plant:
         pin.initConstraintDynamics(self.model, self.data, self.cms, self.cds)
         self.prox = pin.ProximalSettings(1e-14, MU, ITERATIONS)
 
-    def samples(self, Q: Array, V: Array) -> tuple[Array, Array]:
+    def samples(self, Q: Array, V: Array, *, compiled: bool = True) -> tuple[Array, Array]:
         """(K, 6) eta, eta_dot from the platform's pose and twist, and (K,) the closure error.
 
         The closure error of a sample is the largest, over the two welds, of the distance
-        between the welded frames (m) and the angle between them (rad).
+        between the welded frames (m) and the angle between them (rad). The frames come from
+        one compiled call over the samples (:mod:`pru_upr.pinocchio._tree_fk`, on this
+        model's tables) or, with ``compiled=False`` or a model with other joint types, from
+        ``pinocchio.forwardKinematics`` sample by sample.
         """
-        m, d, o = self.model, self.kin_data, self.owner
         k = Q.shape[0]
+        nw = len(self.cms)
         R, p, w, vo = np.empty((k, 3, 3)), np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
-        welds = [(c.joint1_id, c.joint1_placement.homogeneous, c.joint2_id, c.joint2_placement.homogeneous)
-                 for c in self.cms]  # fmt: skip
-        T = np.empty((len(welds), 2, k, 4, 4))
-        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        for i in range(k):
-            pin.forwardKinematics(m, d, Q[i], V[i])
-            oMp = pin.updateFramePlacement(m, d, o.platform_frame)
-            R[i], p[i] = oMp.rotation, oMp.translation
-            tw = pin.getFrameVelocity(m, d, o.platform_frame, lwa)
-            w[i], vo[i] = tw.angular, tw.linear
-            for j, (j1, _, j2, _) in enumerate(welds):
-                T[j, 0, i], T[j, 1, i] = d.oMi[j1].homogeneous, d.oMi[j2].homogeneous
+        WR, Wp = np.empty((2 * nw, k, 3, 3)), np.empty((2 * nw, k, 3))
+        tables = _tree_fk.tables(self.model) if compiled else None
+        if tables is not None:
+            wj = np.array([j for c in self.cms for j in (c.joint1_id, c.joint2_id)], dtype=np.intp)
+            wP = np.array([P.homogeneous for c in self.cms for P in (c.joint1_placement, c.joint2_placement)])
+            frame = self.model.frames[self.owner.platform_frame]
+            _tree_fk.frames(np.ascontiguousarray(Q), np.ascontiguousarray(V), *tables, int(frame.parentJoint),
+                            frame.placement.homogeneous, wj, wP, R, p, w, vo, WR, Wp)  # fmt: skip
+        else:
+            self._samples_pinocchio(Q, V, R, p, w, vo, WR, Wp)
         closure = np.zeros(k)
-        for j, (_, P1, _, P2) in enumerate(welds):
-            A, B = T[j, 0] @ P1, T[j, 1] @ P2
-            dist = np.linalg.norm(A[:, :3, 3] - B[:, :3, 3], axis=1)
-            Rr = np.einsum("nji,njk->nik", A[:, :3, :3], B[:, :3, :3])  # R1^T R2
+        for j in range(nw):
+            R1, p1, R2, p2 = WR[2 * j], Wp[2 * j], WR[2 * j + 1], Wp[2 * j + 1]
+            dist = np.linalg.norm(p1 - p2, axis=1)
+            Rr = np.einsum("nji,njk->nik", R1, R2)  # R1^T R2
             axis = np.stack([Rr[:, 2, 1] - Rr[:, 1, 2], Rr[:, 0, 2] - Rr[:, 2, 0], Rr[:, 1, 0] - Rr[:, 0, 1]], axis=1)
             angle = np.arctan2(0.5 * np.linalg.norm(axis, axis=1), 0.5 * (np.trace(Rr, axis1=1, axis2=2) - 1.0))
             closure = np.maximum(closure, np.maximum(dist, angle))
         eta = eta_from_platform(R, p)
         return np.hstack([eta, eta_dot_from_twist(eta, w, vo)]), closure
+
+    def _samples_pinocchio(
+        self, Q: Array, V: Array, R: Array, p: Array, w: Array, vo: Array, WR: Array, Wp: Array
+    ) -> None:
+        """The frames of :meth:`samples` from ``pinocchio.forwardKinematics``, one sample at a time."""
+        m, d, o = self.model, self.kin_data, self.owner
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        welds = [(j, P) for c in self.cms for j, P in ((c.joint1_id, c.joint1_placement),
+                                                        (c.joint2_id, c.joint2_placement))]  # fmt: skip
+        for i in range(Q.shape[0]):
+            pin.forwardKinematics(m, d, Q[i], V[i])
+            oMp = pin.updateFramePlacement(m, d, o.platform_frame)
+            R[i], p[i] = oMp.rotation, oMp.translation
+            tw = pin.getFrameVelocity(m, d, o.platform_frame, lwa)
+            w[i], vo[i] = tw.angular, tw.linear
+            for f, (j, P) in enumerate(welds):
+                M = d.oMi[j] * P
+                WR[f, i], Wp[f, i] = M.rotation, M.translation
 
 
 def _computed_torque(model: Parameters) -> tuple[ModuleType, Any]:
@@ -146,73 +171,61 @@ def track_pinocchio(
     ct = _computed_torque(model) if s.mode == FW.COMPUTED_TORQUE else None
     est = s.x0.copy()
     ref9 = np.ascontiguousarray(np.hstack([s.ref.eta, s.ref.eta_dot, s.ref.eta_ddot]))
-    ct_out = np.zeros(3)
     reason = ""
     k = 0
 
-    friction = bool(np.any(d.coulomb) or np.any(d.viscous))
-    exact = not (s.differencing or s.noise.any())
-    nz = s.quantum > 0
-    q_unit = np.where(nz, s.quantum, 1.0)
+    act = np.ascontiguousarray(av, dtype=np.intp)
+    coulomb, viscous = np.ascontiguousarray(d.coulomb, dtype=float), np.ascontiguousarray(d.viscous, dtype=float)
+    noise, quantum, differencing = s.noise, s.quantum, bool(s.differencing)
+    mode_pd = ct is None and s.callback is None
+    cd = pin.constraintDynamics
 
-    def accel(q: Array, v: Array, u: Array) -> Array:
-        if friction:
-            tau_tree[av] = u - friction_force(d, v[av])
-        return pin.constraintDynamics(model_, data, q, v, tau_tree, cms, cds, prox)
-
+    # RK4 on x = (q; v), k_i = (v_i; a_i), one buffer per stage; the views stay valid because the
+    # buffers are updated in place. Each stage is one compiled call (stage state and the drive
+    # force at its rates) and one KKT solve.
     nq = q.size
     x = np.concatenate([q, v])
     x2, x3, x4 = np.empty_like(x), np.empty_like(x), np.empty_like(x)
-    a1, a2, a3 = np.empty(nq), np.empty(nq), np.empty(nq)
+    xq, xv, x2q, x2v, x3q, x3v, x4q, x4v = x[:nq], x[nq:], x2[:nq], x2[nq:], x3[:nq], x3[nq:], x4[:nq], x4[nq:]
+    u = np.zeros(3)
     h2 = 0.5 * dt
-    q, v = x[:nq], x[nq:]
+    t = s.ref.t
     for k in range(n + 1):
-        Q[k], V[k] = q, v
-        qa, qda = q[aq], v[av]
-        if exact:
-            qm, qdm = qa, qda
+        if mode_pd:
+            status = rk4.sample_pd(k, x, act, noise, quantum, differencing, rate, lo, hi, Q, V, QM, gains, qref, ff,
+                                   lim, coulomb, viscous, UC, UA, SAT, tau_tree, u)  # fmt: skip
         else:
-            qm = qa + s.noise[k, :3]
-            if s.differencing:
-                qm = np.where(nz, np.floor(qm / q_unit + 0.5) * q_unit, qm)
-            qdm = (qm - QM[k - 1, :3]) * rate if (s.differencing and k > 0) else qda + s.noise[k, 3:]
-        QM[k, :3], QM[k, 3:] = qm, qdm
-        if not (np.isfinite(qa).all() and np.isfinite(qda).all()):
-            reason = f"non-finite state at t = {s.ref.t[k]:.6g} s (the KKT solve failed)"
+            status = rk4.measure(k, x, act, noise, quantum, differencing, rate, lo, hi, Q, V, QM)
+        if status == 1:
+            reason = f"non-finite state at t = {t[k]:.6g} s (the KKT solve failed)"
             k -= 1
             break
-        if (qa <= lo).any() or (qa >= hi).any():
-            break  # the batch check below names the limit
-        if k == n:
-            break
-        if s.callback is not None:
-            u = checked_force(s.callback(float(s.ref.t[k]), qm.copy(), qdm.copy()), float(s.ref.t[k]))
-        elif ct is not None:
-            mod, Pm = ct
-            flag = mod.ct_force(np.concatenate([qm, qdm]), est, ref9, k, gains, Pm, ct_out)
-            if flag != 0:
-                reason = f"the computed-torque estimate failed at t = {s.ref.t[k]:.6g} s (flag {flag})"
-                break
-            u = ct_out.copy()
-            est[:3] += est[3:] / rate
-        else:
-            u = gains[0] * (qref[k, :3] - qm) + gains[1] * (qref[k, 3:] - qdm) + ff[k]
-        UC[k] = u
-        rk4.saturate(u, qda, lim, UA[k], SAT[k])
-        u = UA[k]
-        tau_tree[av] = u
+        if status == 2 or k == n:
+            break  # at a limit: the batch check below names it
+        if not mode_pd:
+            if s.callback is not None:
+                u = checked_force(s.callback(float(t[k]), QM[k, :3].copy(), QM[k, 3:].copy()), float(t[k]))
+            elif ct is not None:
+                mod, Pm = ct
+                flag = mod.ct_force(QM[k], est, ref9, k, gains, Pm, u)
+                if flag != 0:
+                    reason = f"the computed-torque estimate failed at t = {t[k]:.6g} s (flag {flag})"
+                    break
+                est[:3] += est[3:] / rate
+            rk4.apply(k, u, x, act, lim, coulomb, viscous, UC, UA, SAT, tau_tree)
+        ua = UA[k]
         for step in range(sub):
-            # RK4 on x = (q, v): k_i = (v_i, a_i); one buffer per stage
-            np.copyto(a1, accel(x[:nq], x[nq:], u))
+            if step > 0:
+                rk4.drive_force(ua, x, act, coulomb, viscous, tau_tree)
+            a1 = cd(model_, data, xq, xv, tau_tree, cms, cds, prox)
             if step == 0:
                 QDD[k] = a1[av]
-            rk4.stage(x, x[nq:], a1, h2, x2)
-            np.copyto(a2, accel(x2[:nq], x2[nq:], u))
-            rk4.stage(x, x2[nq:], a2, h2, x3)
-            np.copyto(a3, accel(x3[:nq], x3[nq:], u))
-            rk4.stage(x, x3[nq:], a3, dt, x4)
-            rk4.finish(x, x2, x3, x4, a1, a2, a3, accel(x4[:nq], x4[nq:], u), dt)
-        q, v = x[:nq], x[nq:]
+            rk4.stage_force(x, xv, a1, h2, x2, ua, act, coulomb, viscous, tau_tree)
+            a2 = cd(model_, data, x2q, x2v, tau_tree, cms, cds, prox)
+            rk4.stage_force(x, x2v, a2, h2, x3, ua, act, coulomb, viscous, tau_tree)
+            a3 = cd(model_, data, x3q, x3v, tau_tree, cms, cds, prox)
+            rk4.stage_force(x, x3v, a3, dt, x4, ua, act, coulomb, viscous, tau_tree)
+            rk4.finish(x, x2, x3, x4, a1, a2, a3, cd(model_, data, x4q, x4v, tau_tree, cms, cds, prox), dt)
     last = k
     X, closure = P.samples(Q[: last + 1], V[: last + 1])
     err = K.first_violation(plant.geometry, X[:, :3], plant.limits)
