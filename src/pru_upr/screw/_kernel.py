@@ -155,6 +155,19 @@ def _bracket(a, b):  # pragma: no cover - compiled
 
 
 @njit(inline="always", **_JIT)
+def _srow(S, r, x):  # pragma: no cover - compiled
+    """Row r of a (., 6) array times x, as a 6-tuple."""
+    return (S[r, 0] * x, S[r, 1] * x, S[r, 2] * x, S[r, 3] * x, S[r, 4] * x, S[r, 5] * x)
+
+
+@njit(inline="always", **_JIT)
+def _add6(a, b):  # pragma: no cover - compiled
+    """``a + b`` of two 6-tuples."""
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3], a[4] + b[4], a[5] + b[5])
+
+
+
+@njit(inline="always", **_JIT)
 def _inertia(Rb, b, moments, x):  # pragma: no cover - compiled
     """``I x`` with ``I = R diag(moments[b]) R^T`` (eq. 38), R = Rb[b] (columns the body axes)."""
     l0 = (Rb[b, 0, 0] * x[0] + Rb[b, 1, 0] * x[1] + Rb[b, 2, 0] * x[2]) * moments[b, 0]
@@ -297,12 +310,16 @@ def _velocity_level(eta, s, k, lo, hi, has_passive, geo, S, L, JeO, H, Jd_inv, P
         pw = _x(p, (JeO[j, 0], JeO[j, 1], JeO[j, 2]))
         for i in range(3):
             JeO[j, 3 + i] += pw[i]
+    # JeO's angular parts are (0, 0, 0), (-1, 0, 0), (0, ca, -sa): the zero terms are left out,
+    # the others summed in the same order (the same sums to the last bit)
     for kk in range(12):
-        for j in range(3):
-            acc = 0.0
-            for i in range(6):
-                acc += L[kk, i] * JeO[j, i]
-            H[kk, j] = acc
+        lin = L[kk, 3] * JeO[0, 3] + L[kk, 4] * JeO[0, 4] + L[kk, 5] * JeO[0, 5]
+        H[kk, 0] = lin
+        H[kk, 1] = ((L[kk, 0] * JeO[1, 0] + L[kk, 3] * JeO[1, 3]) + L[kk, 4] * JeO[1, 4]) + L[kk, 5] * JeO[1, 5]
+        H[kk, 2] = (
+            (((L[kk, 1] * JeO[2, 1] + L[kk, 2] * JeO[2, 2]) + L[kk, 3] * JeO[2, 3]) + L[kk, 4] * JeO[2, 4])
+            + L[kk, 5] * JeO[2, 5]
+        )  # fmt: skip
     # J_d (eqs. 20-22): rows of H for q1, q2, q3; inverse by the adjugate
     r0, rr1, rr2 = _row3(H, 0), _row3(H, 4), _row3(H, 10)
     C0, C1, C2 = _x(rr1, rr2), _x(rr2, r0), _x(r0, rr1)
@@ -387,7 +404,7 @@ def _tau_eta(
     its many array arguments cost nothing. ``work`` is the tuple (Sr, Vl, Bk, Vb, Ab, F) of
     :func:`tau_range` (a call site takes at most 30 arguments, or numba cannot inline it).
     """
-    Sr, Vl, Bk, Vb, Ab, F = work
+    _, _, _, Vb, Ab, F = work  # the first three are unused (kept for the callers' layout)
     p = _row3(geo, _P)
 
     # joint rates (eq. 19)
@@ -411,46 +428,53 @@ def _tau_eta(
     )  # fmt: skip
     V_O = (w[0], w[1], w[2], v_o[0] + pw[0], v_o[1] + pw[1], v_o[2] + pw[2])
 
-    # running twists along each limb after its joints 1-3 (eqs. 15-17)
-    for kk in range(12):
-        for i in range(6):
-            Sr[kk, i] = S[kk, i] * rates[kk]
+    # running twists along each limb after its joints 1-3 (eqs. 15-17), the Lie-bracket terms
+    # [V_{k-1}, S_k theta_dot_k] (eqs. 29-31), S_L and the joint accelerations (eq. 32); then the
+    # body motion, internal order (eq. 29), referred to O. Six-vectors are tuples here.
     for limb in range(3):
-        for i in range(6):
-            Vl[limb, 0, i] = Sr[4 * limb, i]
-            Vl[limb, 1, i] = Vl[limb, 0, i] + Sr[4 * limb + 1, i]
-            Vl[limb, 2, i] = Vl[limb, 1, i] + Sr[4 * limb + 2, i]
-    # Lie-bracket terms [V_{k-1}, S_k theta_dot_k] (eqs. 29-31), S_L, joint accelerations (eq. 32)
-    for limb in range(3):
-        for m in range(3):
-            kk = 4 * limb + m + 1
-            Vk = (Vl[limb, m, 0], Vl[limb, m, 1], Vl[limb, m, 2], Vl[limb, m, 3], Vl[limb, m, 4], Vl[limb, m, 5])
-            Sk = (Sr[kk, 0], Sr[kk, 1], Sr[kk, 2], Sr[kk, 3], Sr[kk, 4], Sr[kk, 5])
-            br = _bracket(Vk, Sk)
-            for i in range(6):
-                Bk[limb, m, i] = br[i]
+        k0 = 4 * limb
+        s0 = _srow(S, k0, rates[k0])
+        s1 = _srow(S, k0 + 1, rates[k0 + 1])
+        s2 = _srow(S, k0 + 2, rates[k0 + 2])
+        s3 = _srow(S, k0 + 3, rates[k0 + 3])
+        V1 = _add6(s0, s1)
+        V2 = _add6(V1, s2)
+        B0 = _bracket(s0, s1)
+        B1 = _bracket(V1, s2)
+        B2 = _bracket(V2, s3)
+        dA = (
+            A_O[0] - (B0[0] + B1[0] + B2[0]), A_O[1] - (B0[1] + B1[1] + B2[1]), A_O[2] - (B0[2] + B1[2] + B2[2]),
+            A_O[3] - (B0[3] + B1[3] + B2[3]), A_O[4] - (B0[4] + B1[4] + B2[4]), A_O[5] - (B0[5] + B1[5] + B2[5]),
+        )  # fmt: skip
         for m in range(4):
-            kk = 4 * limb + m
-            acc = 0.0
+            kk = k0 + m
+            accs[kk] = (
+                L[kk, 0] * dA[0] + L[kk, 1] * dA[1] + L[kk, 2] * dA[2]
+                + L[kk, 3] * dA[3] + L[kk, 4] * dA[4] + L[kk, 5] * dA[5]
+            )  # fmt: skip
+        if limb == 0:
             for i in range(6):
-                acc += L[kk, i] * (A_O[i] - (Bk[limb, 0, i] + Bk[limb, 1, i] + Bk[limb, 2, i]))
-            accs[kk] = acc
-
-    # body motion, internal order (eq. 29), referred to O
+                a0 = S[0, i] * accs[0]
+                Vb[0, i] = s0[i]
+                Vb[1, i] = V1[i]
+                Ab[0, i] = a0
+                Ab[1, i] = S[1, i] * accs[1] + (a0 + B0[i])
+        elif limb == 1:
+            for i in range(6):
+                a2 = S[4, i] * accs[4]
+                Vb[2, i] = s0[i]
+                Vb[3, i] = V1[i]
+                Ab[2, i] = a2
+                Ab[3, i] = S[5, i] * accs[5] + (a2 + B0[i])
+        else:
+            for i in range(6):
+                a4 = S[9, i] * accs[9] + (S[8, i] * accs[8] + B0[i])
+                Vb[4, i] = V1[i]
+                Vb[6, i] = V2[i]
+                Ab[4, i] = a4
+                Ab[6, i] = S[10, i] * accs[10] + (a4 + B1[i])
     for i in range(6):
-        Vb[0, i] = Vl[0, 0, i]
-        Vb[1, i] = Vl[0, 1, i]
-        Vb[2, i] = Vl[1, 0, i]
-        Vb[3, i] = Vl[1, 1, i]
-        Vb[4, i] = Vl[2, 1, i]
         Vb[5, i] = V_O[i]
-        Vb[6, i] = Vl[2, 2, i]
-        Ab[0, i] = S[0, i] * accs[0]
-        Ab[1, i] = S[1, i] * accs[1] + (Ab[0, i] + Bk[0, 0, i])
-        Ab[2, i] = S[4, i] * accs[4]
-        Ab[3, i] = S[5, i] * accs[5] + (Ab[2, i] + Bk[1, 0, i])
-        Ab[4, i] = S[9, i] * accs[9] + (S[8, i] * accs[8] + Bk[2, 0, i])
-        Ab[6, i] = S[10, i] * accs[10] + (Ab[4, i] + Bk[2, 1, i])
         Ab[5, i] = A_O[i]
 
     # wrenches (eqs. 38-41) at the centroids, referred to O
@@ -554,6 +578,8 @@ def _inertia_sample(mass, moments, Pb, Rb, c, M, s):  # pragma: no cover - compi
         for kk in range(3):
             M[s, j, kk] = 0.0
     for b in range(7):
+        if mass[b] == 0.0 and moments[b, 0] == 0.0 and moments[b, 1] == 0.0 and moments[b, 2] == 0.0:
+            continue  # a massless body (piston_3 in the paper set) adds zeros
         cb_ = (c[b, 0], c[b, 1], c[b, 2])
         Om0 = (Pb[b, 0, 0], Pb[b, 0, 1], Pb[b, 0, 2])
         Om1 = (Pb[b, 1, 0], Pb[b, 1, 1], Pb[b, 1, 2])
