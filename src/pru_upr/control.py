@@ -57,6 +57,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as K
+from pru_upr import topology
 from pru_upr.drives import Drive, DriveArrays, friction_force, motor_torque
 from pru_upr.errors import InputError
 from pru_upr.parameters import Parameters
@@ -362,10 +363,27 @@ def actuator_inertia(model: Parameters, eta: ArrayLike) -> Array:
     from pru_upr.screw import reduced_inertia
 
     e, _ = K.as_batch(eta, "eta")
-    J = K.actuator_jacobian(model.geometry, e)
+    zero = np.zeros((1, 3))
+    fast = K.compiled_tree_motion(model.geometry, model.limits, e, zero, zero)  # J_d^-1 compiled, if it can
+    Ji = fast[4] if fast is not None else np.linalg.inv(K.actuator_jacobian(model.geometry, e))
     M = reduced_inertia(model, e, enforce_limits=False)
-    Ji = np.linalg.inv(J)
     return np.einsum("nji,njk,nkl->nil", Ji, M, Ji) + np.diag(_drive_arrays(model.drives).armature)
+
+
+def _actuator_reference(model: Parameters, eta: Array, eta_dot: Array) -> Array:
+    """(N, 6) q and q_dot of a checked reference on the model's kinematics.
+
+    From the compiled tree kinematics (:func:`pru_upr.kinematics.compiled_tree_motion`, about
+    half the time of the numpy jets on a long reference) when they accept every sample, else
+    from :func:`pru_upr.kinematics.actuator_motion`, which raises what it always raises.
+    """
+    zero = np.zeros((1, 3))
+    fast = K.compiled_tree_motion(model.geometry, model.limits, eta, eta_dot, zero)
+    if fast is not None:
+        act = list(topology.ACTUATED_INDICES)
+        return np.hstack([fast[0][:, act], fast[1][:, act]])
+    q, qd, _ = K.actuator_motion(model.geometry, eta, eta_dot, zero, model.limits)
+    return np.hstack([q, qd])
 
 
 def default_gains(
@@ -455,9 +473,10 @@ def _setup(
             if not single:
                 raise InputError(f"{name} must have shape (3,), got {a.shape}", name=name, shape=a.shape)
             x0[cols] = a[0]
-    e0 = K.first_violation(plant.geometry, x0[None, :3], plant.limits)
-    if e0 is not None:
-        raise e0
+    if eta0 is not None:  # else x0 is the reference's first pose, checked above
+        e0 = K.first_violation(plant.geometry, x0[None, :3], plant.limits)
+        if e0 is not None:
+            raise e0
     qref = np.zeros((n + 1, 6))
     ff = np.zeros((n + 1, 3))
     gains = np.zeros((2, 3))
@@ -470,8 +489,7 @@ def _setup(
         if isinstance(controller, ComputedTorque):
             mode = FW.COMPUTED_TORQUE
         else:
-            q, qd, _ = K.actuator_motion(model.geometry, ref.eta, ref.eta_dot, ref.eta_ddot, model.limits)
-            qref = np.hstack([q, qd])
+            qref = _actuator_reference(model, ref.eta, ref.eta_dot)
             mode = FW.PD
             if isinstance(controller, FeedForwardPD):
                 from pru_upr.robot import Robot

@@ -207,11 +207,10 @@ def track_pinocchio(
                 u = checked_force(s.callback(float(t[k]), QM[k, :3].copy(), QM[k, 3:].copy()), float(t[k]))
             elif ct is not None:
                 mod, Pm = ct
-                flag = mod.ct_force(QM[k], est, ref9, k, gains, Pm, u)
+                flag = mod.ct_force(QM[k], est, ref9, k, gains, Pm, rate, u)  # est: the next Newton start
                 if flag != 0:
                     reason = f"the computed-torque estimate failed at t = {t[k]:.6g} s (flag {flag})"
                     break
-                est[:3] += est[3:] / rate
             rk4.apply(k, u, x, act, lim, coulomb, viscous, UC, UA, SAT, tau_tree)
         ua = UA[k]
         for step in range(sub):

@@ -110,12 +110,20 @@ def _dynamics(z, al, be, zd, ad, bd, P, W, mb):  # pragma: no cover - compiled
     Returns the kernel's flag (0 when the state is valid). ``W`` then holds the pose's
     geometry, ``Jd_inv`` and the joint rates (``rates[0], rates[4], rates[10]`` = q_dot).
     """
-    k, mass, com, moments, nb, lo, hi, has_passive, wr, has_wrench, drv = P
-    geo, S, L, JeO, H, Jd_inv, Pb, Rb, c, rates, accs, work, M, e1 = W
+    k, lo, hi, has_passive = P[0], P[5], P[6], P[7]
+    geo, S, L, JeO, H, Jd_inv, Pb, e1 = W[0], W[1], W[2], W[3], W[4], W[5], W[6], W[13]
     e1[0, 0], e1[0, 1], e1[0, 2] = z, al, be
     flag, _, ca, sa, ta = _velocity_level(e1, 0, k, lo, hi, has_passive, geo, S, L, JeO, H, Jd_inv, Pb)
     if flag != 0:
         return flag
+    return _dynamics_at(z, zd, ad, bd, ca, sa, ta, P, W, mb)
+
+
+@njit(inline="always", **_JIT)
+def _dynamics_at(z, zd, ad, bd, ca, sa, ta, P, W, mb):  # pragma: no cover - compiled
+    """:func:`_dynamics` after the velocity level of the pose (in ``W``, with its ``ca, sa, ta``)."""
+    k, mass, com, moments, nb, wr, has_wrench, drv = P[0], P[1], P[2], P[3], P[4], P[8], P[9], P[10]
+    geo, S, L, H, Pb, Rb, c, rates, accs, work, M = W[0], W[1], W[2], W[4], W[6], W[7], W[8], W[9], W[10], W[11], W[12]
     te0, te1, te2 = _tau_eta(
         z, zd, ad, bd, 0.0, 0.0, 0.0, wr, 0, has_wrench, ca, sa, ta, k, mass, com, moments, nb,
         geo, S, L, H, Pb, Rb, c, rates, accs, work,
@@ -125,15 +133,16 @@ def _dynamics(z, al, be, zd, ad, bd, P, W, mb):  # pragma: no cover - compiled
     f0 = drv[1, 0] * _sign(rates[0]) + drv[2, 0] * rates[0] + drv[0, 0] * accs[0]
     f1 = drv[1, 1] * _sign(rates[4]) + drv[2, 1] * rates[4] + drv[0, 1] * accs[4]
     f2 = drv[1, 2] * _sign(rates[10]) + drv[2, 2] * rates[10] + drv[0, 2] * accs[10]
+    mb[9] = te0 + H[0, 0] * f0 + H[4, 0] * f1 + H[10, 0] * f2
+    mb[10] = te1 + H[0, 1] * f0 + H[4, 1] * f1 + H[10, 1] * f2
+    mb[11] = te2 + H[0, 2] * f0 + H[4, 2] * f1 + H[10, 2] * f2
+    m0, m1, m2 = drv[0, 0], drv[0, 1], drv[0, 2]
     for j in range(3):
-        mb[9 + j] = (te0, te1, te2)[j] + H[0, j] * f0 + H[4, j] * f1 + H[10, j] * f2
         mb[12 + j] = H[0, j]
         mb[15 + j] = H[4, j]
         mb[18 + j] = H[10, j]
         for i in range(3):
-            mb[3 * j + i] = M[0, j, i] + (
-                drv[0, 0] * H[0, j] * H[0, i] + drv[0, 1] * H[4, j] * H[4, i] + drv[0, 2] * H[10, j] * H[10, i]
-            )
+            mb[3 * j + i] = M[0, j, i] + (m0 * H[0, j] * H[0, i] + m1 * H[4, j] * H[4, i] + m2 * H[10, j] * H[10, i])
     for i in range(12):
         if not math.isfinite(mb[i]):
             return NONFINITE
@@ -184,25 +193,30 @@ def accelerations(X, U, P, out, flags):  # pragma: no cover - compiled
 
 @njit(inline="always", **_JIT)
 def _estimate(q0, q1, q2, qd0, qd1, qd2, e, Pm, W):  # pragma: no cover - compiled
-    """Pose and rates from measured q, q_dot on the model (Newton from ``e`` (6,), updated in place)."""
+    """Pose and rates from measured q, q_dot on the model (Newton from ``e`` (6,), updated in place).
+
+    Returns ``(flag, cos alpha, sin alpha, tan alpha)`` of the kernel's velocity level at the
+    accepted pose, which ``W`` then holds, so that :func:`_dynamics_at` can go on from it.
+    """
     k, lo, hi, has_passive = Pm[0], Pm[5], Pm[6], Pm[7]
     geo, S, L, JeO, H, Jd_inv, Pb, e1 = W[0], W[1], W[2], W[3], W[4], W[5], W[6], W[13]
+    ca = sa = ta = 0.0
     for it in range(FK_ITERATIONS + 1):
         e1[0, 0], e1[0, 1], e1[0, 2] = e[0], e[1], e[2]
-        flag, _, _, _, _ = _velocity_level(e1, 0, k, lo, hi, has_passive, geo, S, L, JeO, H, Jd_inv, Pb)
+        flag, _, ca, sa, ta = _velocity_level(e1, 0, k, lo, hi, has_passive, geo, S, L, JeO, H, Jd_inv, Pb)
         if flag != 0:
-            return flag
+            return flag, ca, sa, ta
         p0, p1, p2 = _q_of(W)
         r0, r1, r2 = q0 - p0, q1 - p1, q2 - p2
         if max(abs(r0), abs(r1), abs(r2)) <= FK_TOLERANCE:
             break
         if it == FK_ITERATIONS:
-            return NO_ESTIMATE
+            return NO_ESTIMATE, ca, sa, ta
         for i in range(3):
             e[i] += Jd_inv[i, 0] * r0 + Jd_inv[i, 1] * r1 + Jd_inv[i, 2] * r2
     for i in range(3):
         e[3 + i] = Jd_inv[i, 0] * qd0 + Jd_inv[i, 1] * qd1 + Jd_inv[i, 2] * qd2
-    return 0
+    return 0, ca, sa, ta
 
 
 @njit(inline="always", **_JIT)
@@ -218,16 +232,17 @@ def _clip(u, qd, motoring, braking):  # pragma: no cover - compiled
 
 @njit(inline="always", **_JIT)
 def _ct_law(qm0, qm1, qm2, qdm0, qdm1, qdm2, est, ref, kk, gains, Pm, W, mb):  # pragma: no cover - compiled
-    """Computed torque at sample kk: ``(flag, u)`` with ``u = J_d^-T (M v + b)`` on the model.
+    """Computed torque at sample kk: ``(flag, u, v)`` with ``u = J_d^-T (M v + b)`` on the model.
 
     ``v = eta_ddot_ref + kd (eta_dot_ref - eta_dot) + kp (eta_ref - eta)`` on the estimate
-    ``est`` (6,) of eta and eta_dot from the measured q, q_dot (updated in place).
+    ``est`` (6,) of eta and eta_dot from the measured q, q_dot (updated in place). The model's
+    M and b are evaluated at the estimate from the Newton iteration's last velocity level.
     """
-    flag = _estimate(qm0, qm1, qm2, qdm0, qdm1, qdm2, est, Pm, W)
+    flag, ca, sa, ta = _estimate(qm0, qm1, qm2, qdm0, qdm1, qdm2, est, Pm, W)
     if flag == 0:
-        flag = _dynamics(est[0], est[1], est[2], est[3], est[4], est[5], Pm, W, mb)
+        flag = _dynamics_at(est[0], est[3], est[4], est[5], ca, sa, ta, Pm, W, mb)
     if flag != 0:
-        return flag, math.nan, math.nan, math.nan
+        return flag, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan
     v0 = ref[kk, 6] + gains[1, 0] * (ref[kk, 3] - est[3]) + gains[0, 0] * (ref[kk, 0] - est[0])
     v1 = ref[kk, 7] + gains[1, 1] * (ref[kk, 4] - est[4]) + gains[0, 1] * (ref[kk, 1] - est[1])
     v2 = ref[kk, 8] + gains[1, 2] * (ref[kk, 5] - est[5]) + gains[0, 2] * (ref[kk, 2] - est[2])
@@ -238,19 +253,31 @@ def _ct_law(qm0, qm1, qm2, qdm0, qdm1, qdm2, est, ref, kk, gains, Pm, W, mb):  #
     u0 = Ji[0, 0] * g0 + Ji[1, 0] * g1 + Ji[2, 0] * g2
     u1 = Ji[0, 1] * g0 + Ji[1, 1] * g1 + Ji[2, 1] * g2
     u2 = Ji[0, 2] * g0 + Ji[1, 2] * g1 + Ji[2, 2] * g2
-    return 0, u0, u1, u2
+    return 0, u0, u1, u2, v0, v1, v2
+
+
+@njit(inline="always", **_JIT)
+def _predict(est, v0, v1, v2, rate):  # pragma: no cover - compiled
+    """The next sample's Newton start: ``eta + eta_dot / rate + v / (2 rate^2)``, v the commanded eta_ddot."""
+    h = 1.0 / rate
+    est[0] += h * (est[3] + 0.5 * h * v0)
+    est[1] += h * (est[4] + 0.5 * h * v1)
+    est[2] += h * (est[5] + 0.5 * h * v2)
 
 
 @njit(**_JIT)
-def ct_force(qm, est, ref, kk, gains, Pm, out):  # pragma: no cover - compiled
+def ct_force(qm, est, ref, kk, gains, Pm, rate, out):  # pragma: no cover - compiled
     """The computed-torque force of sample kk into ``out`` (3,); returns the flag.
 
-    ``qm`` (6,) the measured q, q_dot. For loops run outside :func:`run` (the Pinocchio plant).
+    ``qm`` (6,) the measured q, q_dot. ``est`` is left at the next sample's Newton start
+    (:func:`_predict`). For loops run outside :func:`run` (the Pinocchio plant).
     """
     W = workspace()
     mb = np.zeros(21)
-    flag, u0, u1, u2 = _ct_law(qm[0], qm[1], qm[2], qm[3], qm[4], qm[5], est, ref, kk, gains, Pm, W, mb)
+    flag, u0, u1, u2, v0, v1, v2 = _ct_law(qm[0], qm[1], qm[2], qm[3], qm[4], qm[5], est, ref, kk, gains, Pm, W, mb)
     out[0], out[1], out[2] = u0, u1, u2
+    if flag == 0:
+        _predict(est, v0, v1, v2, rate)
     return flag
 
 
@@ -289,13 +316,14 @@ def run(k0, k1, sub, dt, x, head, est, P, Pm, C, Sm, O, bad):  # pragma: no cove
         if mode == EXTERNAL:
             u0, u1, u2 = U[kk, 0], U[kk, 1], U[kk, 2]
         elif mode == COMPUTED_TORQUE:
-            flag, u0, u1, u2 = _ct_law(qm0, qm1, qm2, qdm0, qdm1, qdm2, est, ref, kk, gains, Pm, W, mb)
+            flag, u0, u1, u2, v0, v1, v2 = _ct_law(qm0, qm1, qm2, qdm0, qdm1, qdm2, est, ref, kk, gains, Pm, W, mb)
             if flag != 0:
                 for i in range(6):
                     bad[i] = est[i]
                 return kk, flag
             for i in range(6):
                 EST[kk, i] = est[i]
+            _predict(est, v0, v1, v2, rate)  # the next sample's Newton start
         else:
             u0 = gains[0, 0] * (qref[kk, 0] - qm0) + gains[1, 0] * (qref[kk, 3] - qdm0)
             u1 = gains[0, 1] * (qref[kk, 1] - qm1) + gains[1, 1] * (qref[kk, 4] - qdm1)
@@ -352,9 +380,6 @@ def run(k0, k1, sub, dt, x, head, est, P, Pm, C, Sm, O, bad):  # pragma: no cove
         for i in range(21):
             head[i] = mb[i]
         _record(kk + 1, x, W, quantum, noise, differencing, X, QQ, QM, EST, rate)
-        if mode == COMPUTED_TORQUE:  # predict the next estimate one sample ahead
-            for i in range(3):
-                est[i] += est[3 + i] / rate
     return k1, 0
 
 
