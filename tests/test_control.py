@@ -224,3 +224,14 @@ def test_pinocchio_plant_frames_are_pinocchios(robot):
     b, cb = plant.samples(Q, V, compiled=False)
     assert np.abs(a - b).max() <= 1e-14 and np.abs(ca - cb).max() <= 1e-15
     assert 1e-4 < ca.max() < 1e-1  # the perturbed states are open by that much
+
+
+def test_a_python_controller_skips_numba_dispatch():
+    """The callable loop calls the compiled overload's entry point, not the dispatcher (the speed path)."""
+    from numba import njit
+
+    add = njit(lambda a, b: a + b)
+    assert add(1.0, 2.0) == 3.0
+    entry = C._compiled_entry(add, (1.0, 2.0))
+    assert entry is not add and entry(2.0, 3.0) == 5.0
+    assert C._compiled_entry(add, ("no", "overload")) is add  # no compiled overload: the dispatcher

@@ -526,7 +526,7 @@ def checked_force(value: ArrayLike, t: float) -> Array:
             f"the controller returned {value!r:.80} at t = {t:.6g} s; it must return 3 finite forces (N)",
             name="controller",
         ) from exc
-    if out.shape != (3,) or not np.isfinite(out).all():
+    if out.shape != (3,) or not (math.isfinite(out[0]) and math.isfinite(out[1]) and math.isfinite(out[2])):
         raise InputError(
             f"the controller returned {value!r:.80} (shape {out.shape}) at t = {t:.6g} s; "
             "it must return 3 finite forces (N)",
@@ -623,11 +623,12 @@ def _track_screw(plant: Parameters, model: Parameters, s: _Setup, backend: str) 
     else:
         QM = O[2]
         k, flag = mod.run(0, 0, s.sub, s.dt, x, head, est, P, Pm, C, Sm, O, bad)
+        run = _compiled_entry(mod.run, (0, 0, s.sub, s.dt, x, head, est, P, Pm, C, Sm, O, bad))
         cb = s.callback
         t = s.ref.t
         while flag == 0 and k < n:
             U[k] = checked_force(cb(float(t[k]), QM[k, :3].copy(), QM[k, 3:].copy()), float(t[k]))
-            k, flag = mod.run(k, k + 1, s.sub, s.dt, x, head, est, P, Pm, C, Sm, O, bad)
+            k, flag = run(k, k + 1, s.sub, s.dt, x, head, est, P, Pm, C, Sm, O, bad)
     reason = ""
     if flag == mod.NO_ESTIMATE:
         reason = (
@@ -642,6 +643,21 @@ def _track_screw(plant: Parameters, model: Parameters, s: _Setup, backend: str) 
         reason = f"stopped before t = {when:.6g} s: {'the model at the estimate: ' if model_state else ''}{why}"
     X, QQ, QM, _EST, UC, UA, SAT, QDD = O
     return X, QQ, QM, UC, UA, SAT, QDD, k, reason
+
+
+def _compiled_entry(dispatcher: Any, args: tuple[Any, ...]) -> Callable[..., Any]:
+    """The compiled function a numba dispatcher chose for ``args``, or the dispatcher itself.
+
+    Calling the chosen overload's entry point skips the dispatcher's type resolution of the
+    36 arrays in ``run``'s arguments on every call: about a quarter of a Python controller's
+    per-sample overhead. It relies on numba's ``overloads`` and ``typeof_pyval``; if they are
+    not there, the dispatcher is used.
+    """
+    try:
+        sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+        return dispatcher.overloads[sig].entry_point  # type: ignore[no-any-return]
+    except (AttributeError, KeyError, TypeError):
+        return dispatcher  # type: ignore[no-any-return]
 
 
 def _result(
