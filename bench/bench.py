@@ -144,7 +144,7 @@ def main() -> int:
     plan_ok = plan.report(max(2, args.repeats // 2))
     ok = ok and plan_ok
     print()
-    ok = control_bench.report(control_bench.measure(args.repeats)) and ok  # issue 12, same run
+    ok = control_bench.report(control_bench.measure(max(4, 2 * args.repeats))) and ok  # issue 12, same run
     print("all targets met" if ok else "SOME TARGETS MISSED")
 
     # identification (issue 14): regressor and identify, in the same run (bench/identify.py)
