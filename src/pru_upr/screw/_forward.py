@@ -60,12 +60,12 @@ from pru_upr.screw._kernel import (
     _B1,
     _B2,
     _B3,
-    _GEO_ROWS,
     _JIT,
     NONFINITE,
     _inertia_sample,
     _tau_eta,
     _velocity_level,
+    work_arrays,
 )
 
 #: Controller modes of :func:`run`.
@@ -79,23 +79,11 @@ NO_ESTIMATE = 8
 
 @njit(**_JIT)
 def workspace():  # pragma: no cover - compiled
-    """The work arrays of one evaluation (allocated once per :func:`run` call)."""
-    geo = np.zeros((_GEO_ROWS, 3))
-    S = np.zeros((12, 6))
-    L = np.zeros((12, 6))
-    JeO = np.zeros((3, 6))
-    H = np.zeros((12, 3))
-    Jd_inv = np.zeros((3, 3))
-    Pb = np.zeros((7, 3, 6))
-    Rb = np.zeros((7, 3, 3))
-    c = np.zeros((7, 3))
-    rates = np.zeros(12)
-    accs = np.zeros(12)
-    Sr, Vl, Bk = np.zeros((12, 6)), np.zeros((3, 3, 6)), np.zeros((3, 3, 6))
-    work = (Sr, Vl, Bk, np.zeros((7, 6)), np.zeros((7, 6)), np.zeros((7, 6)))
-    M = np.zeros((1, 3, 3))
-    e1 = np.zeros((1, 3))
-    return geo, S, L, JeO, H, Jd_inv, Pb, Rb, c, rates, accs, work, M, e1
+    """The work arrays of one evaluation: the kernel's (:func:`~pru_upr.screw._kernel.work_arrays`), then M and e1.
+
+    Allocated once per :func:`run` call.
+    """
+    return work_arrays() + (np.zeros((1, 3, 3)), np.zeros((1, 3)))  # noqa: RUF005 (numba: tuple concatenation)
 
 
 @njit(inline="always", **_JIT)
@@ -325,9 +313,7 @@ def run(k0, k1, sub, dt, x, head, est, P, Pm, C, Sm, O, bad):  # pragma: no cove
                 EST[kk, i] = est[i]
             _predict(est, v0, v1, v2, rate)  # the next sample's Newton start
         else:
-            u0 = gains[0, 0] * (qref[kk, 0] - qm0) + gains[1, 0] * (qref[kk, 3] - qdm0)
-            u1 = gains[0, 1] * (qref[kk, 1] - qm1) + gains[1, 1] * (qref[kk, 4] - qdm1)
-            u2 = gains[0, 2] * (qref[kk, 2] - qm2) + gains[1, 2] * (qref[kk, 5] - qdm2)
+            u0, u1, u2 = _pd_law(kk, QM, gains, qref)
             if mode == FF_PD:
                 u0 += FF[kk, 0]
                 u1 += FF[kk, 1]
@@ -395,12 +381,30 @@ def _record(kk, x, W, quantum, noise, differencing, X, QQ, QM, EST, rate):  # pr
     for i in range(3):
         QQ[kk, i] = q[i]
         QQ[kk, 3 + i] = qd[i]
-        qm = q[i] + noise[kk, i]
-        if quantum[i] > 0.0:
-            qm = math.floor(qm / quantum[i] + 0.5) * quantum[i]
-        if differencing and kk > 0:
-            qdm = (qm - QM[kk - 1, i]) * rate
-        else:
-            qdm = qd[i] + noise[kk, 3 + i]
-        QM[kk, i] = qm
-        QM[kk, 3 + i] = qdm
+        QM[kk, i], QM[kk, 3 + i] = _encoder(kk, i, q[i], qd[i], noise, quantum, differencing, rate, QM)
+
+
+@njit(inline="always", **_JIT)
+def _encoder(kk, i, q, qd, noise, quantum, differencing, rate, QM):  # pragma: no cover - compiled
+    """What actuator i's encoder gives at sample kk for the true q, q_dot: ``(q_m, q_dot_m)``.
+
+    ``q_m = q + noise[kk, i]``, rounded to whole ``quantum[i]`` (m per count) where that is
+    positive; ``q_dot_m`` the backward difference of the measured q (from ``QM[kk - 1]``) when
+    ``differencing`` and kk > 0, else ``q_dot + noise[kk, 3 + i]``.
+    """
+    qm = q + noise[kk, i]
+    if quantum[i] > 0.0:
+        qm = math.floor(qm / quantum[i] + 0.5) * quantum[i]
+    if differencing and kk > 0:
+        return qm, (qm - QM[kk - 1, i]) * rate
+    return qm, qd + noise[kk, 3 + i]
+
+
+@njit(inline="always", **_JIT)
+def _pd_law(kk, QM, gains, qref):  # pragma: no cover - compiled
+    """``kp (q_ref - q_m) + kd (q_dot_ref - q_dot_m)`` at sample kk, per actuator (3-tuple)."""
+    return (
+        gains[0, 0] * (qref[kk, 0] - QM[kk, 0]) + gains[1, 0] * (qref[kk, 3] - QM[kk, 3]),
+        gains[0, 1] * (qref[kk, 1] - QM[kk, 1]) + gains[1, 1] * (qref[kk, 4] - QM[kk, 4]),
+        gains[0, 2] * (qref[kk, 2] - QM[kk, 2]) + gains[1, 2] * (qref[kk, 5] - QM[kk, 5]),
+    )

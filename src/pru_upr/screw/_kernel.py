@@ -401,10 +401,10 @@ def _tau_eta(
     :func:`_velocity_level` returned. Fills the joint rates ``rates`` and accelerations
     ``accs`` (12,) (eqs. 19, 32), the body frames ``Rb``, ``c`` and the body wrenches ``F``, and
     returns ``(tau_eta_z, tau_eta_alpha, tau_eta_beta)``. Inlined into its callers, so that
-    its many array arguments cost nothing. ``work`` is the tuple (Sr, Vl, Bk, Vb, Ab, F) of
-    :func:`tau_range` (a call site takes at most 30 arguments, or numba cannot inline it).
+    its many array arguments cost nothing. ``work`` is the tuple (Vb, Ab, F) of
+    :func:`work_arrays` (a call site takes at most 30 arguments, or numba cannot inline it).
     """
-    _, _, _, Vb, Ab, F = work  # the first three are unused (kept for the callers' layout)
+    Vb, Ab, F = work
     p = _row3(geo, _P)
 
     # joint rates (eq. 19)
@@ -520,12 +520,11 @@ def _tau_eta(
 
 
 @njit(**_JIT)
-def tau_range(
-    start, stop, eta, ed, edd, wr, has_wrench, k, mass, com, moments, nb, lo, hi, has_passive, tau, flags
-):  # pragma: no cover - compiled
-    """Actuator forces of samples start .. stop - 1 into ``tau``, their flags into ``flags``.
+def work_arrays():  # pragma: no cover - compiled
+    """The work arrays of one pose, allocated once per range of samples (every compiled caller's).
 
-    The work arrays are allocated once per call. Arguments: see the module docstring.
+    ``(geo, S, L, JeO, H, Jd_inv, Pb, Rb, c, rates, accs, work)`` with ``work`` = (Vb, Ab, F) the
+    body twists, accelerations and wrenches of :func:`_tau_eta`.
     """
     geo = np.zeros((_GEO_ROWS, 3))
     S = np.zeros((12, 6))  # joint screws
@@ -538,13 +537,19 @@ def tau_range(
     c = np.zeros((7, 3))  # centroids
     rates = np.zeros(12)
     accs = np.zeros(12)
-    Sr = np.zeros((12, 6))  # S_k theta_dot_k
-    Vl = np.zeros((3, 3, 6))  # running limb twists after joints 1-3
-    Bk = np.zeros((3, 3, 6))  # [V_{k-1}, S_k theta_dot_k]
-    Vb = np.zeros((7, 6))
-    Ab = np.zeros((7, 6))
-    F = np.zeros((7, 6))
-    work = (Sr, Vl, Bk, Vb, Ab, F)
+    work = (np.zeros((7, 6)), np.zeros((7, 6)), np.zeros((7, 6)))  # Vb, Ab, F
+    return geo, S, L, JeO, H, Jd_inv, Pb, Rb, c, rates, accs, work
+
+
+@njit(**_JIT)
+def tau_range(
+    start, stop, eta, ed, edd, wr, has_wrench, k, mass, com, moments, nb, lo, hi, has_passive, tau, flags
+):  # pragma: no cover - compiled
+    """Actuator forces of samples start .. stop - 1 into ``tau``, their flags into ``flags``.
+
+    The work arrays are allocated once per call. Arguments: see the module docstring.
+    """
+    geo, S, L, JeO, H, Jd_inv, Pb, Rb, c, rates, accs, work = work_arrays()
     one_ed, one_edd, one_wr = ed.shape[0] == 1, edd.shape[0] == 1, wr.shape[0] == 1
     for s in range(start, stop):
         ie = 0 if one_ed else s  # rows of ed, edd and wr to read
@@ -604,15 +609,7 @@ def inertia_range(start, stop, eta, k, mass, com, moments, lo, hi, has_passive, 
     ``Omega_b`` and ``V_b`` are the angular and centroid-velocity parts of body b's partial
     screws per unit eta_dot (eqs. 26-28), summed over all seven bodies as in the numpy solver.
     """
-    geo = np.zeros((_GEO_ROWS, 3))
-    S = np.zeros((12, 6))
-    L = np.zeros((12, 6))
-    JeO = np.zeros((3, 6))
-    H = np.zeros((12, 3))
-    Jd_inv = np.zeros((3, 3))
-    Pb = np.zeros((7, 3, 6))
-    Rb = np.zeros((7, 3, 3))
-    c = np.zeros((7, 3))
+    geo, S, L, JeO, H, Jd_inv, Pb, Rb, c, _, _, _ = work_arrays()
     for s in range(start, stop):
         flag, _, _, _, _ = _velocity_level(eta, s, k, lo, hi, has_passive, geo, S, L, JeO, H, Jd_inv, Pb)
         if flag == 0:
