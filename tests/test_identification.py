@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import pru_upr
+from no_pinocchio import run_without_pinocchio
 from pru_upr.drives import prototype_drive
 from pru_upr.errors import ParameterError
 from pru_upr.identification import layout as L
@@ -403,23 +404,8 @@ def test_regressor_backends_agree(params, states):
 
 def test_screw_regressor_never_imports_pinocchio():
     """The screw regressor, the base parameters and the estimation run where Pinocchio cannot be imported."""
-    import subprocess
-    import sys
-    import textwrap
-
-    code = textwrap.dedent(
+    res = run_without_pinocchio(
         """
-        import sys
-        blocked = []
-
-        class NoPinocchio:
-            def find_spec(self, name, path=None, target=None):
-                if name.split(".")[0] in ("pinocchio", "coal", "hppfcl", "eigenpy"):
-                    blocked.append(name)
-                    raise ImportError("blocked by the test: " + name)
-                return None
-
-        sys.meta_path.insert(0, NoPinocchio())
         import numpy as np
         import pru_upr
         from pru_upr.identification import base_parameters, parameter_vector, random_states, regressor
@@ -431,11 +417,8 @@ def test_screw_regressor_never_imports_pinocchio():
             tau = pru_upr.Robot(p).inverse_dynamics(eta, ed, edd, solver="screw", drives=True)
             assert np.abs(Y @ parameter_vector(p) - tau).max() < 1e-9
         assert base_parameters(p).count == 35
-        loaded = sorted(m for m in sys.modules if m.split(".")[0] in ("pinocchio", "coal", "hppfcl", "eigenpy"))
-        print("blocked", blocked, "loaded", loaded)
-        assert not blocked and not loaded, (blocked, loaded)
-        """
+        """,
+        timeout=300,
     )
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "blocked [] loaded []" in res.stdout

@@ -7,14 +7,11 @@ identities, the paper's printed formulas (eqs. 8, 13), finite differences, the e
 
 from __future__ import annotations
 
-import subprocess
-import sys
-import textwrap
-
 import numpy as np
 import pytest
 
 import tolerances as T
+from no_pinocchio import run_without_pinocchio
 from pru_upr import kinematics as K
 from pru_upr import screw
 from pru_upr.errors import InputError, SingularityError, WorkspaceError
@@ -555,19 +552,8 @@ def test_public_names_exist():
 
 def test_screw_package_never_imports_pinocchio():
     """Run the solver in a fresh interpreter where Pinocchio cannot be imported at all."""
-    code = textwrap.dedent(
+    res = run_without_pinocchio(
         """
-        import sys
-        blocked = []
-
-        class NoPinocchio:
-            def find_spec(self, name, path=None, target=None):
-                if name.split(".")[0] in ("pinocchio", "coal", "hppfcl", "eigenpy"):
-                    blocked.append(name)
-                    raise ImportError("blocked by the test: " + name)
-                return None
-
-        sys.meta_path.insert(0, NoPinocchio())
         import numpy as np
         import pru_upr.screw as screw
         from pru_upr.parameters import Parameters
@@ -591,11 +577,8 @@ def test_screw_package_never_imports_pinocchio():
             assert "pru_upr.screw._kernel" in sys.modules
             assert np.allclose(tau_c, tau, rtol=1e-13, atol=0) and np.allclose(tau_b, tau, rtol=1e-13, atol=0)
             assert np.allclose(M_c, M, rtol=1e-13, atol=1e-13 * np.abs(M).max())
-        loaded = sorted(m for m in sys.modules if m.split(".")[0] in ("pinocchio", "coal", "hppfcl", "eigenpy"))
-        print("blocked", blocked, "loaded", loaded)
-        assert not blocked and not loaded, (blocked, loaded)
-        """
+        """,
+        timeout=120,
     )
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "blocked [] loaded []" in res.stdout
