@@ -24,7 +24,6 @@ import argparse
 import platform
 import subprocess
 import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -37,17 +36,7 @@ from pru_upr.manipulability import default_angles, dme_map
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import control as control_bench  # bench/control.py: the closed-loop figures
-
-
-def best_of(fn: Callable[[], object], repeats: int, inner: int = 1) -> float:
-    """Smallest wall time of ``inner`` calls of fn, over ``repeats`` repeats, per call (s)."""
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(inner):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / inner)
-    return best
+from timing import best_of
 
 
 def time_map(params: pru_upr.Parameters, *, z: float = 0.14, samples: int = 161, repeat: int = 3) -> float:

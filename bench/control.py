@@ -29,6 +29,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from timing import best_of
 
 import pru_upr
 from pru_upr import control
@@ -62,17 +63,8 @@ def solve_timer(robot: pru_upr.Robot) -> tuple[Callable[[], float], Callable[[],
     m, d, cms, cds, prox = plant.model, plant.data, plant.cms, plant.cds, plant.prox
     rnea_data = m.createData()
 
-    def per_call(fn: Callable[[], object], inner: int = 500) -> float:
-        best = float("inf")
-        for _ in range(3):
-            t0 = time.perf_counter()
-            for _ in range(inner):
-                fn()
-            best = min(best, (time.perf_counter() - t0) / inner)
-        return best
-
-    return (lambda: per_call(lambda: pin.constraintDynamics(m, d, q, v, tau, cms, cds, prox)),
-            lambda: per_call(lambda: pin.rnea(m, rnea_data, q, v, a)))  # fmt: skip
+    return (lambda: best_of(lambda: pin.constraintDynamics(m, d, q, v, tau, cms, cds, prox), 3, 500),
+            lambda: best_of(lambda: pin.rnea(m, rnea_data, q, v, a), 3, 500))  # fmt: skip
 
 
 Row = tuple[str, float, float, float, float | None]

@@ -14,26 +14,15 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
-from collections.abc import Callable
 
 import numpy as np
+from timing import best_of
 
 import pru_upr
 from pru_upr.identification import demo_truth, excitation, regressor, simulate_measurements
 
 REGRESSOR_TARGET = 0.5  # s for 10,000 samples
 IDENTIFY_TARGET = 10.0  # s for 10 s at 1 kHz
-
-
-def best_of(fn: Callable[[], object], repeats: int) -> float:
-    """Smallest wall time of one call of fn over ``repeats`` repeats (s)."""
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def run(repeats: int = 3) -> bool:
