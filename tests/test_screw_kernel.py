@@ -82,6 +82,22 @@ def heavy(params) -> Parameters:
     return dataclasses.replace(params, bodies=bodies)
 
 
+@pytest.fixture(scope="module")
+def skewed(params) -> Parameters:
+    """Every body with a centroid off all its axes and three different moments.
+
+    The compiled kernel leaves out the sliders' and the planar links' structural zeros, which
+    come from the joints alone; these bodies check that no term of the inertia is left out too.
+    """
+    bodies = params.bodies
+    changes = {}
+    for i, name in enumerate(("slider_1", "link_1", "slider_2", "link_2", "cylinder_3", "piston_3", "platform")):
+        com = (0.011 * (i + 1), -0.007 * (i + 2), 0.013 * (3 - i))
+        moments = (2e-3 + 1e-4 * i, 2.5e-3 + 2e-4 * i, 3e-3 - 1e-4 * i)
+        changes[name] = BodyInertia(0.5 + 0.3 * i, com, moments, name=name)
+    return dataclasses.replace(params, bodies=dataclasses.replace(bodies, **changes))
+
+
 def singular_pose(params: Parameters) -> np.ndarray:
     """A reachable pose with cond(J_d) far past the limit: alpha = 0, beta bisected near atan(z / b3)."""
     z = 0.15
@@ -131,10 +147,10 @@ def test_external_wrench_agrees_with_numpy(params, helix, rng):
     assert np.abs(compiled - screw.inverse_dynamics(params, *helix)).max() > 1.0
 
 
-def test_random_poses_heavy_piston_and_broadcast_rates(params, heavy, rng):
+def test_random_poses_heavy_piston_and_broadcast_rates(params, heavy, skewed, rng):
     eta, ed, edd = random_states(rng, 300)
     wrench = rng.normal(size=(300, 6)) * 10
-    for p in (params, heavy):
+    for p in (params, heavy, skewed):
         assert_backends_agree(*both(p, eta, ed, edd, enforce_limits=False))
         assert_backends_agree(*both(p, eta, ed, edd, wrench, enforce_limits=False))
         # one row of rates and accelerations for the whole batch
@@ -183,9 +199,9 @@ def test_a_forked_child_makes_its_own_threads(params, helix, monkeypatch):
     assert_backends_agree(tau, screw.inverse_dynamics(params, *helix, backend="numpy"))
 
 
-def test_reduced_inertia_agrees_with_numpy(params, heavy, rng):
+def test_reduced_inertia_agrees_with_numpy(params, heavy, skewed, rng):
     eta = random_states(rng, 700)[0]  # threads
-    for p in (params, heavy):
+    for p in (params, heavy, skewed):
         Mc = screw.reduced_inertia(p, eta, backend="compiled", enforce_limits=False)
         Mn = screw.reduced_inertia(p, eta, backend="numpy", enforce_limits=False)
         np.testing.assert_allclose(Mc, Mn, rtol=0, atol=T.KERNEL_INERTIA_REL * np.abs(Mn).max())

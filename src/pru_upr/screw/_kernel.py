@@ -181,6 +181,75 @@ def _inertia(Rb, b, moments, x):  # pragma: no cover - compiled
 
 
 # ---------------------------------------------------------------------------------------------
+# Body wrenches (eqs. 38-41) at the centroids, referred to O
+# ---------------------------------------------------------------------------------------------
+# Internal bodies whose motion has structural zeros at every pose: the sliders
+# translate along y (no rotation), and the links of the planar limbs 1 and 2 turn about the x
+# axis only, with no x component in their twists and axes x = +-e_x. Their wrenches and partial
+# screws are computed without the zero terms, the other terms summed in the general order, so
+# that the results are the general formula's to the last bit.
+_SLIDER_1, _LINK_1, _SLIDER_2, _LINK_2 = 0, 1, 2, 3
+
+
+@njit(inline="always", **_JIT)
+def _body_wrench(b, Vb, Ab, Rb, c, mass, moments, gx, gy, gz, F):  # pragma: no cover - compiled
+    """``F[b] = (m (g - a_c); c x f - I w_dot - w x I w)`` of a body in general motion."""
+    omega = (Vb[b, 0], Vb[b, 1], Vb[b, 2])
+    omega_dot = (Ab[b, 0], Ab[b, 1], Ab[b, 2])
+    cb_ = (c[b, 0], c[b, 1], c[b, 2])
+    wc0 = _x(omega, cb_)  # omega x c
+    wc1 = _x(omega_dot, cb_)  # omega_dot x c
+    v_c = (Vb[b, 3] + wc0[0], Vb[b, 4] + wc0[1], Vb[b, 5] + wc0[2])
+    Iw = _inertia(Rb, b, moments, omega)
+    Iwd = _inertia(Rb, b, moments, omega_dot)
+    wx0 = _x(omega, v_c)  # omega x v_c
+    wx1 = _x(omega, Iw)  # omega x I omega
+    m = mass[b]
+    f = (
+        (gx - ((Ab[b, 3] + wc1[0]) + wx0[0])) * m,
+        (gy - ((Ab[b, 4] + wc1[1]) + wx0[1])) * m,
+        (gz - ((Ab[b, 5] + wc1[2]) + wx0[2])) * m,
+    )  # m (g - a_c)
+    cf = _x(cb_, f)
+    for i in range(3):
+        F[b, i] = f[i]
+        F[b, 3 + i] = cf[i] - (Iwd[i] + wx1[i])  # c x f - I w_dot - w x I w
+
+
+@njit(inline="always", **_JIT)
+def _slider_wrench(b, Ab, c, mass, gx, gy, gz, F):  # pragma: no cover - compiled
+    """:func:`_body_wrench` of a body that does not rotate: ``(m (g - a); c x f)``."""
+    m = mass[b]
+    f = ((gx - Ab[b, 3]) * m, (gy - Ab[b, 4]) * m, (gz - Ab[b, 5]) * m)
+    cf = _x((c[b, 0], c[b, 1], c[b, 2]), f)
+    for i in range(3):
+        F[b, i] = f[i]
+        F[b, 3 + i] = cf[i]
+
+
+@njit(inline="always", **_JIT)
+def _link_wrench(b, Vb, Ab, c, mass, moments, gx, gy, gz, F):  # pragma: no cover - compiled
+    """:func:`_body_wrench` of a body turning about x, with axes x = +-e_x and no x velocity.
+
+    With w = (w, 0, 0): w x c = (0, -w c_z, w c_y), I w = (I_xx w, 0, 0), w x I w = 0.
+    """
+    w, wd = Vb[b, 0], Ab[b, 0]
+    c0, c1, c2 = c[b, 0], c[b, 1], c[b, 2]
+    vcy, vcz = Vb[b, 4] - w * c2, Vb[b, 5] + w * c1
+    m = mass[b]
+    f = (
+        (gx - Ab[b, 3]) * m,
+        (gy - ((Ab[b, 4] - wd * c2) - w * vcz)) * m,
+        (gz - ((Ab[b, 5] + wd * c1) + w * vcy)) * m,
+    )
+    cf = _x((c0, c1, c2), f)
+    F[b, 0], F[b, 1], F[b, 2] = f
+    F[b, 3] = cf[0] - wd * moments[b, 0]
+    F[b, 4] = cf[1]
+    F[b, 5] = cf[2]
+
+
+# ---------------------------------------------------------------------------------------------
 # Velocity level: geometry, screws, left inverses, J_d, partial screws (steps 1-4)
 # ---------------------------------------------------------------------------------------------
 @njit(**_JIT)
@@ -481,26 +550,12 @@ def _tau_eta(
     _body_frames(com, geo, Rb, c)
     gx, gy, gz = k[GX], k[GY], k[GZ]
     for b in range(nb):
-        omega = (Vb[b, 0], Vb[b, 1], Vb[b, 2])
-        omega_dot = (Ab[b, 0], Ab[b, 1], Ab[b, 2])
-        cb_ = (c[b, 0], c[b, 1], c[b, 2])
-        wc0 = _x(omega, cb_)  # omega x c
-        wc1 = _x(omega_dot, cb_)  # omega_dot x c
-        v_c = (Vb[b, 3] + wc0[0], Vb[b, 4] + wc0[1], Vb[b, 5] + wc0[2])
-        Iw = _inertia(Rb, b, moments, omega)
-        Iwd = _inertia(Rb, b, moments, omega_dot)
-        wx0 = _x(omega, v_c)  # omega x v_c
-        wx1 = _x(omega, Iw)  # omega x I omega
-        m = mass[b]
-        f = (
-            (gx - ((Ab[b, 3] + wc1[0]) + wx0[0])) * m,
-            (gy - ((Ab[b, 4] + wc1[1]) + wx0[1])) * m,
-            (gz - ((Ab[b, 5] + wc1[2]) + wx0[2])) * m,
-        )  # m (g - a_c)
-        cf = _x(cb_, f)
-        for i in range(3):
-            F[b, i] = f[i]
-            F[b, 3 + i] = cf[i] - (Iwd[i] + wx1[i])  # c x f - I w_dot - w x I w
+        if b == _SLIDER_1 or b == _SLIDER_2:
+            _slider_wrench(b, Ab, c, mass, gx, gy, gz, F)
+        elif b == _LINK_1 or b == _LINK_2:
+            _link_wrench(b, Vb, Ab, c, mass, moments, gx, gy, gz, F)
+        else:
+            _body_wrench(b, Vb, Ab, Rb, c, mass, moments, gx, gy, gz, F)
     if has_wrench:  # the load at o' = p + H w acts on the platform (internal body 5)
         tool = (p[0] + k[H_TOOL] * geo[_W, 0], p[1] + k[H_TOOL] * geo[_W, 1], p[2] + k[H_TOOL] * geo[_W, 2])
         tf = _x(tool, (wr[iw, 0], wr[iw, 1], wr[iw, 2]))
@@ -509,12 +564,22 @@ def _tau_eta(
             F[5, 3 + i] += wr[iw, 3 + i] + tf[i]
 
     # virtual work (eqs. 45-47): tau_eta = -sum_b F_b . P_b, tau = J_d^-T tau_eta
+    # (the sliders' and links' structural zeros left out, the other terms summed in the same order)
     te0 = te1 = te2 = 0.0
     for b in range(nb):
-        for i in range(3):
-            te0 += F[b, 3 + i] * Pb[b, 0, i] + F[b, i] * Pb[b, 0, 3 + i]
-            te1 += F[b, 3 + i] * Pb[b, 1, i] + F[b, i] * Pb[b, 1, 3 + i]
-            te2 += F[b, 3 + i] * Pb[b, 2, i] + F[b, i] * Pb[b, 2, 3 + i]
+        if b == _SLIDER_1 or b == _SLIDER_2:  # P_b = (0, 0, 0; 0, P_y, 0)
+            te0 += F[b, 1] * Pb[b, 0, 4]
+            te1 += F[b, 1] * Pb[b, 1, 4]
+            te2 += F[b, 1] * Pb[b, 2, 4]
+        elif b == _LINK_1 or b == _LINK_2:  # P_b = (P_wx, 0, 0; 0, P_y, P_z)
+            te0 = ((te0 + F[b, 3] * Pb[b, 0, 0]) + F[b, 1] * Pb[b, 0, 4]) + F[b, 2] * Pb[b, 0, 5]
+            te1 = ((te1 + F[b, 3] * Pb[b, 1, 0]) + F[b, 1] * Pb[b, 1, 4]) + F[b, 2] * Pb[b, 1, 5]
+            te2 = ((te2 + F[b, 3] * Pb[b, 2, 0]) + F[b, 1] * Pb[b, 2, 4]) + F[b, 2] * Pb[b, 2, 5]
+        else:
+            for i in range(3):
+                te0 += F[b, 3 + i] * Pb[b, 0, i] + F[b, i] * Pb[b, 0, 3 + i]
+                te1 += F[b, 3 + i] * Pb[b, 1, i] + F[b, i] * Pb[b, 1, 3 + i]
+                te2 += F[b, 3 + i] * Pb[b, 2, i] + F[b, i] * Pb[b, 2, 3 + i]
     te0, te1, te2 = -te0, -te1, -te2
     return te0, te1, te2
 
@@ -585,7 +650,21 @@ def _inertia_sample(mass, moments, Pb, Rb, c, M, s):  # pragma: no cover - compi
     for b in range(7):
         if mass[b] == 0.0 and moments[b, 0] == 0.0 and moments[b, 1] == 0.0 and moments[b, 2] == 0.0:
             continue  # a massless body (piston_3 in the paper set) adds zeros
+        if b == _SLIDER_1 or b == _SLIDER_2:  # translation along y only: m P_y P_y^T
+            for j in range(3):
+                for kk in range(3):
+                    M[s, j, kk] += mass[b] * (Pb[b, j, 4] * Pb[b, kk, 4])
+            continue
         cb_ = (c[b, 0], c[b, 1], c[b, 2])
+        if b == _LINK_1 or b == _LINK_2:  # rotation about x, centroid velocity in the y-z plane
+            for j in range(3):
+                wj = Pb[b, j, 0]
+                vyj, vzj = Pb[b, j, 4] - wj * cb_[2], Pb[b, j, 5] + wj * cb_[1]
+                for kk in range(3):
+                    wk = Pb[b, kk, 0]
+                    vyk, vzk = Pb[b, kk, 4] - wk * cb_[2], Pb[b, kk, 5] + wk * cb_[1]
+                    M[s, j, kk] += mass[b] * (vyj * vyk + vzj * vzk) + wj * (wk * moments[b, 0])
+            continue
         Om0 = (Pb[b, 0, 0], Pb[b, 0, 1], Pb[b, 0, 2])
         Om1 = (Pb[b, 1, 0], Pb[b, 1, 1], Pb[b, 1, 2])
         Om2 = (Pb[b, 2, 0], Pb[b, 2, 1], Pb[b, 2, 2])
