@@ -297,6 +297,9 @@ def run(k0, k1, sub, dt, x, head, est, P, Pm, C, Sm, O, bad):  # pragma: no cove
         _record(0, x, W, quantum, noise, differencing, X, QQ, QM, EST, rate)
     xs = np.zeros(6)  # the stage state being evaluated
     acc = np.zeros((4, 3))  # eta_ddot of the four stages
+    # the plant's velocity-level arrays, taken out of P and W once (see the stage evaluation)
+    k, lo, hi, has_passive = P[0], P[5], P[6], P[7]
+    geo, S, L, JeO, H, Jd_inv, Pb, e1 = W[0], W[1], W[2], W[3], W[4], W[5], W[6], W[13]
     vel = np.zeros((4, 3))  # eta_dot of the four stages
     for kk in range(k0, k1):
         # the controller, on the measured q, q_dot of sample kk
@@ -349,7 +352,16 @@ def run(k0, k1, sub, dt, x, head, est, P, Pm, C, Sm, O, bad):  # pragma: no cove
                         xs[3 + i] = x[3 + i] + h6 * (acc[0, i] + 2.0 * acc[1, i] + 2.0 * acc[2, i] + acc[3, i])
                     for i in range(6):
                         x[i] = xs[i]
-                flag = _dynamics(xs[0], xs[1], xs[2], xs[3], xs[4], xs[5], P, W, mb)
+                # _dynamics written out: the pose's velocity level, then M and b evaluated even
+                # when the pose was refused (on its partly filled arrays, and then discarded).
+                # Without the branch around the second part and with the arrays taken out of the
+                # tuples before the loop, numba's code for one evaluation is about 17 % faster
+                # (1.06 against 1.27 us, measured); the numbers are the same.
+                e1[0, 0], e1[0, 1], e1[0, 2] = xs[0], xs[1], xs[2]
+                flag, _, ca, sa, ta = _velocity_level(e1, 0, k, lo, hi, has_passive, geo, S, L, JeO, H, Jd_inv, Pb)
+                flag_at = _dynamics_at(xs[0], xs[3], xs[4], xs[5], ca, sa, ta, P, W, mb)
+                if flag == 0:
+                    flag = flag_at
                 if flag != 0:
                     for i in range(6):
                         bad[i] = xs[i]
