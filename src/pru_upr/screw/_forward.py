@@ -167,8 +167,14 @@ def accelerations(X, U, P, out, flags):  # pragma: no cover - compiled
     """eta_ddot (N, 3) of N states ``X`` (N, 6) under forces ``U`` (N, 3) into ``out``; flags (N,)."""
     W = workspace()
     mb = np.zeros(21)
-    for s in range(X.shape[0]):
-        flag = _dynamics(X[s, 0], X[s, 1], X[s, 2], X[s, 3], X[s, 4], X[s, 5], P, W, mb)
+    k, lo, hi, has_passive = P[0], P[5], P[6], P[7]
+    geo, S, L, JeO, H, Jd_inv, Pb, e1 = W[0], W[1], W[2], W[3], W[4], W[5], W[6], W[13]
+    for s in range(X.shape[0]):  # _dynamics written out, as in run's stage evaluation
+        e1[0, 0], e1[0, 1], e1[0, 2] = X[s, 0], X[s, 1], X[s, 2]
+        flag, _, ca, sa, ta = _velocity_level(e1, 0, k, lo, hi, has_passive, geo, S, L, JeO, H, Jd_inv, Pb)
+        flag_at = _dynamics_at(X[s, 0], X[s, 3], X[s, 4], X[s, 5], ca, sa, ta, P, W, mb)
+        if flag == 0:
+            flag = flag_at
         if flag == 0:
             a0, a1, a2 = _solve(mb, U[s, 0], U[s, 1], U[s, 2])
             out[s, 0], out[s, 1], out[s, 2] = a0, a1, a2
