@@ -14,6 +14,10 @@ from typing import Any
 
 from numba import njit
 
+from pru_upr import topology as _topology
+from pru_upr._jitcache import key_on_sources
+from pru_upr.screw import _forward as _forward_module
+from pru_upr.screw import _kernel as _kernel_module
 from pru_upr.screw._forward import _clip, _encoder, _pd_law, _sign
 
 _JIT: dict[str, Any] = {"cache": True, "nogil": True, "error_model": "numpy"}
@@ -112,3 +116,7 @@ def sample_pd(
         pd_command(k, QM, gains, qref, ff, u)
         apply(k, u, x, act, lim, coulomb, viscous, UC, UA, SAT, tau)
     return status
+
+
+# the cached code inlines routines of the screw loop: key it on the files it draws from too
+key_on_sources(globals(), _forward_module, _kernel_module, _topology)

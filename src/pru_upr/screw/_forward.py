@@ -55,6 +55,9 @@ import math
 import numpy as np
 from numba import njit
 
+from pru_upr import topology as _topology
+from pru_upr._jitcache import key_on_sources
+from pru_upr.screw import _kernel as _kernel_module
 from pru_upr.screw._kernel import (
     _A3,
     _B1,
@@ -426,3 +429,7 @@ def _pd_law(kk, QM, gains, qref):  # pragma: no cover - compiled
         gains[0, 1] * (qref[kk, 1] - QM[kk, 1]) + gains[1, 1] * (qref[kk, 4] - QM[kk, 4]),
         gains[0, 2] * (qref[kk, 2] - QM[kk, 2]) + gains[1, 2] * (qref[kk, 5] - QM[kk, 5]),
     )
+
+
+# the cached code inlines the kernel (and its topology tables): key it on those files too
+key_on_sources(globals(), _kernel_module, _topology)

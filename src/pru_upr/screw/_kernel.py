@@ -80,6 +80,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from pru_upr import topology as T
+from pru_upr._jitcache import key_on_sources
 
 Array = NDArray[np.float64]
 
@@ -105,7 +106,7 @@ _B1, _B2, _B3, _A1, _A2, _A3, _P = (
 _U, _V, _W, _D1, _D2, _D3 = range(7, 13)
 _GEO_ROWS = 13
 # The index tables of pru_upr.topology, module-level tuples that numba compiles in as constants
-# (the on-disk cache is keyed on this file: edit it, or clear __pycache__, after changing them).
+# (the on-disk cache is keyed on topology.py too: see the end of this file and pru_upr._jitcache).
 # tree index of each revolute joint and the geo row of a point of its axis
 _REVOLUTE = T.REVOLUTE_JOINTS
 _REVOLUTE_POINT = T.REVOLUTE_POINT
@@ -823,3 +824,7 @@ def inertia_batch(
     flags = np.empty(n, dtype=np.uint8)
     _run(inertia_range, n, _frozen(eta), constants, mass, com, moments, lower, upper, bool(has_passive), M, flags)
     return M, flags
+
+
+# the cached code compiles in topology's index tables: key it on that file too
+key_on_sources(globals(), T)
