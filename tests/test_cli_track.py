@@ -29,3 +29,27 @@ def test_track_model_error_and_bad_rate(tmp_path, capsys):
     assert 1e-7 < err < 1e-5
     assert main(["track", "--rate", "20", "--out", str(out)]) == 2
     assert "50 Hz" in capsys.readouterr().err
+    for rate in ("inf", "nan", "1e300"):  # one line and status 2, before any output
+        assert main(["track", "--rate", rate, "--out", str(out)]) == 2
+        captured = capsys.readouterr()
+        assert captured.out == "" and captured.err.count("\n") == 1, (rate, captured)
+
+
+def test_track_a_file_names_the_bad_line_and_runs_each_controller_once(tmp_path, capsys):
+    import numpy as np
+
+    import pru_upr
+
+    h = pru_upr.paper_helix(np.arange(121) / 200.0)
+    h.to_csv(tmp_path / "ok.csv")
+    out = tmp_path / "trk"
+    assert main(["track", "--trajectory", str(tmp_path / "ok.csv"), "--controller", "pd", "--controller", "pd",
+                 "--no-html", "--out", str(out)]) == 0  # fmt: skip
+    assert [line.split()[0] for line in capsys.readouterr().out.splitlines()].count("pd") == 1
+    bad = pru_upr.Trajectory(h.t, h.eta + np.where(np.arange(121)[:, None] == 57, [0.2, 0.0, 0.0], 0.0),
+                             h.eta_dot, h.eta_ddot)  # fmt: skip
+    bad.to_csv(tmp_path / "bad.csv")
+    assert main(["track", "--trajectory", str(tmp_path / "bad.csv"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{tmp_path / 'bad.csv'}: line 59: the reference's sample 57 eta" in err, err
+

@@ -137,6 +137,9 @@ def test_leaving_the_workspace_stops_and_keeps_the_samples(robot, helix):
         ({"rate": 1000.0, "dt": 3e-4}, "not a multiple"),
         ({"controller": lambda t, q, qd: np.zeros(2)}, r"shape \(2,\)"),
         ({"controller": lambda t, q, qd: [0.0, math.nan, 0.0]}, "nan"),
+        ({"controller": lambda t, q, qd: np.array([1j, 0.0, 0.0])}, "real forces"),
+        ({"controller": lambda t, q, qd: [True, False, True]}, r"\[True, False, True\]"),
+        ({"rate": 2e6}, "1.2e\\+06 control samples, more than the 1000000"),
         ({"controller": "lqr"}, "'lqr'"),
         ({"sensors": "encoder"}, "Sensors"),
     ],
@@ -155,6 +158,34 @@ def test_bad_gains():
         C.ComputedTorque(kd=[1.0, math.nan, 1.0])
     with pytest.raises(InputError, match="3 numbers"):
         C.FeedForwardPD(kp=[1.0, 2.0])
+    for value in ("5", True, [True, 1.0, 1.0], 1j):  # refused, not converted
+        with pytest.raises(InputError, match="3 real numbers"):
+            C.PD(kp=value)
+    np.testing.assert_array_equal(C.PD(kp=[1, 2, 3]).kp, [1.0, 2.0, 3.0])  # integers are numbers
+
+
+def test_a_bad_reference_names_its_own_sample_or_the_time(robot, helix):
+    coarse = pru_upr.Trajectory(helix.t[::60], helix.eta[::60], helix.eta_dot[::60], helix.eta_ddot[::60])
+    bad = coarse.eta.copy()
+    bad[4, 0] += 0.2  # the reference's own sample 4 (t = 0.24 s)
+    with pytest.raises(WorkspaceError, match="the reference's sample 4 eta") as info:
+        robot.track(pru_upr.Trajectory(coarse.t, bad, coarse.eta_dot, coarse.eta_ddot), "pd")
+    assert info.value.index == 4
+    # every sample inside, but a wild rate between two of them: refused where it is interpolated
+    wild = coarse.eta_dot.copy()
+    wild[4, 0] = 40.0
+    between = r"reference interpolated at t = 0\.\d+ s \(control sample \d+ at 1000"
+    with pytest.raises(WorkspaceError, match=between) as info:
+        robot.track(pru_upr.Trajectory(coarse.t, coarse.eta, wild, coarse.eta_ddot), "pd")
+    assert info.value.index is None and "sample" not in str(info.value).split("Hz): ", 1)[1]
+
+
+def test_both_plants_stop_for_the_same_reason(robot, helix):
+    """A zero force lets the platform fall: both plants stop at the J_d condition limit, naming the state."""
+    reasons = [robot.track(helix, lambda t, q, qd: np.zeros(3), solver=s).stop_reason for s in ("screw", "pinocchio")]
+    for reason in reasons:
+        assert reason.startswith("stopped before t = 0.167 s: eta = [") and "limits.actuator_condition" in reason
+        assert "sample" not in reason, reason
 
 
 def test_an_initial_error_is_corrected(robot, helix):

@@ -59,7 +59,7 @@ from numpy.typing import ArrayLike, NDArray
 from pru_upr import kinematics as K
 from pru_upr import topology
 from pru_upr.drives import Drive, DriveArrays, friction_force, motor_torque
-from pru_upr.errors import InputError
+from pru_upr.errors import InputError, WorkspaceError, single_state_message
 from pru_upr.parameters import Parameters
 from pru_upr.screw import forward as F
 from pru_upr.trajectory import Trajectory
@@ -73,6 +73,8 @@ BANDWIDTH_FRACTION = 1.0 / 20.0
 GAIN_POSES = 25
 #: Lowest sample rate accepted (Hz).
 MIN_RATE = 50.0
+#: Most control samples of one run (its arrays take about 0.5 kB a sample).
+MAX_SAMPLES = 1_000_000
 #: Names of the built-in controllers (CLI and :func:`controller_from_name`).
 CONTROLLER_NAMES: tuple[str, ...] = ("pd", "ff-pd", "computed-torque")
 #: Solvers of :func:`track`.
@@ -82,13 +84,29 @@ SOLVERS: tuple[str, ...] = ("screw", "pinocchio")
 # ---------------------------------------------------------------------------------------------
 # Controllers and sensors
 # ---------------------------------------------------------------------------------------------
+def _real(value: Any) -> Array:
+    """``value`` as a float64 array when it holds real numbers only.
+
+    Raises:
+        TypeError: Booleans (also inside a list of numbers), strings, complex numbers, objects.
+    """
+    a = np.asarray(value)
+    if a.dtype.kind not in "iuf":
+        raise TypeError(f"not real numbers: {a.dtype}")
+    # numpy makes [True, 1.0] a float array: look at the items of anything but an array
+    items = () if isinstance(value, np.ndarray) else np.asarray(value, dtype=object).flat
+    if any(isinstance(x, bool | np.bool_) for x in items):
+        raise TypeError("booleans are not numbers here")
+    return a.astype(np.float64, copy=False)
+
+
 def _gains(value: ArrayLike | None, name: str) -> Array | None:
     if value is None:
         return None
     try:
-        a = np.array(value, dtype=np.float64)
+        a = np.array(_real(value))
     except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be 3 numbers (or one), got {value!r}", name=name) from exc
+        raise InputError(f"{name} must be 3 real numbers (or one), got {value!r}", name=name) from exc
     a = np.broadcast_to(a, (3,)).copy() if a.ndim == 0 or a.shape == (1,) else a
     if a.shape != (3,):
         raise InputError(f"{name} must be 3 numbers (or one), got shape {a.shape}", name=name, shape=a.shape)
@@ -211,7 +229,9 @@ class TrackSummary:
     Attributes:
         max_tool_error: Largest tool-point error (m).
         rms_tool_error: RMS tool-point error over the samples (m).
-        max_torque_use: Largest |motor torque| / peak_torque over samples and axes.
+        max_torque_use: Largest |motor torque| / peak_torque over samples and axes. It can pass
+            1 where the drive saturates: the plant clips the force, and the torque reported
+            adds the efficiency loss on the armature's share (see the module docstring).
         saturated_samples: Samples at which some axis was saturated.
         duration: Simulated time (s).
     """
@@ -339,6 +359,12 @@ def sample_reference(reference: Trajectory, rate: float) -> Trajectory:
     if n < 1:
         raise InputError(f"the reference lasts {reference.duration:.6g} s, less than one sample at {rate:g} Hz",
                          name="reference")  # fmt: skip
+    if n > MAX_SAMPLES:
+        raise InputError(
+            f"the reference lasts {reference.duration:.6g} s: at {rate:g} Hz that is {float(n):.6g} control samples, "
+            f"more than the {MAX_SAMPLES} of one run (a lower rate or a shorter reference)",
+            name="rate",
+        )
     t = t0 + np.arange(n + 1) / rate
     if reference.t.size >= n + 1:
         idx = np.searchsorted(reference.t, t - 1e-12)
@@ -461,10 +487,20 @@ def _setup(
     sensors = Sensors() if sensors is None else sensors
     if not isinstance(sensors, Sensors):
         raise InputError(f"sensors must be a pru_upr.control.Sensors, got {type(sensors).__name__}", name="sensors")
+    if isinstance(reference, Trajectory):  # its own samples first, by their own index
+        err = K.first_violation(plant.geometry, np.asarray(reference.eta), plant.limits)
+        if err is not None:
+            raise err.restated(f"the reference's {err}")
     ref = sample_reference(reference, rate)
-    err = K.first_violation(plant.geometry, np.asarray(ref.eta), plant.limits)
-    if err is not None:
-        raise err
+    own = ref.t.size == reference.t.size and np.array_equal(ref.t, reference.t)  # its own samples, checked
+    err = None if own else K.first_violation(plant.geometry, np.asarray(ref.eta), plant.limits)
+    if err is not None:  # between the reference's samples, where it is interpolated: no index of its own
+        k = err.index if err.index is not None else 0
+        raise WorkspaceError(
+            f"the reference interpolated at t = {ref.t[k]:.6g} s (control sample {k} at {rate:g} Hz): "
+            f"{single_state_message(err)}",
+            limb=err.limb, condition=err.condition, value=err.value, limit=err.limit,
+        )  # fmt: skip
     n = ref.t.size - 1
     x0 = np.concatenate([ref.eta[0], ref.eta_dot[0]])
     for name, value, cols in (("eta0", eta0, slice(0, 3)), ("eta_dot0", eta_dot0, slice(3, 6))):
@@ -520,10 +556,10 @@ def _setup(
 def checked_force(value: ArrayLike, t: float) -> Array:
     """A controller's output as a (3,) float array; InputError naming the value otherwise."""
     try:
-        out = np.asarray(value, dtype=np.float64)
+        out = _real(value)
     except (TypeError, ValueError) as exc:
         raise InputError(
-            f"the controller returned {value!r:.80} at t = {t:.6g} s; it must return 3 finite forces (N)",
+            f"the controller returned {value!r:.80} at t = {t:.6g} s; it must return 3 finite real forces (N)",
             name="controller",
         ) from exc
     if out.shape != (3,) or not (math.isfinite(out[0]) and math.isfinite(out[1]) and math.isfinite(out[2])):

@@ -197,3 +197,15 @@ class MissingDependencyError(PruUprError, ImportError):
         super().__init__(message)
         self.package = package
         self.extra = extra
+
+
+def single_state_message(exc: Exception) -> str:
+    """The message of an error about one state, without the batch's ``sample i`` in front.
+
+    The checks take batches and name the first bad sample; a simulation's stop reason is about
+    the one state it stopped at, where "sample 0" would name nothing.
+    """
+    text = str(exc)
+    head, _, rest = text.partition(" ")
+    index, _, tail = rest.partition(" ")
+    return tail if head == "sample" and index.isdigit() and tail else text

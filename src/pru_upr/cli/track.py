@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from pru_upr.cli._common import load_params
+from pru_upr.cli._common import at_file_line, load_params, load_trajectory_with_lines
 from pru_upr.control import CONTROLLER_NAMES as CONTROLLERS
 
 log = logging.getLogger("pru_upr")
@@ -47,7 +48,7 @@ def add_parser(subparsers: Any, parents: Sequence[argparse.ArgumentParser]) -> N
 def run(args: argparse.Namespace) -> int:
     """Track a trajectory with each controller: summaries, one CSV each, tool_error.png, track.html."""
     from pru_upr import plots
-    from pru_upr.control import scale_inertias
+    from pru_upr.control import MAX_SAMPLES, check_rate, scale_inertias
     from pru_upr.parameters import Parameters
     from pru_upr.robot import Robot
     from pru_upr.trajectory import Trajectory, paper_helix
@@ -57,18 +58,26 @@ def run(args: argparse.Namespace) -> int:
     if args.inertia_scale != 1.0:
         plant = scale_inertias(plant, args.inertia_scale)
     robot = Robot(plant)
+    rate = check_rate(args.rate, None)[0]  # before any output: a bad rate is one line and exit 2
+    n = math.floor(0.6 * rate + 1e-9)  # the helix's samples at the rate, within its 0.6 s
+    if args.trajectory != "paper":
+        ref, lines = load_trajectory_with_lines(args.trajectory, 0, robot)
+    elif n <= MAX_SAMPLES:
+        ref = paper_helix(np.arange(n + 1) / rate, H=plant.geometry.H)
+    else:  # too many samples: track refuses the rate with the numbers
+        ref = paper_helix(H=plant.geometry.H)
     if args.trajectory == "paper":
-        rate = args.rate if args.rate > 0 else 1.0
-        ref = paper_helix(np.arange(round(0.6 * rate) + 1) / rate, H=plant.geometry.H)
-    else:
-        ref = Trajectory.from_csv(args.trajectory)
+        lines = np.arange(2, len(ref) + 2)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    results = []
-    print(f"{'controller':<16} {'max error [m]':>14} {'RMS error [m]':>14} {'torque use':>11} {'saturated':>10}")
-    for name in args.controller or list(CONTROLLERS):
+    results: list[Any] = []
+    for name in dict.fromkeys(args.controller or CONTROLLERS):  # each once, in the order given
         log.info("tracking with %s", name)
-        r = robot.track(ref, name, rate=args.rate, model=model, solver=args.solver)
+        with at_file_line(args.trajectory, lines):  # a refused reference sample by its file line
+            r = robot.track(ref, name, rate=rate, model=model, solver=args.solver)
+        if not results:  # the header once the first run is in (an error above prints nothing else)
+            print(f"{'controller':<16} {'max error [m]':>14} {'RMS error [m]':>14} {'torque use':>11} "
+                  f"{'saturated':>10}")  # fmt: skip
         results.append(r)
         s = r.summary
         print(f"{name:<16} {s.max_tool_error:14.3e} {s.rms_tool_error:14.3e} {100 * s.max_torque_use:10.1f}% "

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from pru_upr import kinematics as K
 from pru_upr.drives import DriveArrays
+from pru_upr.errors import SingularityError, WorkspaceError, single_state_message
 from pru_upr.kinematics import eta_dot_from_twist, eta_from_platform
 from pru_upr.parameters import Parameters
 from pru_upr.pinocchio import _tree_fk
@@ -227,11 +228,15 @@ def track_pinocchio(
             rk4.finish(x, x2, x3, x4, a1, a2, a3, cd(model_, data, x4q, x4v, tau_tree, cms, cds, prox), dt)
     last = k
     X, closure = P.samples(Q[: last + 1], V[: last + 1])
-    err = K.first_violation(plant.geometry, X[:, :3], plant.limits)
+    # the screw plant's refusals, on the samples: a workspace margin or limit, then cond(J_d)
+    outside = K.first_violation(plant.geometry, X[:, :3], plant.limits)
+    reachable = X.shape[0] if outside is None else int(outside.index or 0)
+    limit = plant.limits.actuator_condition
+    singular = K.first_singularity(plant.geometry, X[:reachable, :3], limit) if reachable > 0 else None
+    err: WorkspaceError | SingularityError | None = singular if singular is not None else outside
     if err is not None:
         bad = int(err.index or 0)
-        where = f"eta = {np.array2string(X[bad, :3], precision=6)}"
-        reason = f"stopped before t = {s.ref.t[bad]:.6g} s: {where} is outside the workspace ({err})"
+        reason = f"stopped before t = {s.ref.t[bad]:.6g} s: {single_state_message(err)}"
         last = bad - 1
         X, closure = X[: last + 1], closure[: last + 1]
     QQ = np.hstack([Q[: last + 1][:, aq], V[: last + 1][:, av]])

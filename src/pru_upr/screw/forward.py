@@ -35,7 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as K
 from pru_upr.drives import DriveArrays, friction_force
-from pru_upr.errors import InputError, PruUprError
+from pru_upr.errors import InputError, PruUprError, single_state_message
 from pru_upr.parameters import Parameters
 from pru_upr.screw import pru_upr as _S
 
@@ -214,7 +214,7 @@ def why_not(params: Parameters, x: Array, enforce_limits: bool) -> str:
     try:
         _numpy_terms(params, e, ed, False, None, enforce_limits)
     except PruUprError as exc:
-        return str(exc)
+        return single_state_message(exc)  # one state: no sample index
     where = np.array2string(x[:3], precision=6)
     return f"eta = {where} is within 1e-12 of a workspace margin or of the J_d condition limit"
 
