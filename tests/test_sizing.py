@@ -15,6 +15,7 @@ from pru_upr.parameters import Limits
 from pru_upr.sizing import TIME_LIMITS, time_scaled
 from tolerances import (
     DRIVES_FORMULA,
+    DRIVES_MOTION_AGREEMENT,
     DRIVES_POWER_BALANCE,
     DRIVES_POWER_STEP,
     DRIVES_RMS_OVER_TIME,
@@ -88,7 +89,18 @@ def test_both_solvers_give_the_same_loads(params, rng):
     a, b = robot.motor_loads(traj, solver="screw"), robot.motor_loads(traj, solver="pinocchio")
     assert np.abs(a.torque - b.torque).max() < DRIVES_SOLVER_AGREEMENT
     assert np.abs(a.power - b.power).max() < DRIVES_SOLVER_AGREEMENT * np.abs(a.speed).max()
-    np.testing.assert_array_equal(a.speed, b.speed)
+    for x, y in ((a.q, b.q), (a.q_dot, b.q_dot), (a.q_ddot, b.q_ddot), (a.speed, b.speed)):
+        np.testing.assert_allclose(x, y, rtol=DRIVES_MOTION_AGREEMENT, atol=DRIVES_MOTION_AGREEMENT * np.abs(y).max())
+
+
+def test_the_screw_backends_give_the_same_loads(params, rng):
+    """The compiled backend takes q, q_dot, q_ddot from its own pass, numpy from the closed-form jets."""
+    robot = lossy_robot(params)
+    traj = random_motion(rng, 600)  # two threads
+    a, b = robot.motor_loads(traj, backend="compiled"), robot.motor_loads(traj, backend="numpy")
+    for x, y in ((a.q, b.q), (a.q_dot, b.q_dot), (a.q_ddot, b.q_ddot)):
+        np.testing.assert_allclose(x, y, rtol=DRIVES_MOTION_AGREEMENT, atol=DRIVES_MOTION_AGREEMENT * np.abs(y).max())
+    assert np.abs(a.torque - b.torque).max() < DRIVES_SOLVER_AGREEMENT
 
 
 @pytest.mark.parametrize("solver", ["screw", "pinocchio"])

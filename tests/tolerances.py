@@ -297,6 +297,10 @@ CONSTRAINT_JACOBIAN_MATCH = 1e-12
 DRIVES_FORMULA = 1e-10
 #: Motor torque from the two solvers' forces, absolute (N m): SOLVER_AGREEMENT through the screw.
 DRIVES_SOLVER_AGREEMENT = 1e-10
+#: Actuator motion of the two solvers' motor loads, relative: the screw path takes it from the
+#: compiled kernel's pass, the Pinocchio path from the closed-form jets (measured 2.2e-16 of the
+#: largest value, 2.2e-14 of the smallest).
+DRIVES_MOTION_AGREEMENT = 1e-13
 #: Step of the central difference of the energies in the power balance (s).
 DRIVES_POWER_STEP = 1e-6
 #: Motor power = d(E_mech + E_drive)/dt + losses, relative to the largest motor power.

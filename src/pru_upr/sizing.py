@@ -35,7 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 from pru_upr import kinematics as kin
 from pru_upr.drives import DriveArrays, friction_force, motor_speed, motor_torque
 from pru_upr.errors import ConvergenceError, InputError
-from pru_upr.options import DEFAULT_SOLVER, Backend, Solver
+from pru_upr.options import DEFAULT_SOLVER, Backend, Solver, check_backend, check_solver
 from pru_upr.trajectory import Trajectory
 
 if TYPE_CHECKING:
@@ -155,6 +155,13 @@ def motor_loads(
         SingularityError: J_d is singular at a sample.
     """
     traj = _check_trajectory(trajectory)
+    if check_solver(solver) == "screw":  # the forces and the actuator motion from one pass
+        from pru_upr.screw.pru_upr import inverse_dynamics_and_motion
+
+        F, q, qd, qdd = inverse_dynamics_and_motion(
+            robot.params, traj.eta, traj.eta_dot, traj.eta_ddot, wrench, backend=check_backend(backend)
+        )
+        return _loads(robot.drive_arrays, traj.t, q, qd, qdd, F, solver)
     # The inverse dynamics validates the motion (workspace, limits, singularity) first.
     F = robot.inverse_dynamics(traj.eta, traj.eta_dot, traj.eta_ddot, solver=solver, wrench=wrench, backend=backend)
     # ... so the actuator motion need not check it again (a third of its cost).

@@ -609,11 +609,15 @@ def work_arrays():  # pragma: no cover - compiled
 
 @njit(**_JIT)
 def tau_range(
-    start, stop, eta, ed, edd, wr, has_wrench, k, mass, com, moments, nb, lo, hi, has_passive, tau, flags
+    start, stop, eta, ed, edd, wr, has_wrench, k, mass, com, moments, nb, lo, hi, has_passive, tau, flags, record,
+    motion,
 ):  # pragma: no cover - compiled
     """Actuator forces of samples start .. stop - 1 into ``tau``, their flags into ``flags``.
 
-    The work arrays are allocated once per call. Arguments: see the module docstring.
+    With ``record``, ``motion`` (N, 9) gets each accepted sample's actuator motion q, q_dot,
+    q_ddot: the geometry's slider positions and |A3 - B3|, and the actuated joints' rates and
+    accelerations (eqs. 19, 32). The work arrays are allocated once per call. Arguments: see
+    the module docstring.
     """
     geo, S, L, JeO, H, Jd_inv, Pb, Rb, c, rates, accs, work = work_arrays()
     one_ed, one_edd, one_wr = ed.shape[0] == 1, edd.shape[0] == 1, wr.shape[0] == 1
@@ -634,6 +638,11 @@ def tau_range(
             tau[s, i] = Jd_inv[0, i] * te0 + Jd_inv[1, i] * te1 + Jd_inv[2, i] * te2
         finite = math.isfinite(tau[s, 0]) and math.isfinite(tau[s, 1]) and math.isfinite(tau[s, 2])
         flags[s] = 0 if finite else NONFINITE
+        if record:
+            dx, dy, dz = geo[_A3, 0] - geo[_B3, 0], geo[_A3, 1] - geo[_B3, 1], geo[_A3, 2] - geo[_B3, 2]
+            motion[s, 0], motion[s, 1], motion[s, 2] = geo[_B1, 1], -geo[_B2, 1], math.sqrt(dx * dx + dy * dy + dz * dz)
+            motion[s, 3], motion[s, 4], motion[s, 5] = rates[0], rates[4], rates[10]
+            motion[s, 6], motion[s, 7], motion[s, 8] = accs[0], accs[4], accs[10]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -711,6 +720,7 @@ def inertia_range(start, stop, eta, k, mass, com, moments, lo, hi, has_passive, 
 # ---------------------------------------------------------------------------------------------
 _NO_WRENCH = np.zeros((1, 6))
 _NO_WRENCH.setflags(write=False)
+_NO_MOTION = np.zeros((1, 9))  # tau_range's motion output when it records none (writable: one signature)
 _POOL: ThreadPoolExecutor | None = None
 _POOL_PID = 0
 _POOL_LOCK = threading.Lock()
@@ -782,6 +792,7 @@ def tau_batch(
     lower: Array,
     upper: Array,
     has_passive: bool,
+    motion: Array | None = None,
 ) -> tuple[Array, NDArray[np.uint8]]:
     """Actuator forces (N, 3) (N) and per-sample flags (N,) of N validated samples.
 
@@ -799,6 +810,8 @@ def tau_batch(
         lower: (12,) lower limits of the tree joints (-inf where free).
         upper: (12,) upper limits (inf where free).
         has_passive: Check the passive joints against lower and upper too.
+        motion: Optional (N, 9) C-contiguous array that gets q, q_dot and q_ddot of each
+            accepted sample (m, m/s, m/s^2), from the same pass.
 
     Returns:
         tau, flags; tau is NaN where flags is nonzero.
@@ -807,10 +820,12 @@ def tau_batch(
     tau = np.empty((n, 3))
     flags = np.empty(n, dtype=np.uint8)
     has_wrench = wrench is not None
+    record = motion is not None
     _run(
         tau_range, n,
         _frozen(eta), _frozen(eta_dot), _frozen(eta_ddot), _frozen(wrench) if wrench is not None else _NO_WRENCH,
         has_wrench, constants, mass, com, moments, int(nb), lower, upper, bool(has_passive), tau, flags,
+        record, motion if motion is not None else _NO_MOTION,
     )  # fmt: skip
     return tau, flags
 

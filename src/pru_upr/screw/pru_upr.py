@@ -527,8 +527,11 @@ def _compiled_tau(
     eta_ddot: ArrayLike,
     wrench: ArrayLike | None,
     enforce_limits: bool,
+    motion: Array | None = None,
 ) -> Array | None:
     """Actuator forces from the compiled kernel, or None when the numpy path must decide (module docstring).
+
+    ``motion`` (N, 9), when given, gets q, q_dot and q_ddot of every sample (see ``tau_batch``).
 
     Raises:
         InputError: Bad eta, eta_dot or eta_ddot (the same checks, in the same order, as
@@ -545,7 +548,7 @@ def _compiled_tau(
         except InputError:
             return None  # the numpy path raises it, after the checks that come first there
     mass, com, moments, nb, lo, hi, has_passive, k = _kernel_tables(params, enforce_limits)
-    tau, flags = kernel.tau_batch(e, ed, edd, wr, k, mass, com, moments, nb, lo, hi, has_passive)
+    tau, flags = kernel.tau_batch(e, ed, edd, wr, k, mass, com, moments, nb, lo, hi, has_passive, motion)
     if (flags[0] != 0) if n == 1 else flags.any():
         logger.debug("compiled screw backend flagged %d of %d samples; numpy decides", np.count_nonzero(flags), n)
         return None
@@ -771,6 +774,35 @@ def inverse_dynamics(
             return tau
     out, single = _finite_solve(params, eta, eta_dot, eta_ddot, wrench, False, enforce_limits)
     return _batch_first(out["tau"], single)
+
+
+def inverse_dynamics_and_motion(
+    params: Parameters,
+    eta: ArrayLike,
+    eta_dot: ArrayLike,
+    eta_ddot: ArrayLike,
+    wrench: ArrayLike | None = None,
+    *,
+    backend: Backend = "auto",
+) -> tuple[Array, Array, Array, Array]:
+    """:func:`inverse_dynamics` (N, 3) and the actuator motion q, q_dot, q_ddot (N, 3 each) of a batch.
+
+    The compiled backend gives the motion from the same pass (the kernel's geometry, joint
+    rates and accelerations); otherwise it comes from
+    :func:`pru_upr.kinematics.actuator_motion`. They agree to rounding. Raises as
+    :func:`inverse_dynamics`.
+    """
+    kernel = _kernel_for(backend)
+    if kernel is not None:
+        n = K.as_batch(eta, "eta")[0].shape[0]
+        motion = np.empty((n, 9))
+        tau = _compiled_tau(kernel, params, eta, eta_dot, eta_ddot, wrench, True, motion)
+        if tau is not None:
+            return tau.reshape(n, 3), motion[:, :3], motion[:, 3:6], motion[:, 6:]
+    tau = inverse_dynamics(params, eta, eta_dot, eta_ddot, wrench, backend="numpy")
+    q, qd, qdd = K.actuator_motion(params.geometry, eta, eta_dot, eta_ddot, check=False)
+    n = q.reshape(-1, 3).shape[0]
+    return tau.reshape(n, 3), q.reshape(n, 3), qd.reshape(n, 3), qdd.reshape(n, 3)
 
 
 def reduced_inertia(
