@@ -29,6 +29,8 @@ def test_track_model_error_and_bad_rate(tmp_path, capsys):
     assert 1e-7 < err < 1e-5
     assert main(["track", "--rate", "20", "--out", str(out)]) == 2
     assert "50 Hz" in capsys.readouterr().err
+    assert main(["track", "--rate", "1000", "--dt", "3e-4", "--out", str(out)]) == 2
+    assert "not a multiple of the integrator step dt = 0.0003 s" in capsys.readouterr().err
     for rate in ("inf", "nan", "1e300"):  # one line and status 2, before any output
         assert main(["track", "--rate", rate, "--out", str(out)]) == 2
         captured = capsys.readouterr()

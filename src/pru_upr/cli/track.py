@@ -36,6 +36,10 @@ def add_parser(subparsers: Any, parents: Sequence[argparse.ArgumentParser]) -> N
     s.add_argument("--model-params", metavar="FILE", help="the controller's parameter set (TOML); default the plant's")
     s.add_argument("--rate", type=float, default=1000.0, help="sample rate in Hz (default 1000)")
     s.add_argument(
+        "--dt", type=float, default=None, metavar="SECONDS",
+        help="RK4 step, at most 1e-3 and dividing 1/rate (default: the largest such step)",
+    )  # fmt: skip
+    s.add_argument(
         "--inertia-scale", type=float, default=1.0,
         help="scale the plant's principal moments (Table 1) by this factor, not the model's (default 1)",
     )  # fmt: skip
@@ -58,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     if args.inertia_scale != 1.0:
         plant = scale_inertias(plant, args.inertia_scale)
     robot = Robot(plant)
-    rate = check_rate(args.rate, None)[0]  # before any output: a bad rate is one line and exit 2
+    rate, dt, _ = check_rate(args.rate, args.dt)  # before any output: a bad rate is one line and exit 2
     n = math.floor(0.6 * rate + 1e-9)  # the helix's samples at the rate, within its 0.6 s
     if args.trajectory != "paper":
         ref, lines = load_trajectory_with_lines(args.trajectory, 0, robot)
@@ -74,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
     for name in dict.fromkeys(args.controller or CONTROLLERS):  # each once, in the order given
         log.info("tracking with %s", name)
         with at_file_line(args.trajectory, lines):  # a refused reference sample by its file line
-            r = robot.track(ref, name, rate=rate, model=model, solver=args.solver)
+            r = robot.track(ref, name, rate=rate, dt=dt, model=model, solver=args.solver)
         if not results:  # the header once the first run is in (an error above prints nothing else)
             print(f"{'controller':<16} {'max error [m]':>14} {'RMS error [m]':>14} {'torque use':>11} "
                   f"{'saturated':>10}")  # fmt: skip
