@@ -63,15 +63,14 @@ def run(args: argparse.Namespace) -> int:
         plant = scale_inertias(plant, args.inertia_scale)
     robot = Robot(plant)
     rate, dt, _ = check_rate(args.rate, args.dt)  # before any output: a bad rate is one line and exit 2
-    n = math.floor(0.6 * rate + 1e-9)  # the helix's samples at the rate, within its 0.6 s
-    if args.trajectory != "paper":
-        ref, lines = load_trajectory_with_lines(args.trajectory, 0, robot)
-    elif n <= MAX_SAMPLES:
-        ref = paper_helix(np.arange(n + 1) / rate, H=plant.geometry.H)
-    else:  # too many samples: track refuses the rate with the numbers
-        ref = paper_helix(H=plant.geometry.H)
     if args.trajectory == "paper":
+        n = math.floor(0.6 * rate + 1e-9)  # the helix's samples at the rate, within its 0.6 s
+        # too many samples: the helix's own, and track refuses the rate with the numbers
+        t = np.arange(n + 1) / rate if n <= MAX_SAMPLES else None
+        ref = paper_helix(t, H=plant.geometry.H)
         lines = np.arange(2, len(ref) + 2)
+    else:
+        ref, lines = load_trajectory_with_lines(args.trajectory, 0, robot)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results: list[Any] = []

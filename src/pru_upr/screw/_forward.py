@@ -59,15 +59,12 @@ from pru_upr import topology as _topology
 from pru_upr._jitcache import key_on_sources
 from pru_upr.screw import _kernel as _kernel_module
 from pru_upr.screw._kernel import (
-    _A3,
-    _B1,
-    _B2,
-    _B3,
     _JIT,
     NONFINITE,
     _inertia_sample,
     _tau_eta,
     _velocity_level,
+    actuated_q,
     work_arrays,
 )
 
@@ -157,14 +154,6 @@ def _solve(mb, u0, u1, u2):  # pragma: no cover - compiled
     return (A * r0 + B * r1 + Cc * r2) / det, (B * r0 + D * r1 + E * r2) / det, (Cc * r0 + E * r1 + F * r2) / det
 
 
-@njit(inline="always", **_JIT)
-def _q_of(W):  # pragma: no cover - compiled
-    """Actuated coordinates of the pose last evaluated into ``W``: slider 1, slider 2, |A3 - B3|."""
-    geo = W[0]
-    dx, dy, dz = geo[_A3, 0] - geo[_B3, 0], geo[_A3, 1] - geo[_B3, 1], geo[_A3, 2] - geo[_B3, 2]
-    return geo[_B1, 1], -geo[_B2, 1], math.sqrt(dx * dx + dy * dy + dz * dz)
-
-
 @njit(**_JIT)
 def accelerations(X, U, P, out, flags):  # pragma: no cover - compiled
     """eta_ddot (N, 3) of N states ``X`` (N, 6) under forces ``U`` (N, 3) into ``out``; flags (N,)."""
@@ -203,7 +192,7 @@ def _estimate(q0, q1, q2, qd0, qd1, qd2, e, Pm, W):  # pragma: no cover - compil
         flag, _, ca, sa, ta = _velocity_level(e1, 0, k, lo, hi, has_passive, geo, S, L, JeO, H, Jd_inv, Pb)
         if flag != 0:
             return flag, ca, sa, ta
-        p0, p1, p2 = _q_of(W)
+        p0, p1, p2 = actuated_q(W[0])
         r0, r1, r2 = q0 - p0, q1 - p1, q2 - p2
         if max(abs(r0), abs(r1), abs(r2)) <= FK_TOLERANCE:
             break
@@ -394,7 +383,7 @@ def run(k0, k1, sub, dt, x, head, est, P, Pm, C, Sm, O, bad):  # pragma: no cove
 def _record(kk, x, W, quantum, noise, differencing, X, QQ, QM, EST, rate):  # pragma: no cover - compiled
     """State, true and measured q, q_dot of sample kk (``W`` holds the evaluation at ``x``)."""
     rates = W[9]
-    q = _q_of(W)
+    q = actuated_q(W[0])
     qd = (rates[0], rates[4], rates[10])
     for i in range(6):
         X[kk, i] = x[i]

@@ -607,6 +607,13 @@ def work_arrays():  # pragma: no cover - compiled
     return geo, S, L, JeO, H, Jd_inv, Pb, Rb, c, rates, accs, work
 
 
+@njit(inline="always", **_JIT)
+def actuated_q(geo):  # pragma: no cover - compiled
+    """Actuated coordinates of the pose in ``geo``: slider 1, slider 2, |A3 - B3| (3-tuple)."""
+    dx, dy, dz = geo[_A3, 0] - geo[_B3, 0], geo[_A3, 1] - geo[_B3, 1], geo[_A3, 2] - geo[_B3, 2]
+    return geo[_B1, 1], -geo[_B2, 1], math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
 @njit(**_JIT)
 def tau_range(
     start, stop, eta, ed, edd, wr, has_wrench, k, mass, com, moments, nb, lo, hi, has_passive, tau, flags, record,
@@ -639,8 +646,7 @@ def tau_range(
         finite = math.isfinite(tau[s, 0]) and math.isfinite(tau[s, 1]) and math.isfinite(tau[s, 2])
         flags[s] = 0 if finite else NONFINITE
         if record:
-            dx, dy, dz = geo[_A3, 0] - geo[_B3, 0], geo[_A3, 1] - geo[_B3, 1], geo[_A3, 2] - geo[_B3, 2]
-            motion[s, 0], motion[s, 1], motion[s, 2] = geo[_B1, 1], -geo[_B2, 1], math.sqrt(dx * dx + dy * dy + dz * dz)
+            motion[s, 0], motion[s, 1], motion[s, 2] = actuated_q(geo)
             motion[s, 3], motion[s, 4], motion[s, 5] = rates[0], rates[4], rates[10]
             motion[s, 6], motion[s, 7], motion[s, 8] = accs[0], accs[4], accs[10]
 
