@@ -45,6 +45,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+from pru_upr.build import piston_axis, slider_axis
 from pru_upr.errors import DescriptionError, ParameterError
 from pru_upr.parameters import Parameters
 from pru_upr.topology import ACTUATED_JOINT_NAMES, LINK_NAMES
@@ -147,29 +148,47 @@ def _joints(params: Parameters) -> list[_Joint]:
         return _Joint(name, "revolute", parent, child, xyz=xyz, axis=axis,
                       limit=passive.get(name, DEFAULT_PASSIVE_LIMIT))
 
-    def pri(name: str, parent: str, child: str, axis: _Vec3, i: int, rpy: _Vec3 = (0.0, 0.0, 0.0)) -> _Joint:
-        return _Joint(name, "prismatic", parent, child, rpy=rpy, axis=axis, limit=(lo[i], hi[i]),
-                      effort=ACTUATOR_EFFORT, velocity=ACTUATOR_VELOCITY)
-
     x, y, z = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
+    e = g.errors
+
+    def add(a: _Vec3, b: tuple[float, ...]) -> _Vec3:
+        return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+    def neg(a: _Vec3) -> _Vec3:
+        return (-a[0], -a[1], -a[2])
+
+    def axis(v: object) -> _Vec3:
+        a = [float(t) for t in v]  # type: ignore[attr-defined]
+        return (a[0], a[1], a[2])
+
+    # the joint origins and axes carry the build errors (pru_upr.build; docs/conventions.md)
+    s1, s2, d3 = (axis(slider_axis(e.slider_1_axis)), axis(slider_axis(e.slider_2_axis)),
+                  axis(piston_axis(e.piston_3_axis)))
+    if g.is_ideal:
+        s1 = s2 = y
+        d3 = z
     return [
-        pri("slider_1_joint", "base", "slider_1", y, 0),
-        rev("link_1_joint", "slider_1", "link_1", x),
-        rev("u_1a_joint", "link_1", "cross_1", x, xyz=(0.0, 0.0, g.l1)),
+        _Joint("slider_1_joint", "prismatic", "base", "slider_1", xyz=add((0.0, 0.0, 0.0), e.slider_1), axis=s1,
+               limit=(lo[0], hi[0]), effort=ACTUATOR_EFFORT, velocity=ACTUATOR_VELOCITY),
+        rev("link_1_joint", "slider_1", "link_1", x, xyz=add((0.0, 0.0, 0.0), e.revolute_1)),
+        rev("u_1a_joint", "link_1", "cross_1", x, xyz=add((0.0, 0.0, g.l1), e.ujoint_1)),
         rev("u_1b_joint", "cross_1", "end_1", y),
-        pri("slider_2_joint", "base", "slider_2", y, 1, rpy=(0.0, 0.0, _PI)),
-        rev("link_2_joint", "slider_2", "link_2", x),
-        rev("u_2a_joint", "link_2", "cross_2", x, xyz=(0.0, 0.0, g.l2)),
+        _Joint("slider_2_joint", "prismatic", "base", "slider_2", xyz=add((0.0, 0.0, 0.0), e.slider_2),
+               rpy=(0.0, 0.0, _PI), axis=s2, limit=(lo[1], hi[1]), effort=ACTUATOR_EFFORT,
+               velocity=ACTUATOR_VELOCITY),
+        rev("link_2_joint", "slider_2", "link_2", x, xyz=add((0.0, 0.0, 0.0), e.revolute_2)),
+        rev("u_2a_joint", "link_2", "cross_2", x, xyz=add((0.0, 0.0, g.l2), e.ujoint_2)),
         rev("u_2b_joint", "cross_2", "end_2", y),
-        rev("u_3a_joint", "base", "cross_3", x, xyz=(g.b3, 0.0, 0.0)),
+        rev("u_3a_joint", "base", "cross_3", x, xyz=add((g.b3, 0.0, 0.0), e.ujoint_3)),
         rev("u_3b_joint", "cross_3", "cylinder_3", y),
-        pri("piston_3_joint", "cylinder_3", "piston_3", z, 2),
+        _Joint("piston_3_joint", "prismatic", "cylinder_3", "piston_3", xyz=add((0.0, 0.0, 0.0), e.piston_3),
+               axis=d3, limit=(lo[2], hi[2]), effort=ACTUATOR_EFFORT, velocity=ACTUATOR_VELOCITY),
         rev("platform_joint", "piston_3", "platform_hinge", y),
-        _Joint("platform_fixed", "fixed", "platform_hinge", "platform", xyz=(-g.a3, 0.0, 0.0)),
-        _Joint("platform_a1_joint", "fixed", "platform", "platform_a1", xyz=(0.0, g.a1, 0.0)),
-        _Joint("platform_a2_joint", "fixed", "platform", "platform_a2", xyz=(0.0, -g.a2, 0.0),
+        _Joint("platform_fixed", "fixed", "platform_hinge", "platform", xyz=neg(add((g.a3, 0.0, 0.0), e.anchor_3))),
+        _Joint("platform_a1_joint", "fixed", "platform", "platform_a1", xyz=add((0.0, g.a1, 0.0), e.anchor_1)),
+        _Joint("platform_a2_joint", "fixed", "platform", "platform_a2", xyz=add((0.0, -g.a2, 0.0), e.anchor_2),
                rpy=(0.0, 0.0, _PI)),
-        _Joint("tool_joint", "fixed", "platform", "tool", xyz=(0.0, 0.0, g.H)),
+        _Joint("tool_joint", "fixed", "platform", "tool", xyz=add((0.0, 0.0, g.H), e.tool)),
     ]
 
 

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pru_upr import _built as B
 from pru_upr import _jets as J
 from pru_upr import topology as T
 from pru_upr.errors import ConvergenceError, InputError, SingularityError, WorkspaceError
@@ -203,6 +204,20 @@ def _tree_from_terms(t: dict[str, Any], a: Any, b: Any) -> list[Any]:
     return [q1, th1, -a - th1, b, q2, th2, a - th2, -b, -a, psi3, q3, b - psi3]
 
 
+def _q_of(g: Geometry, z: Any, a: Any, b: Any) -> list[Any]:
+    """q1, q2, q3 (arrays or jets): eq. 8 on the ideal robot, :mod:`pru_upr._built` on a built one."""
+    if g.is_ideal:
+        return _q_from_terms(_terms(g, z, a, b))
+    return list(B.terms(g, z, a, b)["q"])
+
+
+def _tree_of(g: Geometry, z: Any, a: Any, b: Any) -> list[Any]:
+    """The 12 tree joint values (arrays or jets), ideal or built."""
+    if g.is_ideal:
+        return _tree_from_terms(_terms(g, z, a, b), a, b)
+    return B.tree(B.terms(g, z, a, b), a, b)
+
+
 def _split(eta: Array) -> tuple[Array, Array, Array]:
     return eta[:, 0], eta[:, 1], eta[:, 2]
 
@@ -210,12 +225,21 @@ def _split(eta: Array) -> tuple[Array, Array, Array]:
 # --------------------------------------------------------------------------------------------
 # Poses
 # --------------------------------------------------------------------------------------------
-def platform_pose(eta: ArrayLike) -> tuple[Array, Array]:
-    """Platform centre p (N, 3) and orientation R (N, 3, 3), columns u, v, w (eq. 7)."""
+def platform_pose(eta: ArrayLike, geometry: Geometry | None = None) -> tuple[Array, Array]:
+    """Platform centre p (N, 3) and orientation R (N, 3, 3), columns u, v, w.
+
+    On the ideal robot (``geometry`` None or without build errors) p follows eq. 7,
+    p = (0, z tan(alpha), z); on a built one p = (x, y, z) carries the parasitic x and y
+    (``docs/conventions.md``, "The robot as built"). R = Rx(-alpha) Ry(beta) on both.
+    """
     e, single = as_batch(eta, "eta")
     z, a, b = _split(e)
     ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
-    p = np.stack([np.zeros_like(z), z * np.tan(a), z], axis=-1)
+    if geometry is None or geometry.is_ideal:
+        p = np.stack([np.zeros_like(z), z * np.tan(a), z], axis=-1)
+    else:
+        with np.errstate(invalid="ignore"):
+            p = np.stack(np.broadcast_arrays(*B.terms(geometry, z, a, b)["p"]), axis=-1)
     u = np.stack([cb, -sa * sb, -ca * sb], axis=-1)
     v = np.stack([np.zeros_like(a), ca, -sa], axis=-1)
     w = np.stack([sb, sa * cb, ca * cb], axis=-1)
@@ -226,6 +250,10 @@ def platform_pose(eta: ArrayLike) -> tuple[Array, Array]:
 def anchors(geometry: Geometry, eta: ArrayLike) -> Array:
     """Platform anchors A1, A2, A3 as rows, shape (N, 3, 3), fixed frame (m)."""
     e, single = as_batch(eta, "eta")
+    if not geometry.is_ideal:
+        with np.errstate(invalid="ignore"):
+            A = B.terms(geometry, *_split(e))["A"]
+        return _out(np.stack([np.stack(np.broadcast_arrays(*row), axis=-1) for row in A], axis=1), single)
     p, R = platform_pose(e)
     u, v = R[..., 0], R[..., 1]
     A = np.stack([p + geometry.a1 * v, p - geometry.a2 * v, p + geometry.a3 * u], axis=1)
@@ -233,18 +261,34 @@ def anchors(geometry: Geometry, eta: ArrayLike) -> Array:
 
 
 def base_points(geometry: Geometry, q: ArrayLike) -> Array:
-    """Base-side joint centres B1 = (0, q1, 0), B2 = (0, -q2, 0), B3 = (b3, 0, 0) as rows (N, 3, 3)."""
+    """Base-side joint centres as rows (N, 3, 3): the revolute points B1, B2 and the U centre B3.
+
+    Ideal robot: B1 = (0, q1, 0), B2 = (0, -q2, 0), B3 = (b3, 0, 0). Built: B_i = S_i + R_i
+    (P_i + q_i s_i) with slider_i's origin S_i, frame R_i, revolute point P_i and axis s_i.
+    """
     qq, single = as_batch(q, "q")
-    B = np.zeros((qq.shape[0], 3, 3))
-    B[:, 0, 1] = qq[:, 0]
-    B[:, 1, 1] = -qq[:, 1]
-    B[:, 2, 0] = geometry.b3
-    return _out(B, single)
+    Bp = np.zeros((qq.shape[0], 3, 3))
+    if not geometry.is_ideal:
+        f = B.frame(geometry)
+        for i in range(2):
+            local = np.asarray(f.P[i]) + qq[:, i, None] * np.asarray(f.s[i])
+            flip = np.array([f.sign[i], f.sign[i], 1.0])
+            Bp[:, i] = np.asarray(f.S[i]) + flip * local
+        Bp[:, 2] = f.B3
+        return _out(Bp, single)
+    Bp[:, 0, 1] = qq[:, 0]
+    Bp[:, 1, 1] = -qq[:, 1]
+    Bp[:, 2, 0] = geometry.b3
+    return _out(Bp, single)
 
 
 def tool_point(geometry: Geometry, eta: ArrayLike) -> Array:
-    """Tool point o' = p + H w (N, 3)."""
+    """Tool point o' = p + H w (N, 3) (built: p + R t, t the tool point on the platform)."""
     e, single = as_batch(eta, "eta")
+    if not geometry.is_ideal:
+        with np.errstate(invalid="ignore"):
+            o = B.tool_point(geometry, B.terms(geometry, *_split(e)))
+        return _out(np.stack(np.broadcast_arrays(*o), axis=-1), single)
     p, R = platform_pose(e)
     return _out(p + geometry.H * R[..., 2], single)
 
@@ -284,7 +328,40 @@ def tool_to_eta(geometry: Geometry, tool: ArrayLike) -> Array:
         )
     a = np.arctan(y / z)
     b = np.arcsin(x / H)
-    return _out(np.stack([z - H * np.cos(a) * np.cos(b), a, b], axis=-1), single)
+    eta = np.stack([z - H * np.cos(a) * np.cos(b), a, b], axis=-1)
+    if not geometry.is_ideal:
+        eta = _built_tool_to_eta(geometry, o, eta)
+    return _out(eta, single)
+
+
+def _built_tool_to_eta(geometry: Geometry, tool: Array, guess: Array, tol: float = 1e-13) -> Array:
+    """Newton's method on tool_point(eta) = tool from the ideal closed form (exact Jacobian, jets).
+
+    Raises:
+        ConvergenceError: A sample does not converge to ``tol`` (m) in 30 steps.
+    """
+    eta = guess.copy()
+    res = np.full(tool.shape[0], np.inf)
+    for _ in range(30):
+        zj, aj, bj = _seed_jacobian(eta)
+        with np.errstate(invalid="ignore"):
+            o = B.tool_point(geometry, B.terms(geometry, zj, aj, bj))
+        val = np.stack([np.broadcast_to(J.value(c), (eta.shape[0], 1))[:, 0] for c in o], axis=-1)
+        jac = _stack_part(o, "da", eta.shape[0], 3)
+        r = val - tool
+        res = np.max(np.abs(r), axis=1)
+        if not np.isfinite(res).all() or bool(np.all(res <= tol)):
+            break
+        eta = eta - np.linalg.solve(jac, r[..., None])[..., 0]
+    if not bool(np.all(res <= tol)):
+        i = int(np.argmax(~(res <= tol)))
+        raise ConvergenceError(
+            f"tool point sample {i}: no pose of the built robot puts o' at {np.array2string(tool[i], precision=6)} "
+            f"(residual {res[i]:.3g} m, tolerance {tol:.1g} m)",
+            residual=float(res[i]),
+            tolerance=tol,
+        )
+    return eta
 
 
 # --------------------------------------------------------------------------------------------
@@ -296,7 +373,8 @@ class Reach:
 
     Attributes:
         q: Actuated coordinates (N, 3), NaN where a square root is not real.
-        radicands: (N, 2) values of l_i^2 - z_Ai^2 for limbs 1 and 2 (must be > 0).
+        radicands: (N, 2) values of l_i^2 - z_Ai^2 for limbs 1 and 2 (must be > 0); on a built
+            robot (N, 3): the discriminants of limbs 1, 2 and 3 (``pru_upr._built``).
         anchor_heights: (N, 3) heights of A1, A2, A3 (must be > 0).
         limb3_height: (N,) component of A3 - B3 along the limb-3 plane normal (must be > 0).
         tree: (N, 12) tree joint values (NaN where unreachable), or None when not asked for.
@@ -315,6 +393,18 @@ def reach(geometry: Geometry, eta: Array, tree: bool = True) -> Reach:
     With ``tree=False`` the passive joint values are not computed (``Reach.tree`` is None).
     """
     z, a, b = _split(eta)
+    if not geometry.is_ideal:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            bt = B.terms(geometry, z, a, b)
+            values = np.stack(np.broadcast_arrays(*B.tree(bt, a, b)), axis=-1) if tree else None
+            q = np.stack(bt["q"], axis=-1)
+        return Reach(
+            q=q,
+            radicands=np.stack(bt["radicands"], axis=-1),
+            anchor_heights=np.stack(bt["heights"], axis=-1),
+            limb3_height=bt["limb3_height"],
+            tree=values,
+        )
     t = _terms(geometry, z, a, b)
     with np.errstate(invalid="ignore"):
         if tree:
@@ -368,6 +458,17 @@ def workspace_violations(
                 r.anchor_heights[:, i],
                 0.0,
                 f"anchor A{i + 1} must be above the base (z > 0)",
+            )
+        )
+    if r.radicands.shape[1] == 3:  # a built robot: limb 3's length equation must have a real root
+        checks.append(
+            (
+                ~(r.radicands[:, 2] > 0.0),
+                T.REACH,
+                3,
+                r.radicands[:, 2],
+                0.0,
+                "limb 3 must reach A3 (its length equation's discriminant > 0)",
             )
         )
     checks.append(
@@ -570,7 +671,7 @@ def actuator_jacobian(geometry: Geometry, eta: ArrayLike) -> Array:
     """
     e, single = check_batch(geometry, eta, None)
     z, a, b = _seed_jacobian(e)
-    qj = _q_from_terms(_terms(geometry, z, a, b))
+    qj = _q_of(geometry, z, a, b)
     return _out(_stack_part(qj, "da", e.shape[0], 3), single)
 
 
@@ -579,7 +680,7 @@ def actuator_jacobian_dot(geometry: Geometry, eta: ArrayLike, eta_dot: ArrayLike
     e, single = check_batch(geometry, eta, None)
     ed = _matching(eta_dot, e, "eta_dot")
     z, a, b = _seed_jacobian_dot(e, ed)
-    qj = _q_from_terms(_terms(geometry, z, a, b))
+    qj = _q_of(geometry, z, a, b)
     return _out(_stack_part(qj, "dab", e.shape[0], 3), single)
 
 
@@ -592,7 +693,7 @@ def tree_jacobian(geometry: Geometry, eta: ArrayLike) -> Array:
 def tree_jacobian_batch(geometry: Geometry, eta: Array) -> Array:
     """:func:`tree_jacobian` of a checked batch (N, 3) (:func:`check_batch`), no validation."""
     z, a, b = _seed_jacobian(eta)
-    tree = _tree_from_terms(_terms(geometry, z, a, b), a, b)
+    tree = _tree_of(geometry, z, a, b)
     return _stack_part(tree, "da", eta.shape[0], 3)
 
 
@@ -601,7 +702,7 @@ def tree_jacobian_dot(geometry: Geometry, eta: ArrayLike, eta_dot: ArrayLike) ->
     e, single = check_batch(geometry, eta, None)
     ed = _matching(eta_dot, e, "eta_dot")
     z, a, b = _seed_jacobian_dot(e, ed)
-    tree = _tree_from_terms(_terms(geometry, z, a, b), a, b)
+    tree = _tree_of(geometry, z, a, b)
     return _out(_stack_part(tree, "dab", e.shape[0], 3), single)
 
 
@@ -640,7 +741,7 @@ def joint_motion_batch(geometry: Geometry, eta: Array, eta_dot: Array, eta_ddot:
     """:func:`joint_motion` of checked (N, 3) arrays (:func:`check_batch`, :func:`matching`), no validation."""
     # da and db one object: the jets then skip db's arithmetic, which would repeat da's
     z, a, b = (J.Jet(eta[:, k], v, v, eta_ddot[:, k]) for k, v in ((k, eta_dot[:, k]) for k in range(3)))
-    tree = _tree_from_terms(_terms(geometry, z, a, b), a, b)
+    tree = _tree_of(geometry, z, a, b)
     n = eta.shape[0]
     qt = np.stack([np.broadcast_to(j.x, (n,)) for j in tree], axis=-1)
     vt = np.stack([np.broadcast_to(j.da, (n,)) for j in tree], axis=-1)
@@ -668,7 +769,7 @@ def actuator_motion(
     edd = _matching(eta_ddot, e, "eta_ddot")
     # da and db one object: the jets then skip db's arithmetic, which would repeat da's
     z, a, b = (J.Jet(e[:, k], v, v, edd[:, k]) for k, v in ((k, ed[:, k]) for k in range(3)))
-    qs = _q_from_terms(_terms(geometry, z, a, b))
+    qs = _q_of(geometry, z, a, b)
     n = e.shape[0]
     parts = [np.stack([np.broadcast_to(getattr(j, part), (n,)) for j in qs], axis=-1) for part in ("x", "da", "dab")]
     return _out(parts[0], single), _out(parts[1], single), _out(parts[2], single)
@@ -677,11 +778,13 @@ def actuator_motion(
 # --------------------------------------------------------------------------------------------
 # The platform twist (conventions, section 1; replaces the paper's eq. 11)
 # --------------------------------------------------------------------------------------------
-def twist_jacobian(eta: ArrayLike) -> Array:
+def twist_jacobian(eta: ArrayLike, geometry: Geometry | None = None) -> Array:
     """J_e (N, 6, 3): platform twist (omega; v_o) = J_e eta_dot, v_o the velocity of o.
 
     omega = (-alpha_dot, beta_dot cos(alpha), -beta_dot sin(alpha)),
-    v_o = (0, z_dot tan(alpha) + z alpha_dot / cos^2(alpha), z_dot).
+    v_o = (0, z_dot tan(alpha) + z alpha_dot / cos^2(alpha), z_dot) on the ideal robot. On a
+    built one (``geometry`` with build errors) v_o = d p / dt carries the parasitic x and y
+    (exact, on jets).
     """
     e, single = as_batch(eta, "eta")
     z, a, _ = _split(e)
@@ -690,14 +793,19 @@ def twist_jacobian(eta: ArrayLike) -> Array:
     Je[:, 0, 1] = -1.0
     Je[:, 1, 2] = ca
     Je[:, 2, 2] = -sa
+    if geometry is not None and not geometry.is_ideal:
+        zj, aj, bj = _seed_jacobian(e)
+        p = B.terms(geometry, zj, aj, bj)["p"]
+        Je[:, 3:6, :] = _stack_part(list(p), "da", e.shape[0], 3)
+        return _out(Je, single)
     Je[:, 4, 0] = ta
     Je[:, 4, 1] = z / ca**2
     Je[:, 5, 0] = 1.0
     return _out(Je, single)
 
 
-def twist_jacobian_dot(eta: ArrayLike, eta_dot: ArrayLike) -> Array:
-    """Time derivative of J_e along eta_dot (N, 6, 3)."""
+def twist_jacobian_dot(eta: ArrayLike, eta_dot: ArrayLike, geometry: Geometry | None = None) -> Array:
+    """Time derivative of J_e along eta_dot (N, 6, 3) (``geometry`` as in :func:`twist_jacobian`)."""
     e, single = as_batch(eta, "eta")
     ed = _matching(eta_dot, e, "eta_dot")
     z, a, _ = _split(e)
@@ -707,25 +815,32 @@ def twist_jacobian_dot(eta: ArrayLike, eta_dot: ArrayLike) -> Array:
     Jd = np.zeros((e.shape[0], 6, 3))
     Jd[:, 1, 2] = -sa * ad
     Jd[:, 2, 2] = -ca * ad
+    if geometry is not None and not geometry.is_ideal:
+        zj, aj, bj = _seed_jacobian_dot(e, ed)
+        p = B.terms(geometry, zj, aj, bj)["p"]
+        Jd[:, 3:6, :] = _stack_part(list(p), "dab", e.shape[0], 3)
+        return _out(Jd, single)
     Jd[:, 4, 0] = sec2 * ad
     Jd[:, 4, 1] = zd * sec2 + 2.0 * z * ta * sec2 * ad
     return _out(Jd, single)
 
 
-def platform_twist(eta: ArrayLike, eta_dot: ArrayLike) -> Array:
+def platform_twist(eta: ArrayLike, eta_dot: ArrayLike, geometry: Geometry | None = None) -> Array:
     """Platform twist (omega; v_o) (N, 6), v_o the velocity of the centre o (rad/s, m/s)."""
     e, single = as_batch(eta, "eta")
     ed = _matching(eta_dot, e, "eta_dot")
-    return _out(np.einsum("nij,nj->ni", twist_jacobian(e), ed), single)
+    return _out(np.einsum("nij,nj->ni", twist_jacobian(e, geometry), ed), single)
 
 
-def platform_acceleration(eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike) -> Array:
+def platform_acceleration(
+    eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike, geometry: Geometry | None = None
+) -> Array:
     """(omega_dot; a_o) (N, 6): angular acceleration and acceleration of the point o."""
     e, single = as_batch(eta, "eta")
     ed = _matching(eta_dot, e, "eta_dot")
     edd = _matching(eta_ddot, e, "eta_ddot")
-    acc = np.einsum("nij,nj->ni", twist_jacobian(e), edd)
-    acc += np.einsum("nij,nj->ni", twist_jacobian_dot(e, ed), ed)
+    acc = np.einsum("nij,nj->ni", twist_jacobian(e, geometry), edd)
+    acc += np.einsum("nij,nj->ni", twist_jacobian_dot(e, ed, geometry), ed)
     return _out(acc, single)
 
 
@@ -1077,7 +1192,8 @@ def compiled_tree_motion(
 
     The same closed form as :func:`joint_motion`, :func:`tree_jacobian` and
     :func:`require_regular`, compiled (:mod:`pru_upr._tree_kernel`; agrees to about 1e-16).
-    None means the numpy functions must decide: numba is missing, or some sample is on or
+    None means the numpy functions must decide: numba is missing, the geometry has build
+    errors (the kernel holds the ideal robot's closed form only), or some sample is on or
     near a workspace edge, a limit, the condition-number limit or the other assembly mode, or
     gave a non-finite value; they then raise the errors they always raise.
 
@@ -1103,7 +1219,7 @@ def compiled_tree_motion(
             a.setflags(write=False)
         rows.append(a)
     kernel = _tree_kernel()
-    if kernel is None:
+    if kernel is None or not geometry.is_ideal:  # the compiled closed form is the ideal robot's (eq. 8)
         return None
     k, lo, hi, has_passive = _tree_tables(geometry, limits)
     q, v, a, G, Jinv, flags = kernel.motion_batch(rows[0], rows[1], rows[2], k, lo, hi, has_passive)

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import tomllib
 
+from pru_upr.build import BuildErrors
 from pru_upr.drives import PROTOTYPE_STROKE, Drive, check_drives, drives_from_list, prototype_drives
 from pru_upr.errors import ParameterError
 from pru_upr.topology import BODY_NAMES, PASSIVE_JOINT_NAMES
@@ -67,6 +68,9 @@ class Geometry:
         a3: Distance o -> A3 on the platform, along u (not given by the paper).
         b3: Distance O -> B3 on the base, along x.
         H: Distance o -> o' (tool point) along the platform normal w.
+        errors: The build errors (:class:`~pru_upr.build.BuildErrors`); all zero (the ideal
+            robot) by default. A set the rigid model cannot assemble is refused
+            (``docs/conventions.md``, "The robot as built").
     """
 
     l1: float
@@ -76,9 +80,12 @@ class Geometry:
     a3: float
     b3: float
     H: float
+    errors: BuildErrors = field(default_factory=BuildErrors)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
+            if f.name == "errors":
+                continue
             value = _finite(f"geometry.{f.name}", getattr(self, f.name))
             object.__setattr__(self, f.name, value)
             if value <= 0.0:
@@ -87,6 +94,30 @@ class Geometry:
                     field=f"geometry.{f.name}",
                     value=value,
                 )
+        if not isinstance(self.errors, BuildErrors):
+            raise ParameterError(
+                f"geometry.errors must be a BuildErrors, got {type(self.errors).__name__}", field="geometry.errors"
+            )
+        object.__setattr__(self, "_ideal", self.errors.is_ideal)
+        bad = self.errors.incompatibility(lever=max(self.l1, self.l2))
+        if bad is not None:
+            name, value, gap, why = bad
+            raise ParameterError(
+                f"{name} = {value:.6g} makes the build errors incompatible with the rigid closure: {why}; "
+                f"the loops would be left open by about {gap:.3g} m (limit: the conditions hold to "
+                "1e-12). See docs/conventions.md, 'The robot as built'",
+                field=name,
+                value=value,
+            )
+
+    @property
+    def is_ideal(self) -> bool:
+        """True when the robot has no build errors (the encoder offsets aside)."""
+        return self._ideal  # type: ignore[attr-defined, no-any-return]
+
+    def ideal(self) -> Geometry:
+        """The same seven lengths without build errors."""
+        return dataclasses.replace(self, errors=BuildErrors())
 
 
 @dataclass(frozen=True)
@@ -315,6 +346,23 @@ class Parameters:
         """The parameter set of the paper's section V and Table 1 (with a3 = a1 assumed)."""
         return load(resources.files("pru_upr") / "data" / "paper.toml")
 
+    def perturbed(self, position: float = 5e-4, angle: float = 5e-3, seed: int | None = 0) -> Parameters:
+        """A random build of this set: compatible errors of about that size (m, rad).
+
+        Every free offset of :class:`~pru_upr.build.BuildErrors` is drawn uniformly in
+        ``+-position`` (m) and every free tilt in ``+-angle`` (rad); the dependent ones are set
+        so that the rigid model assembles (``docs/conventions.md``). For tolerance studies and
+        tests. The name gets the suffix ``-built``.
+
+        Raises:
+            ParameterError: Negative or non-finite sizes, a tilt above the limit, or errors so
+                large that the robot cannot assemble.
+        """
+        errors = BuildErrors.random(position, angle, seed)
+        return dataclasses.replace(
+            self, geometry=dataclasses.replace(self.geometry, errors=errors), name=f"{self.name}-built"
+        )
+
     # File I/O --------------------------------------------------------------------------------
     @classmethod
     def from_toml(cls, path: str | Path) -> Parameters:
@@ -342,7 +390,8 @@ class Parameters:
         return {
             "name": self.name,
             "gravity": list(self.gravity),
-            "geometry": {f.name: getattr(g, f.name) for f in dataclasses.fields(g)},
+            "geometry": {k: getattr(g, k) for k in _GEOMETRY_KEYS}
+            | ({"errors": g.errors.to_dict()} if g.errors.to_dict() else {}),
             "bodies": {
                 name: {"massless": True}
                 if b.is_massless and b.com == (0.0, 0.0, 0.0)
@@ -374,10 +423,24 @@ def _check_assembly(p: Parameters) -> None:
     n = 400
     z = zmax * np.arange(1, n) / n
     level = np.stack([z, np.zeros_like(z), np.zeros_like(z)], axis=-1)
-    q = kinematics.reach(g, level, tree=False).q  # the closed-form IK (eq. 8) at alpha = beta = 0
+    r = kinematics.reach(g, level, tree=False)  # the closed-form IK (eq. 8) at alpha = beta = 0
+    q = r.q
     inside = np.all((q >= np.asarray(lo)) & (q <= np.asarray(hi)), axis=1)
+    if not g.is_ideal:  # a built robot must also reach upward, with every anchor above the base
+        inside &= (r.radicands > 0).all(axis=1) & (r.anchor_heights > 0).all(axis=1) & (r.limb3_height > 0)
     if bool(inside.any()):
         return
+    if not g.is_ideal:
+        errors = g.errors.to_dict()
+        entries = [(f"geometry.errors.{k}[{i}]", x) for k, v in errors.items() for i, x in enumerate(v)]
+        name, value = max(entries, key=lambda t: abs(t[1]))
+        raise ParameterError(
+            f"the build errors are too large for the robot to assemble: no height z in (0, {zmax:.4g}) m with "
+            f"alpha = beta = 0 is reachable with (q1, q2, q3) inside the actuator limits {lo} .. {hi}; the "
+            f"largest error is {name} = {value:.6g}",
+            field=name,
+            value=value,
+        )
     raise ParameterError(
         f"geometry {g} cannot assemble: no height z in (0, {zmax:.4g}) m with alpha = beta = 0 puts "
         f"(q1, q2, q3) inside the actuator limits {lo} .. {hi}",
@@ -385,7 +448,7 @@ def _check_assembly(p: Parameters) -> None:
     )
 
 
-_GEOMETRY_KEYS = tuple(f.name for f in dataclasses.fields(Geometry))
+_GEOMETRY_KEYS = tuple(f.name for f in dataclasses.fields(Geometry) if f.name != "errors")
 
 
 def _from_dict(data: Mapping[str, Any], source: str) -> Parameters:
@@ -404,13 +467,14 @@ def _from_dict(data: Mapping[str, Any], source: str) -> Parameters:
     missing = [k for k in _GEOMETRY_KEYS if k not in geo]
     if missing:
         raise ParameterError(f"{source}: [geometry] is missing {missing}", field=f"geometry.{missing[0]}")
-    extra = [k for k in geo if k not in _GEOMETRY_KEYS]
+    extra = [k for k in geo if k not in (*_GEOMETRY_KEYS, "errors")]
     if extra:
         raise ParameterError(
             f"{source}: [geometry] has unknown keys {extra}; known: {list(_GEOMETRY_KEYS)}",
             field=f"geometry.{extra[0]}",
         )
-    geometry = Geometry(**{k: geo[k] for k in _GEOMETRY_KEYS})
+    errors = BuildErrors.from_dict(geo["errors"], source) if "errors" in geo else BuildErrors()
+    geometry = Geometry(**{k: geo[k] for k in _GEOMETRY_KEYS}, errors=errors)
     bodies_in = data["bodies"]
     if not isinstance(bodies_in, Mapping):
         raise ParameterError(f"{source}: [bodies] must be a table", field="bodies")
@@ -542,7 +606,10 @@ def dumps(p: Parameters) -> str:
         "",
         "[geometry]",
     ]
-    lines += [f"{k} = {_toml_value(v)}" for k, v in d["geometry"].items()]
+    lines += [f"{k} = {_toml_value(v)}" for k, v in d["geometry"].items() if k != "errors"]
+    if "errors" in d["geometry"]:
+        lines += ["", "[geometry.errors]"]
+        lines += [f"{k} = {_toml_value(v)}" for k, v in d["geometry"]["errors"].items()]
     for name, rec in d["bodies"].items():
         lines += ["", f"[bodies.{name}]"]
         lines += [f"{k} = {_toml_value(v)}" for k, v in rec.items()]
