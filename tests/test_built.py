@@ -141,3 +141,72 @@ def test_tool_point_round_trip_on_a_built_set() -> None:
     tool = K.tool_point(g, ETA)
     assert np.abs(K.tool_to_eta(g, tool) - ETA).max() < 1e-12
     assert np.abs(tool - K.tool_point(PAPER.geometry, ETA)).max() > 1e-5
+
+
+# --- both solvers on built sets -----------------------------------------------------------------
+def _random_motion(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    eta = np.stack([rng.uniform(0.11, 0.21, n), rng.uniform(-0.35, 0.35, n), rng.uniform(-0.35, 0.35, n)], axis=-1)
+    return eta, rng.normal(scale=0.5, size=(n, 3)), rng.normal(scale=3.0, size=(n, 3))
+
+
+def test_the_urdf_of_a_built_set_closes_at_the_fk_configuration() -> None:
+    from pru_upr.pinocchio.model import ClosedLoopModel
+
+    for seed in range(3):
+        p = built(seed)
+        m = ClosedLoopModel(p)
+        q_act = K.inverse_kinematics(p.geometry, ETA[:8])
+        eta = K.forward_kinematics(p.geometry, q_act)
+        assert np.abs(m.closure_residual(m.tree_configuration(eta))).max() < 1e-12
+        # and Pinocchio's own constrained FK from the actuators lands on the same pose
+        qt = m.configuration_from_actuators(q_act[:2])
+        assert np.abs(qt - m.tree_configuration(eta[:2])).max() < 1e-9
+
+
+def test_screw_and_pinocchio_agree_on_20_random_builds() -> None:
+    from pru_upr.pinocchio.model import ClosedLoopModel
+    from pru_upr.screw import pru_upr as S
+
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for seed in range(20):
+        p = built(100 + seed)
+        eta, ed, edd = _random_motion(rng, 12)
+        tau_s = S.inverse_dynamics(p, eta, ed, edd)
+        tau_p = ClosedLoopModel(p).inverse_dynamics(eta, ed, edd).tau
+        worst = max(worst, float(np.abs(tau_s - tau_p).max()))
+    assert worst < 1e-9
+
+
+def test_a_built_set_is_not_answered_by_the_ideal_kernels() -> None:
+    from pru_upr.screw import pru_upr as S
+
+    p = built(4)
+    eta, ed, edd = _random_motion(np.random.default_rng(3), 6)
+    for backend in ("auto", "compiled"):
+        tau = S.inverse_dynamics(p, eta, ed, edd, backend=backend)
+        assert np.array_equal(tau, S.inverse_dynamics(p, eta, ed, edd, backend="numpy"))
+    assert np.abs(tau - S.inverse_dynamics(PAPER, eta, ed, edd)).max() > 1e-3
+    assert np.abs(S.reduced_inertia(p, eta) - S.reduced_inertia(p, eta, backend="numpy")).max() == 0.0
+    assert K.compiled_tree_motion(p.geometry, p.limits, eta, ed, edd) is None
+
+
+def test_power_balance_on_a_built_set() -> None:
+    """tau . q_dot = d/dt (kinetic + potential energy) along the helix, on a built robot."""
+    from pru_upr.screw import pru_upr as S
+    from pru_upr.trajectory import paper_helix
+
+    p = built(8)
+    t = np.linspace(0.05, 0.55, 11)
+    dt = 1e-5
+    h, hp, hm = paper_helix(t), paper_helix(t + dt), paper_helix(t - dt)
+    tau = S.inverse_dynamics(p, h.eta, h.eta_dot, h.eta_ddot)
+    _, qd, _ = K.actuator_motion(p.geometry, h.eta, h.eta_dot, h.eta_ddot)
+    power = np.einsum("ni,ni->n", tau, qd)
+
+    def energy(x) -> np.ndarray:
+        kin, pot = S.mechanical_energy(p, x.eta, x.eta_dot)
+        return (kin + pot).sum(axis=1)
+
+    dE = (energy(hp) - energy(hm)) / (2 * dt)
+    assert np.abs(power - dE).max() < 1e-6 * np.abs(power).max()

@@ -641,6 +641,13 @@ def track(
 
 
 def _track_screw(plant: Parameters, model: Parameters, s: _Setup, backend: str) -> tuple[Any, ...]:
+    for which, p in (("plant", plant), ("model", model)):
+        if not p.geometry.is_ideal:  # the compiled loop holds the ideal robot's kinematics only
+            raise InputError(
+                f"track(solver='screw'): the {which} parameter set {p.name!r} has build errors, which the "
+                "compiled screw loop does not model yet; use solver='pinocchio' with an ideal controller model",
+                name="solver",
+            )
     mod = F.compiled_module(backend)
     if mod is None:
         raise InputError("track(solver='screw') needs the compiled backend (numba); use solver='pinocchio'",

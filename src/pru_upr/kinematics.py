@@ -218,6 +218,11 @@ def _tree_of(g: Geometry, z: Any, a: Any, b: Any) -> list[Any]:
     return B.tree(B.terms(g, z, a, b), a, b)
 
 
+def built_constants(geometry: Geometry) -> B.Frame:
+    """The joint points and axes of a (built or ideal) geometry, as floats (:class:`pru_upr._built.Frame`)."""
+    return B.frame(geometry)
+
+
 def _split(eta: Array) -> tuple[Array, Array, Array]:
     return eta[:, 0], eta[:, 1], eta[:, 2]
 

@@ -86,13 +86,17 @@ def _load() -> ModuleType | None:
     return _forward
 
 
-def compiled_module(backend: str) -> ModuleType | None:
+def compiled_module(backend: str, params: Parameters | None = None) -> ModuleType | None:
     """The compiled module for ``backend`` ("auto", "compiled", "numpy"), or None for numpy.
+
+    None too for a parameter set with build errors (the kernel models the ideal robot only).
 
     Raises:
         InputError: Unknown backend, or "compiled" without a working numba.
     """
     _S._kernel_for(backend)  # validates the name and numba's availability the same way
+    if params is not None and not params.geometry.is_ideal:
+        return None
     return None if backend == "numpy" else _load()
 
 
@@ -192,7 +196,7 @@ def forward_dynamics(
     n = e.shape[0]
     ed = np.broadcast_to(_S._rows(eta_dot, n, "eta_dot"), (n, 3))
     u = np.broadcast_to(_S._rows(tau, n, "tau"), (n, 3))
-    mod = compiled_module(backend)
+    mod = compiled_module(backend, params)
     if mod is not None and (wrench is None or np.shape(wrench) == (6,)):
         P = plant_tuple(params, drives=drives, wrench=wrench, enforce_limits=enforce_limits)
         out = np.empty((n, 3))
@@ -299,7 +303,7 @@ def simulate(
         params, e0, ed0, np.zeros(3), wrench, drives=drives, enforce_limits=stop_at_limits, backend="numpy"
     )
     x0 = np.concatenate([e0, ed0])
-    mod = compiled_module(backend)
+    mod = compiled_module(backend, params)
     if controller is None and not callable(tau) and mod is not None:
         const = np.zeros(3) if tau is None else _checked_force(tau, 0.0, "tau")
         return _simulate_compiled(mod, params, x0, steps, dt, const, wrench, drives, stop_at_limits)

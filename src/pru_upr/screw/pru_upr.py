@@ -223,6 +223,9 @@ class _Geometry:
     R: Array  # (3, 3, N) platform axes u, v, w as columns
     points: Array  # (3, 7, N) columns B1, B2, B3, A1, A2, A3, p
     d: Array  # (3, 3, N) unit limb directions B_i -> A_i as columns
+    axes: Array | None = None  # built robot: (3, 3, N) prismatic axes s1, s2, piston (None: ideal)
+    tree: Array | None = None  # built robot: (12, N) tree joint values
+    slider_shift: Array | None = None  # built robot: (3, 2) slider_i frame origin - B_i (base frame)
 
 
 def _geometry(params: Parameters, eta: Array, enforce_limits: bool) -> _Geometry:
@@ -232,6 +235,8 @@ def _geometry(params: Parameters, eta: Array, enforce_limits: bool) -> _Geometry
         WorkspaceError: A pose is out of reach (or outside the limits, when enforced).
     """
     g = params.geometry
+    if not g.is_ideal:
+        return _built_geometry(params, eta, enforce_limits)
     q = K.inverse_kinematics(g, eta, params.limits if enforce_limits else None).T
     p, R = K.platform_pose(eta)
     p, R = p.T, R.transpose(1, 2, 0)
@@ -252,6 +257,40 @@ def _geometry(params: Parameters, eta: Array, enforce_limits: bool) -> _Geometry
     return _Geometry(q=q, p=p, R=R, points=pts, d=d)
 
 
+def _built_geometry(params: Parameters, eta: Array, enforce_limits: bool) -> _Geometry:
+    """:func:`_geometry` of a robot with build errors: the actual joint points and axes.
+
+    B1, B2 are the revolute points, B3 the U-joint centre, A1..A3 the platform anchors
+    (:func:`pru_upr.kinematics.base_points`, :func:`~pru_upr.kinematics.anchors`); the prismatic
+    axes are the tilted slider axes and the piston axis Rc d3 (Rc = Rx(-alpha) Ry(psi3)).
+    """
+    g = params.geometry
+    tree = K.joint_positions(g, eta, params.limits if enforce_limits else None)
+    q = tree[:, list(T.ACTUATED_INDICES)]
+    p, R = K.platform_pose(eta, g)
+    n = eta.shape[0]
+    pts = np.empty((3, 7, n))
+    pts[:, 0:3] = K.base_points(g, q).transpose(2, 1, 0)
+    pts[:, 3:6] = K.anchors(g, eta).transpose(2, 1, 0)
+    pts[:, 6] = p.T
+    d = pts[:, 3:6] - pts[:, 0:3]
+    d /= np.linalg.norm(d, axis=0, keepdims=True)
+    f = K.built_constants(g)
+    axes = np.empty((3, 3, n))
+    for i in range(2):
+        axes[:, i] = (np.array([f.sign[i], f.sign[i], 1.0]) * np.asarray(f.s[i]))[:, None]
+    a, psi = -eta[:, 1], tree[:, 9]  # u_3a = -alpha, u_3b = psi3
+    ca, sa, cp, sp = np.cos(a), np.sin(a), np.cos(psi), np.sin(psi)
+    dx, dy, dz = f.d3
+    lx = cp * dx + sp * dz  # Ry(psi) d3, then Rx(-alpha)
+    lz = -sp * dx + cp * dz
+    axes[0, 2], axes[1, 2], axes[2, 2] = lx, ca * dy - sa * lz, sa * dy + ca * lz
+    shift = np.stack([-np.array([f.sign[i], f.sign[i], 1.0]) * np.asarray(f.P[i]) for i in range(2)], axis=-1)
+    return _Geometry(
+        q=q.T, p=p.T, R=R.transpose(1, 2, 0), points=pts, d=d, axes=axes, tree=tree.T, slider_shift=shift
+    )
+
+
 def _joint_screws(geo: _Geometry) -> Array:
     """The 12 tree joint screws in the fixed frame (eq. 13 and its analogues), (6, 12, N).
 
@@ -266,9 +305,12 @@ def _joint_screws(geo: _Geometry) -> Array:
     S[0, [5, 6]] = -1.0
     S[:3, [3, 9, 11]] = v[:, None]
     S[:3, 7] = -v
-    S[4, 0] = 1.0
-    S[4, 4] = -1.0
-    S[3:, 10] = geo.d[:, 2]
+    if geo.axes is None:
+        S[4, 0] = 1.0
+        S[4, 4] = -1.0
+        S[3:, 10] = geo.d[:, 2]
+    else:  # the built robot's tilted slider and piston axes
+        S[3:, 0], S[3:, 4], S[3:, 10] = geo.axes[:, 0], geo.axes[:, 1], geo.axes[:, 2]
     S[3:, _REVOLUTE] = cross(geo.points[:, _REVOLUTE_POINT], S[:3, _REVOLUTE], axis=0)
     return S
 
@@ -285,8 +327,18 @@ def _left_inverses(geo: _Geometry, S: Array) -> Array:
     v, d = geo.R[:, 1], geo.d
     force = np.empty((3, 6, n))
     force[:, [0, 2, 5]] = d
-    force[:, [1, 3]] = _EZ[:, None, None]
-    force[:, 4] = cross(d[:, 2], v, axis=0)
+    if geo.axes is None:
+        force[:, [1, 3]] = _EZ[:, None, None]
+        force[:, 4] = cross(d[:, 2], v, axis=0)
+    else:
+        # link_i: a force through A_i perpendicular to x and to the slider axis (reciprocal to
+        # the slider and the U joint); u_3b: through A3, perpendicular to the piston axis and to
+        # x x (A3 - B3) (reciprocal to the x axis at B3, the piston and the revolute at A3)
+        ax = geo.axes
+        force[:, 1] = cross(_EX[:, None], ax[:, 0], axis=0)
+        force[:, 3] = cross(_EX[:, None], ax[:, 1], axis=0)
+        r3 = geo.points[:, 5] - geo.points[:, 2]
+        force[:, 4] = cross(ax[:, 2], cross(_EX[:, None], r3, axis=0), axis=0)
     L = np.zeros((6, 12, n))  # L[:3] pairs with angular velocity, L[3:] with linear velocity
     L[0, [2, 8]] = 1.0
     L[0, 6] = -1.0
@@ -363,7 +415,21 @@ def _body_frames(geo: _Geometry, com: Array) -> tuple[Array, Array]:
     Z[:, 3] = d2
     Z[:, 4] = Z[:, 6] = d3
     Z[:, 5] = w
-    c = geo.points[:, _BODY_ORIGIN] + np.einsum("ijbn,bj->ibn", Rb, com)
+    origin = geo.points[:, _BODY_ORIGIN]
+    if geo.tree is not None:  # the built robot: frames from the joint angles, slider origins off B_i
+        th1, th2, psi = geo.tree[1], geo.tree[5], geo.tree[9]
+        Y[:, 1] = np.stack([np.zeros(n), np.cos(th1), np.sin(th1)])
+        Z[:, 1] = np.stack([np.zeros(n), -np.sin(th1), np.cos(th1)])
+        Y[:, 3] = np.stack([np.zeros(n), -np.cos(th2), np.sin(th2)])
+        Z[:, 3] = np.stack([np.zeros(n), np.sin(th2), np.cos(th2)])
+        ca, sa, cp, sp = np.cos(geo.tree[8]), np.sin(geo.tree[8]), np.cos(psi), np.sin(psi)
+        # cylinder_3 and piston_3: Rx(u_3a) Ry(psi3), y = v
+        X[:, 4] = X[:, 6] = np.stack([cp, -sa * -sp, ca * -sp])
+        Z[:, 4] = Z[:, 6] = np.stack([sp, -sa * cp, ca * cp])
+        assert geo.slider_shift is not None  # set with tree by _built_geometry
+        origin = origin.copy()
+        origin[:, [0, 2]] += geo.slider_shift[:, :, None]  # slider_i's frame origin is off B_i
+    c = origin + np.einsum("ijbn,bj->ibn", Rb, com)
     return Rb, c
 
 
@@ -416,7 +482,7 @@ def _velocity_level(params: Parameters, e: Array, enforce_limits: bool) -> _Velo
     geo = _geometry(params, e, enforce_limits)
     S = _joint_screws(geo)
     L = _left_inverses(geo, S)
-    Je = np.ascontiguousarray(K.twist_jacobian(e).transpose(1, 2, 0))
+    Je = np.ascontiguousarray(K.twist_jacobian(e, params.geometry).transpose(1, 2, 0))
     JeO = _platform_screws(geo, Je)
     H = np.einsum("ikn,ijn->kjn", L, JeO)
     Jd_inv = _check_actuator(H[_ACTUATED], e, params)  # J_d: rows of H for q1, q2, q3 (eqs. 21-22)
@@ -447,8 +513,11 @@ def _load_kernel() -> tuple[ModuleType | None, str]:
     return _kernel, ""
 
 
-def _kernel_for(backend: Backend | str) -> ModuleType | None:
+def _kernel_for(backend: Backend | str, params: Parameters | None = None) -> ModuleType | None:
     """The kernel module for ``backend``, or None for the numpy path.
+
+    A parameter set with build errors always takes the numpy path: the kernel holds the ideal
+    robot's closed form (eq. 8) only, and must not answer for a built one.
 
     Raises:
         InputError: Unknown backend, or "compiled" without a working numba.
@@ -458,6 +527,9 @@ def _kernel_for(backend: Backend | str) -> ModuleType | None:
     kernel, why = _load_kernel()
     if kernel is None and backend == "compiled":
         raise InputError(f"backend 'compiled' needs numba, which cannot be imported ({why})", name="backend")
+    if params is not None and not params.geometry.is_ideal:
+        logger.debug("parameter set %r has build errors: the numpy screw path answers", params.name)
+        return None
     return kernel
 
 
@@ -470,6 +542,12 @@ def _kernel_constants(params: Parameters) -> Array:
 def _kernel_constants_of(geometry: Geometry, gravity: tuple[float, float, float], limit: float) -> Array:
     """l1 l2 a1 a2 a3 b3 H, gravity, the cond(J_d) limit and the paper's sign of det J_d (read-only)."""
     g = geometry
+    if not g.is_ideal:
+        raise InputError(
+            f"the compiled screw kernel models the ideal robot only, and this geometry has build errors "
+            f"({g.errors!r:.120}); use backend='numpy' (the numpy path handles built robots)",
+            name="backend",
+        )
     mode = K.paper_assembly_mode(g)
     k = np.array([g.l1, g.l2, g.a1, g.a2, g.a3, g.b3, g.H, *gravity, limit, mode], dtype=np.float64)
     k.setflags(write=False)
@@ -586,7 +664,7 @@ def _motion(params: Parameters, e: Array, ed: Array, edd: Array, enforce_limits:
     # V_O = (w; v_o + p x w) (eq. 16) and A_O = d/dt V_O = (w_dot; a_o + p x w_dot + v_o x w) (eq. 29)
     rates = np.einsum("kjn,jn->kn", H, ed)
     Je = vel.Je
-    Jed = K.twist_jacobian_dot(e, ed.T).transpose(1, 2, 0)
+    Jed = K.twist_jacobian_dot(e, ed.T, params.geometry).transpose(1, 2, 0)
     Vo = np.einsum("ijn,jn->in", Je, ed)
     A_O = np.einsum("ijn,jn->in", Je, edd) + np.einsum("ijn,jn->in", Jed, ed)
     left, right = np.empty((3, 3, n)), np.empty((3, 3, n))
@@ -659,7 +737,11 @@ def _solve(
     np.subtract(cross(c, Fm[:3], axis=0), Iw[:, 1] + wx[:, 1], out=Fm[3:])  # c x f - I w_dot - w x I w
     if wrench is not None:
         We = _matching(wrench, n, "wrench", width=6)
-        tool = geo.p + params.geometry.H * geo.R[:, 2]
+        tool = (
+            geo.p + params.geometry.H * geo.R[:, 2]
+            if geo.tree is None
+            else K.tool_point(params.geometry, e).T  # the built robot's tool point
+        )
         F[:3, 5] += We[:3]
         F[3:, 5] += We[3:] + cross(tool, We[:3], axis=0)
 
@@ -767,7 +849,7 @@ def inverse_dynamics(
     Raises:
         InputError: Also for an unknown backend, or "compiled" when numba cannot be imported.
     """
-    kernel = _kernel_for(backend)
+    kernel = _kernel_for(backend, params)
     if kernel is not None:
         tau = _compiled_tau(kernel, params, eta, eta_dot, eta_ddot, wrench, enforce_limits)
         if tau is not None:
@@ -792,7 +874,7 @@ def inverse_dynamics_and_motion(
     :func:`pru_upr.kinematics.actuator_motion`. They agree to rounding. Raises as
     :func:`inverse_dynamics`.
     """
-    kernel = _kernel_for(backend)
+    kernel = _kernel_for(backend, params)
     if kernel is not None:
         n = K.as_batch(eta, "eta")[0].shape[0]
         motion = np.empty((n, 9))
@@ -817,7 +899,7 @@ def reduced_inertia(
     ``J_d^-T M_eta J_d^-1`` is the actuator-space inertia. Raises as :func:`solve`;
     ``backend`` as :func:`inverse_dynamics`.
     """
-    kernel = _kernel_for(backend)
+    kernel = _kernel_for(backend, params)
     e, single = K.as_batch(eta, "eta")
     if kernel is not None:
         mass, com, moments, _ = _inertia_table(params)
