@@ -210,3 +210,145 @@ def test_power_balance_on_a_built_set() -> None:
 
     dE = (energy(hp) - energy(hm)) / (2 * dt)
     assert np.abs(power - dE).max() < 1e-6 * np.abs(power).max()
+
+
+# --- downstream on a built set ------------------------------------------------------------------
+def test_body_frames_of_a_built_set_are_the_urdf_frames() -> None:
+    import pinocchio as pin
+
+    from pru_upr.pinocchio.model import ClosedLoopModel
+    from pru_upr.screw import body_poses
+    from pru_upr.topology import BODY_NAMES
+
+    p = built(9)
+    cl = ClosedLoopModel(p)
+    eta = ETA[:5]
+    R, c = body_poses(p, eta)
+    com = np.array([b.com for _, b in p.bodies.items()])
+    origin = c - np.einsum("nbij,bj->nbi", R, com)
+    m, d = cl.model, cl.model.createData()
+    for k in range(eta.shape[0]):
+        pin.framesForwardKinematics(m, d, cl.tree_configuration(eta[k]))
+        for b, name in enumerate(BODY_NAMES):
+            M = d.oMf[m.getFrameId(name)]
+            assert np.abs(M.rotation - R[k, b]).max() < 1e-12, name
+            assert np.abs(M.translation - origin[k, b]).max() < 1e-12, name
+
+
+def test_identification_regressors_on_a_built_set() -> None:
+    from pru_upr.identification import layout as L
+    from pru_upr.identification.base import random_states
+    from pru_upr.identification.regressor import regressor
+    from pru_upr.pinocchio.model import ClosedLoopModel
+    from pru_upr.pinocchio.regressor import pinocchio_regressor
+    from pru_upr.screw import pru_upr as S
+
+    p = built(10)
+    eta, ed, edd = random_states(p, 12, seed=4)
+    tau = S.inverse_dynamics(p, eta, ed, edd)
+    theta = L.parameter_vector(p)
+    theta[L.N_BODY_PARAMETERS :] = 0.0  # the mechanism alone (no drive columns)
+    for backend in ("numpy", "auto"):
+        Y = regressor(p, eta, ed, edd, backend=backend)
+        assert np.abs(Y @ theta - tau).max() < 1e-9
+    Yp = pinocchio_regressor(ClosedLoopModel(p), eta, ed, edd)
+    assert np.abs(Yp @ theta - tau).max() < 1e-9
+
+
+def test_dme_of_a_built_set_agrees_between_solvers() -> None:
+    from pru_upr import Robot
+    from pru_upr.trajectory import paper_helix
+
+    eta = paper_helix(samples=7).eta
+    r = Robot(built(12))
+    ms, mp = r.manipulability(eta), r.manipulability(eta, solver="pinocchio")
+    assert np.abs(ms.omega_t - mp.omega_t).max() < 1e-9 and np.abs(ms.omega_r - mp.omega_r).max() < 1e-9
+    m0 = Robot(PAPER).manipulability(eta)
+    assert 1e-6 < np.abs(ms.omega_t - m0.omega_t).max() < 0.05  # a small, real change
+    assert np.all(ms.rank_defect > 1e-6)  # the parasitic translation, reported
+
+
+def test_sizing_and_planning_on_a_built_set() -> None:
+    from pru_upr import Robot
+    from pru_upr.trajectory import paper_helix, tool_path
+
+    r = Robot(built(13))
+    h = paper_helix(samples=31)
+    ls, lp = r.motor_loads(h), r.motor_loads(h, solver="pinocchio")
+    assert np.abs(ls.torque - lp.torque).max() < 1e-9
+    assert np.abs(ls.torque - Robot(PAPER).motor_loads(h).torque).max() > 1e-4
+    # a tool path of the built robot, and the time-optimal plan through its tool points
+    tool = r.tool_point(h.eta)
+    speed = np.gradient(tool, h.t, axis=0)
+    back = tool_path(r.geometry, h.t, tool, speed, np.gradient(speed, h.t, axis=0))
+    assert np.abs(back.eta - h.eta).max() < 1e-12
+    assert np.abs(r.tool_point(back.eta) - tool).max() < 1e-12
+    waypoints = tool[::6]
+    plan = r.time_optimal(waypoints, grid=200)
+    assert np.abs(r.tool_point(plan.eta[[0, -1]]) - waypoints[[0, -1]]).max() < 1e-9
+
+
+def test_control_on_a_built_set() -> None:
+    from pru_upr import Robot
+    from pru_upr.errors import InputError
+    from pru_upr.trajectory import paper_helix
+
+    r = Robot(built(14))
+    h = paper_helix(samples=61)
+    ideal_model = r.track(h, "pd", solver="pinocchio", model=PAPER)
+    # the Pinocchio plant is the built robot: its welds hold, its q and tool follow its kinematics
+    assert np.abs(ideal_model.closure_position).max() < 1e-8
+    assert np.abs(K.inverse_kinematics(r.geometry, ideal_model.eta) - ideal_model.q).max() < 1e-8
+    assert np.abs(K.tool_point(r.geometry, ideal_model.eta) - ideal_model.tool).max() < 1e-12
+    # a controller with the built (calibrated) model tracks the tool ten times better than the ideal one
+    built_model = r.track(h, "pd", solver="pinocchio")
+    assert built_model.tool_error.max() < 0.1 * ideal_model.tool_error.max()
+    with pytest.raises(InputError, match="build errors"):
+        r.track(h, "pd")
+
+
+def test_urdf_and_mjcf_commands_on_a_built_set(tmp_path) -> None:
+    import subprocess
+    import sys
+
+    p = built(15)
+    toml = tmp_path / "built.toml"
+    p.to_toml(toml)
+    cli = [sys.executable, "-m", "pru_upr.cli"]
+    subprocess.run([*cli, "urdf", "--params", str(toml), "--out", str(tmp_path / "u")], check=True, capture_output=True)
+    urdf = next((tmp_path / "u").rglob("*.urdf")).read_text()
+    from pru_upr.description import urdf_text
+
+    assert urdf == urdf_text(p, standalone=True) or urdf == urdf_text(p)
+    out = subprocess.run(
+        [*cli, "mjcf", "--params", str(toml), "--out", str(tmp_path / "m")], capture_output=True, text=True
+    )
+    assert out.returncode == 0, out.stderr
+    mujoco = pytest.importorskip("mujoco")
+    from pru_upr import mjcf
+
+    model, data = mjcf.load_mujoco(p)
+    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, mjcf.HOME_KEY)
+    mujoco.mj_resetDataKeyframe(model, data, key)
+    mujoco.mj_forward(model, data)
+    assert np.abs(data.efc_pos[:12]).max() < 1e-12  # the welds close at the built robot's home pose
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, mjcf.TOOL_SITE)
+    home = np.array([0.5 * p.geometry.l1, 0.0, 0.0])
+    assert np.abs(data.site_xpos[site] - K.tool_point(p.geometry, home)).max() < 1e-12
+
+
+def test_viewer_scene_of_a_built_set() -> None:
+    from pru_upr import viewer
+    from pru_upr.trajectory import paper_helix
+
+    p = built(16)
+    h = paper_helix(samples=31)
+    tau = {"screw": np.zeros((31, 3))}
+    scene = viewer._build_scene(
+        h, p, tau, np.tile(np.diag([0.05, 0.03, 0.0]), (31, 1, 1)), speed=0.5, fps=30.0, force_scale=None,
+        ellipsoid_scale=1.0,
+    )  # fmt: skip
+    (frame,) = [tr for tr in scene.tracks if tr.path == f"{viewer.ROOT}/platform_frame"]
+    pos, rot = K.platform_pose(h.eta[scene.samples], p.geometry)
+    assert np.abs(frame.position - pos).max() < 1e-9
+    assert np.abs(frame.rotation - rot).max() < 1e-9

@@ -339,6 +339,37 @@ def tool_to_eta(geometry: Geometry, tool: ArrayLike) -> Array:
     return _out(eta, single)
 
 
+def tool_jets(geometry: Geometry, z: Any, a: Any, b: Any) -> list[Any]:
+    """The tool point o' (x', y', z') of eta on arrays or jets, ideal (p + H w, eq. 7) or built."""
+    if not geometry.is_ideal:
+        return B.tool_point(geometry, B.terms(geometry, z, a, b))
+    ca, sa, cb, sb = J.cos(a), J.sin(a), J.cos(b), J.sin(b)
+    H = geometry.H
+    return [H * sb, z * sa / ca + H * sa * cb, z + H * ca * cb]
+
+
+def eta_of_tool_motion(geometry: Geometry, tool: Array, tool_1: Array, tool_2: Array) -> tuple[Array, Array, Array]:
+    """Eta and its first two derivatives (N, 3) each along a tool-point motion (N, 3) and its derivatives.
+
+    The pose is :func:`tool_to_eta`; the derivatives follow exactly from the Jacobian T = d o'/d eta
+    (jets): eta' = T^-1 o'', eta'' = T^-1 (o'' - D^2 o'[eta', eta']). The derivatives may be with
+    respect to time or to any path parameter.
+
+    Raises:
+        WorkspaceError, ConvergenceError: As :func:`tool_to_eta`.
+    """
+    eta = np.asarray(tool_to_eta(geometry, tool), dtype=np.float64).reshape(-1, 3)
+    n = eta.shape[0]
+    zj, aj, bj = _seed_jacobian(eta)
+    jac = _stack_part(tool_jets(geometry, zj, aj, bj), "da", n, 3)
+    e1 = np.linalg.solve(jac, np.asarray(tool_1, dtype=np.float64).reshape(n, 3, 1))[..., 0]
+    z2, a2, b2 = (J.Jet(eta[:, k], e1[:, k], e1[:, k], 0.0) for k in range(3))
+    curv = np.stack([np.broadcast_to(j.dab, (n,)) for j in tool_jets(geometry, z2, a2, b2)], axis=-1)
+    rhs = np.asarray(tool_2, dtype=np.float64).reshape(n, 3) - curv
+    e2 = np.linalg.solve(jac, rhs[..., None])[..., 0]
+    return eta, np.asarray(e1, dtype=np.float64), np.asarray(e2, dtype=np.float64)
+
+
 def _built_tool_to_eta(geometry: Geometry, tool: Array, guess: Array, tol: float = 1e-13) -> Array:
     """Newton's method on tool_point(eta) = tool from the ideal closed form (exact Jacobian, jets).
 

@@ -416,14 +416,21 @@ def _indices(Jd: Array, Je: Array, M_eta: Array) -> dict[str, Array]:
     return out
 
 
-def _status(ind: dict[str, Array]) -> NDArray[np.object_]:
-    """Per-pose reason the indices are not usable ("" when they are), an object array of str."""
+def _status(ind: dict[str, Array], rank_check: bool = True) -> NDArray[np.object_]:
+    """Per-pose reason the indices are not usable ("" when they are), an object array of str.
+
+    ``rank_check=False`` (a robot with build errors) skips the rank test: its platform has a
+    small parasitic translation out of the ideal plane, so J~_T has a third singular value;
+    the indices are then those of the rank-2 truncation (:func:`_ellipse`), and ``rank_defect``
+    measures the parasitic part.
+    """
     n = ind["omega_r"].shape[0]
     reason = np.full(n, "", dtype=object)
     finite = np.isfinite(ind["omega_r"]) & np.isfinite(ind["omega_t"])
     reason[~finite] = "numerical"
     reason[finite & ~(ind["degeneracy"] >= DEGENERATE_RATIO)] = "degenerate"
-    reason[finite & (ind["rank_defect"] > RANK_TOLERANCE)] = "rank"
+    if rank_check:
+        reason[finite & (ind["rank_defect"] > RANK_TOLERANCE)] = "rank"
     return reason
 
 
@@ -455,10 +462,10 @@ def _workspace(params: Parameters, eta: Array) -> tuple[NDArray[np.bool_], NDArr
 
 def _dme_fields(params: Parameters, eta: Array, M: Array, refused: NDArray[np.bool_]) -> dict[str, NDArray[Any]]:
     """Stage 3 of a map: every :func:`_indices` field of regular poses (N, 3), and their ``status``."""
-    Jd, Je = kin.actuator_jacobian(params.geometry, eta), kin.twist_jacobian(eta)
+    Jd, Je = kin.actuator_jacobian(params.geometry, eta), kin.twist_jacobian(eta, params.geometry)
     ind: dict[str, NDArray[Any]] = dict(_indices(Jd, Je, M))
     ind["reduced_inertia"] = M
-    status = _status(ind)
+    status = _status(ind, params.geometry.is_ideal)
     status[refused] = "singular (solver)"
     ind["status"] = status
     return ind
@@ -599,8 +606,8 @@ def manipulability(
                 shape=tuple(np.shape(m_eta)),
             )
         used = "given"
-    ind = _indices(kin.actuator_jacobian(g, e), kin.twist_jacobian(e), M)
-    status = _status(ind)
+    ind = _indices(kin.actuator_jacobian(g, e), kin.twist_jacobian(e, g), M)
+    status = _status(ind, g.is_ideal)
     if (status != "").any():
         i = int(np.argmax(status != ""))
         raise SingularityError(

@@ -57,6 +57,7 @@ from pru_upr import kinematics as kin
 from pru_upr import options
 from pru_upr.drives import DriveArrays, motor_speed, motor_torque
 from pru_upr.errors import ConvergenceError, InputError, SingularityError, WorkspaceError
+from pru_upr.parameters import Geometry
 from pru_upr.trajectory import Trajectory
 
 if TYPE_CHECKING:
@@ -129,6 +130,7 @@ class SplinePath:
     knots: Array
     H: float
     spline: CubicSpline = field(repr=False, compare=False)
+    geometry: Geometry | None = field(default=None, repr=False, compare=False)  # a built robot's (else None)
 
     @property
     def length(self) -> float:
@@ -147,9 +149,11 @@ class SplinePath:
         P2 = self.spline(ss, 2)
         jets = [J.Jet(P[:, k], P1[:, k], P1[:, k], P2[:, k]) for k in range(3)]
         if self.kind == "tool":
+            if self.geometry is not None and not self.geometry.is_ideal:
+                return PathSample(ss, *kin.eta_of_tool_motion(self.geometry, P, P1, P2), P, P1, P2)
             other = _eta_from_tool(jets, self.H)
             return PathSample(ss, *_parts(other, ss.size), P, P1, P2)
-        other = _tool_from_eta(jets, self.H)
+        other = _tool_from_eta(jets, self.H) if self.geometry is None else kin.tool_jets(self.geometry, *jets)
         return PathSample(ss, P, P1, P2, *_parts(other, ss.size))
 
     def timed(self, s: Array, s_dot: Array, s_ddot: Array, t: Array) -> Trajectory:
@@ -259,7 +263,10 @@ def fit_path(robot: Robot, waypoints: ArrayLike, kind: str = "tool", check_sampl
     knots = np.concatenate([[0.0], np.cumsum(chord)])
     W.setflags(write=False)
     knots.setflags(write=False)
-    path = SplinePath(kind, W, knots, float(geometry.H), CubicSpline(knots, W, bc_type="not-a-knot"))
+    path = SplinePath(
+        kind, W, knots, float(geometry.H), CubicSpline(knots, W, bc_type="not-a-knot"),
+        None if geometry.is_ideal else geometry,
+    )  # fmt: skip
     n = check_samples if check_samples is not None else max(2001, 20 * (W.shape[0] - 1) + 1)
     with np.errstate(invalid="ignore"):  # eta is NaN where the tool leaves |x'| < H: checked first
         sample = path.evaluate(np.linspace(0.0, path.length, n))
@@ -391,9 +398,9 @@ class PlanLimits:
         return out
 
 
-def _tool_motion(eta: Array, eta_dot: Array, eta_ddot: Array, H: float) -> tuple[Array, Array, Array]:
+def _tool_motion(eta: Array, eta_dot: Array, eta_ddot: Array, geometry: Geometry) -> tuple[Array, Array, Array]:
     jets = [J.Jet(eta[:, k], eta_dot[:, k], eta_dot[:, k], eta_ddot[:, k]) for k in range(3)]
-    return _parts(_tool_from_eta(jets, H), eta.shape[0])
+    return _parts(kin.tool_jets(geometry, *jets), eta.shape[0])
 
 
 def limit_use(
@@ -418,7 +425,7 @@ def limit_use(
     for i in range(3):
         use[f"speed[{i}]"] = np.abs(w[:, i]) / limits.max_speed[i]
     if limits.tool_speed is not None or limits.tool_acceleration is not None:
-        _, pd, pdd = _tool_motion(trajectory.eta, trajectory.eta_dot, trajectory.eta_ddot, robot.geometry.H)
+        _, pd, pdd = _tool_motion(trajectory.eta, trajectory.eta_dot, trajectory.eta_ddot, robot.geometry)
         if limits.tool_speed is not None:
             use["tool_speed"] = np.linalg.norm(pd, axis=1) / limits.tool_speed
         if limits.tool_acceleration is not None:
@@ -974,7 +981,7 @@ def uniform_time_scaling(
     dyn = robot.inverse_dynamics(e, ed, edd, solver=solver) - grav
     _, qd, qdd = robot.actuator_motion(e, ed, edd)
     if lim.tool_speed is not None or lim.tool_acceleration is not None:
-        _, pd, pdd = _tool_motion(e, ed, edd, robot.geometry.H)
+        _, pd, pdd = _tool_motion(e, ed, edd, robot.geometry)
         vt, at = np.linalg.norm(pd, axis=1), np.linalg.norm(pdd, axis=1)
 
     def uses(k: Array) -> Array:

@@ -117,7 +117,7 @@ class Robot:
 
     def twist_jacobian(self, eta: ArrayLike) -> Array:
         """J_e (N, 6, 3): the platform twist (omega; v_o) per eta_dot."""
-        return kin.twist_jacobian(eta)
+        return kin.twist_jacobian(eta, self.geometry)
 
     def check(self, eta: ArrayLike) -> kin.PoseReport:
         """Workspace and singularity report of one pose or a batch (never raises on a bad pose)."""

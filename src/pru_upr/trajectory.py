@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import _jets as J
+from pru_upr import kinematics
 from pru_upr.errors import TrajectoryError
 from pru_upr.parameters import Geometry
 
@@ -347,7 +348,8 @@ def tool_path(
     differentiated exactly along the path.
 
     Args:
-        geometry: Lengths (only H is used).
+        geometry: Lengths (only H is used on the ideal robot; a built one goes through
+            :func:`pru_upr.kinematics.eta_of_tool_motion`).
         t: (N,) times (s).
         position: (N, 3) tool-point positions (m).
         velocity: (N, 3) their time derivatives.
@@ -372,6 +374,9 @@ def tool_path(
         raise TrajectoryError(
             f"tool path sample {i} at {P[i]} m is unreachable: need |x'| < H = {H} m and z' > 0", index=i
         )
+    if not geometry.is_ideal:  # the built robot: Newton on o'(eta), exact rates (kinematics)
+        eta, ed, edd = kinematics.eta_of_tool_motion(geometry, P, V, A)
+        return Trajectory(tt, eta, ed, edd)
     x, y, z = (J.Jet(P[:, k], V[:, k], V[:, k], A[:, k]) for k in range(3))
     a = J.arctan(y / z)
     b = J.arcsin(x / H)

@@ -102,7 +102,7 @@ def regressor(
     mo = _SP._motion(params, e, ed, edd, enforce_limits)
     vel = mo.vel
     Rb, _ = _SP._body_frames(vel.geo, np.zeros((7, 3)))  # (3, 3 axes, 7, N), internal order
-    origin = vel.geo.points[:, _SP._BODY_ORIGIN]  # (3, 7, N)
+    origin = _SP._body_origins(vel.geo)  # (3, 7, N), the built robot's slider origins included
     g = np.asarray(params.gravity, dtype=np.float64)[:, None, None]
 
     kernel = _load_kernel() if backend != "numpy" else None

@@ -415,8 +415,8 @@ def _body_frames(geo: _Geometry, com: Array) -> tuple[Array, Array]:
     Z[:, 3] = d2
     Z[:, 4] = Z[:, 6] = d3
     Z[:, 5] = w
-    origin = geo.points[:, _BODY_ORIGIN]
-    if geo.tree is not None:  # the built robot: frames from the joint angles, slider origins off B_i
+    origin = _body_origins(geo)
+    if geo.tree is not None:  # the built robot: frames from the joint angles
         th1, th2, psi = geo.tree[1], geo.tree[5], geo.tree[9]
         Y[:, 1] = np.stack([np.zeros(n), np.cos(th1), np.sin(th1)])
         Z[:, 1] = np.stack([np.zeros(n), -np.sin(th1), np.cos(th1)])
@@ -426,11 +426,20 @@ def _body_frames(geo: _Geometry, com: Array) -> tuple[Array, Array]:
         # cylinder_3 and piston_3: Rx(u_3a) Ry(psi3), y = v
         X[:, 4] = X[:, 6] = np.stack([cp, -sa * -sp, ca * -sp])
         Z[:, 4] = Z[:, 6] = np.stack([sp, -sa * cp, ca * cp])
-        assert geo.slider_shift is not None  # set with tree by _built_geometry
-        origin = origin.copy()
-        origin[:, [0, 2]] += geo.slider_shift[:, :, None]  # slider_i's frame origin is off B_i
     c = origin + np.einsum("ijbn,bj->ibn", Rb, com)
     return Rb, c
+
+
+def _body_origins(geo: _Geometry) -> Array:
+    """Body frame origins (3, 7, N), internal order: B1, B1, B2, B2, B3, p, A3 (ideal robot).
+
+    On a built robot slider_i's frame origin is off the revolute point B_i by the revolute
+    joint's offset (``BuildErrors.revolute_i``).
+    """
+    origin = geo.points[:, _BODY_ORIGIN]
+    if geo.slider_shift is not None:
+        origin[:, [0, 2]] += geo.slider_shift[:, :, None]
+    return origin
 
 
 def _inertia_times(Rb: Array, moments: Array, x: Array) -> Array:
