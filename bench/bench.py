@@ -141,6 +141,12 @@ def main() -> int:
     import identify as identify_bench
 
     identify_bench.run(args.repeats)
+
+    # the built robot (issue 21): its figures beside the ideal ones (bench/built.py)
+    import built as built_bench
+
+    print()
+    built_bench.report(max(2, args.repeats // 2))
     return 0
 
 
