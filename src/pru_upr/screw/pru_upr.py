@@ -226,6 +226,7 @@ class _Geometry:
     axes: Array | None = None  # built robot: (3, 3, N) prismatic axes s1, s2, piston (None: ideal)
     tree: Array | None = None  # built robot: (12, N) tree joint values
     slider_shift: Array | None = None  # built robot: (3, 2) slider_i frame origin - B_i (base frame)
+    dp: Array | None = None  # built robot: (3, 3, N) d p / d eta, the translation rows of J_e
 
 
 def _geometry(params: Parameters, eta: Array, enforce_limits: bool) -> _Geometry:
@@ -265,13 +266,14 @@ def _built_geometry(params: Parameters, eta: Array, enforce_limits: bool) -> _Ge
     axes are the tilted slider axes and the piston axis Rc d3 (Rc = Rx(-alpha) Ry(psi3)).
     """
     g = params.geometry
-    tree = K.joint_positions(g, eta, params.limits if enforce_limits else None)
+    bp = K.built_pose(g, eta, params.limits if enforce_limits else None)
+    tree, p = bp.tree, bp.p
     q = tree[:, list(T.ACTUATED_INDICES)]
-    p, R = K.platform_pose(eta, g)
+    R = K.platform_pose(eta)[1]
     n = eta.shape[0]
     pts = np.empty((3, 7, n))
     pts[:, 0:3] = K.base_points(g, q).transpose(2, 1, 0)
-    pts[:, 3:6] = K.anchors(g, eta).transpose(2, 1, 0)
+    pts[:, 3:6] = bp.anchors.transpose(2, 1, 0)
     pts[:, 6] = p.T
     d = pts[:, 3:6] - pts[:, 0:3]
     d /= np.linalg.norm(d, axis=0, keepdims=True)
@@ -287,8 +289,9 @@ def _built_geometry(params: Parameters, eta: Array, enforce_limits: bool) -> _Ge
     axes[0, 2], axes[1, 2], axes[2, 2] = lx, ca * dy - sa * lz, sa * dy + ca * lz
     shift = np.stack([-np.array([f.sign[i], f.sign[i], 1.0]) * np.asarray(f.P[i]) for i in range(2)], axis=-1)
     return _Geometry(
-        q=q.T, p=p.T, R=R.transpose(1, 2, 0), points=pts, d=d, axes=axes, tree=tree.T, slider_shift=shift
-    )
+        q=q.T, p=p.T, R=R.transpose(1, 2, 0), points=pts, d=d, axes=axes, tree=tree.T, slider_shift=shift,
+        dp=bp.dp.transpose(1, 2, 0),
+    )  # fmt: skip
 
 
 def _joint_screws(geo: _Geometry) -> Array:
@@ -491,7 +494,9 @@ def _velocity_level(params: Parameters, e: Array, enforce_limits: bool) -> _Velo
     geo = _geometry(params, e, enforce_limits)
     S = _joint_screws(geo)
     L = _left_inverses(geo, S)
-    Je = np.ascontiguousarray(K.twist_jacobian(e, params.geometry).transpose(1, 2, 0))
+    Je = np.ascontiguousarray(K.twist_jacobian(e).transpose(1, 2, 0))
+    if geo.dp is not None:  # a built robot: v_o = dp/dt carries the parasitic x and y
+        Je[3:] = geo.dp
     JeO = _platform_screws(geo, Je)
     H = np.einsum("ikn,ijn->kjn", L, JeO)
     Jd_inv = _check_actuator(H[_ACTUATED], e, params)  # J_d: rows of H for q1, q2, q3 (eqs. 21-22)
