@@ -40,6 +40,7 @@ from pru_upr.identification.layout import N_BODY_PARAMETERS, N_PARAMETERS, PER_B
 from pru_upr.parameters import Parameters
 from pru_upr.screw import pru_upr as _SP
 from pru_upr.screw.algebra import cross
+from pru_upr.screw.pose import body_frames, body_origins
 
 Array = NDArray[np.float64]
 logger = logging.getLogger(__name__)
@@ -101,8 +102,8 @@ def regressor(
     edd = _SP._matching(eta_ddot, n, "eta_ddot")
     mo = _SP._motion(params, e, ed, edd, enforce_limits)
     vel = mo.vel
-    Rb, _ = _SP._body_frames(vel.geo, np.zeros((7, 3)))  # (3, 3 axes, 7, N), internal order
-    origin = _SP._body_origins(vel.geo)  # (3, 7, N), the built robot's slider origins included
+    Rb, _ = body_frames(vel.geo, np.zeros((7, 3)))  # (3, 3 axes, 7, N), internal order
+    origin = body_origins(vel.geo)  # (3, 7, N), the built robot's slider origins included
     g = np.asarray(params.gravity, dtype=np.float64)[:, None, None]
 
     kernel = _load_kernel() if backend != "numpy" else None
