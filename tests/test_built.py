@@ -188,7 +188,26 @@ def test_a_built_set_is_not_answered_by_the_ideal_kernels() -> None:
         assert np.array_equal(tau, S.inverse_dynamics(p, eta, ed, edd, backend="numpy"))
     assert np.abs(tau - S.inverse_dynamics(PAPER, eta, ed, edd)).max() > 1e-3
     assert np.abs(S.reduced_inertia(p, eta) - S.reduced_inertia(p, eta, backend="numpy")).max() == 0.0
-    assert K.compiled_tree_motion(p.geometry, p.limits, eta, ed, edd) is None
+
+
+def test_the_compiled_tree_motion_of_a_built_set_is_the_numpy_one() -> None:
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(21)
+    for seed in range(3):
+        p = built(30 + seed)
+        eta, ed, edd = _random_motion(rng, 40)
+        e, _ = K.as_batch(eta, "eta")
+        out = K.compiled_tree_motion(p.geometry, p.limits, e, ed, edd)
+        assert out is not None  # the built robot's compiled closed form answers
+        q, v, a, G, Jinv = out
+        m = K.joint_motion(p.geometry, eta, ed, edd)
+        assert np.abs(q - m.q).max() < 1e-14 and np.abs(v - m.v).max() < 1e-13
+        assert np.abs(a - m.a).max() < 1e-12 * np.abs(m.a).max()
+        assert np.abs(G - K.tree_jacobian(p.geometry, eta)).max() < 1e-13
+        assert np.abs(Jinv - np.linalg.inv(K.actuator_jacobian(p.geometry, eta))).max() < 1e-12
+    # a pose outside the built robot's workspace is left to the numpy path (which raises)
+    bad = np.array([[0.40, 0.0, 0.0]])
+    assert K.compiled_tree_motion(p.geometry, p.limits, bad, np.zeros(3), np.zeros(3)) is None
 
 
 def test_power_balance_on_a_built_set() -> None:

@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 from pru_upr import topology as T
 from pru_upr.errors import ConvergenceError, InputError, WorkspaceError
 from pru_upr.kinematics.checks import as_batch, matching, squeeze
-from pru_upr.kinematics.closed_form import actuator_jacobian, reach
+from pru_upr.kinematics.closed_form import actuator_jacobian, built_constants, reach
 from pru_upr.kinematics.singular import assembly_mode, paper_assembly_mode
 from pru_upr.parameters import Geometry, Limits
 from pru_upr.topology import ACTUATED_INDICES, TREE_JOINT_NAMES
@@ -40,7 +40,12 @@ def _tree_tables(geometry: Geometry, limits: Limits) -> tuple[Array, Array, Arra
     if hit is not None and hit[0] is geometry and hit[1] is limits:
         return hit[2]
     g = geometry
-    k = np.array([g.l1, g.l2, g.a1, g.a2, g.a3, g.b3, limits.actuator_condition, paper_assembly_mode(g)])
+    if g.is_ideal:
+        k = np.array([g.l1, g.l2, g.a1, g.a2, g.a3, g.b3, limits.actuator_condition, paper_assembly_mode(g)])
+    else:  # the built robot's constants, in the layout of pru_upr._tree_kernel (BX_PLANE .. BMODE)
+        f = built_constants(g)
+        rows = [f.S[0], f.P[0], f.s[0], f.ell[0], f.S[1], f.P[1], f.s[1], f.ell[1], *f.anchor, f.B3, f.o3, f.d3]
+        k = np.array([f.x_plane, *(x for r in rows for x in r), limits.actuator_condition, paper_assembly_mode(g)])
     lo, hi = np.full(12, -np.inf), np.full(12, np.inf)
     lo[list(ACTUATED_INDICES)], hi[list(ACTUATED_INDICES)] = limits.actuator_lower, limits.actuator_upper
     for name, (a, b) in limits.passive.items():
@@ -62,8 +67,9 @@ def compiled_tree_motion(
 
     The same closed form as :func:`joint_motion`, :func:`tree_jacobian` and
     :func:`require_regular`, compiled (:mod:`pru_upr._tree_kernel`; agrees to about 1e-16).
-    None means the numpy functions must decide: numba is missing, the geometry has build
-    errors (the kernel holds the ideal robot's closed form only), or some sample is on or
+    A geometry with build errors runs the kernel's built closed form (the formulas of
+    :mod:`pru_upr._built`, on the same scalar jets). None means the numpy functions must
+    decide: numba is missing, or some sample is on or
     near a workspace edge, a limit, the condition-number limit or the other assembly mode, or
     gave a non-finite value; they then raise the errors they always raise.
 
@@ -89,7 +95,7 @@ def compiled_tree_motion(
             a.setflags(write=False)
         rows.append(a)
     kernel = _tree_kernel()
-    if kernel is None or not geometry.is_ideal:  # the compiled closed form is the ideal robot's (eq. 8)
+    if kernel is None:
         return None
     k, lo, hi, has_passive = _tree_tables(geometry, limits)
     q, v, a, G, Jinv, flags = kernel.motion_batch(rows[0], rows[1], rows[2], k, lo, hi, has_passive)
