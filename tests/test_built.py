@@ -50,6 +50,14 @@ def test_perturbed_is_seeded_compatible_and_sized() -> None:
     assert max(abs(v) for v in e.piston_3_axis) <= np.radians(0.5)
 
 
+def test_encoder_offsets_map_readings_to_q() -> None:
+    e = built(2).geometry.errors
+    q = K.inverse_kinematics(built(2).geometry, ETA[:3])
+    readings = e.readings_of_q(q)
+    assert np.abs(readings - q).max() > 1e-6 and np.abs(e.q_of_readings(readings) - q).max() < 1e-16
+    assert np.abs(readings + np.asarray(e.encoder_offset) - q).max() < 1e-16
+
+
 @pytest.mark.parametrize(
     ("errors", "field"),
     [

@@ -152,6 +152,14 @@ class BuildErrors:
             all(v == 0.0 for v in getattr(self, f.name)) for f in dataclasses.fields(self) if f.name != ENCODER_FIELD
         )
 
+    def q_of_readings(self, readings: Any) -> np.ndarray:
+        """Actuated coordinates q = reading + encoder_offset (m), of (3,) or (N, 3) encoder readings."""
+        return np.asarray(readings, dtype=np.float64) + np.asarray(self.encoder_offset)
+
+    def readings_of_q(self, q: Any) -> np.ndarray:
+        """Encoder readings q - encoder_offset (m) that command the actuated coordinates q, (3,) or (N, 3)."""
+        return np.asarray(q, dtype=np.float64) - np.asarray(self.encoder_offset)
+
     def to_dict(self) -> dict[str, list[float]]:
         """The fields as lists (the ``[geometry.errors]`` table); zero fields are left out."""
         return {
