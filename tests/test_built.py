@@ -379,3 +379,30 @@ def test_viewer_scene_of_a_built_set() -> None:
     pos, rot = K.platform_pose(h.eta[scene.samples], p.geometry)
     assert np.abs(frame.position - pos).max() < 1e-9
     assert np.abs(frame.rotation - rot).max() < 1e-9
+
+
+def test_wrench_matrix_of_a_built_set_holds_constraint_wrenches() -> None:
+    """Rows 3-5 of the wrench matrix are reciprocal to the joint screws of the limbs they constrain."""
+    from pru_upr.screw import solve
+
+    p = built(17)
+    eta = ETA[:6]
+    S = solve(p, eta, np.zeros(3), np.zeros(3)).limb_jacobians  # (N, limb, 6, joint), twists (w; v) at O
+    W = K.wrench_matrix(p.geometry, eta)  # rows (f; m / l1)
+    L = p.geometry.l1
+
+    def reciprocal(row: int, limb: int) -> float:
+        f, m = W[:, row, :3], W[:, row, 3:] * L
+        return float(
+            np.abs(np.einsum("ni,nij->nj", f, S[:, limb, 3:]) + np.einsum("ni,nij->nj", m, S[:, limb, :3])).max()
+        )
+
+    assert max(reciprocal(3, 0), reciprocal(3, 1), reciprocal(4, 0), reciprocal(4, 1), reciprocal(4, 2)) < 1e-12
+    assert reciprocal(5, 2) < 1e-12
+    # the reactions (minimum-norm weld wrenches) of both solvers agree on a built set
+    from pru_upr import Robot
+
+    r = Robot(p)
+    ed, edd = np.full((6, 3), 0.2), np.full((6, 3), 1.0)
+    a, b = r.reactions(eta, ed, edd), r.reactions(eta, ed, edd, solver="pinocchio")
+    assert np.abs(a.wrenches - b.wrenches).max() < 1e-9

@@ -54,6 +54,7 @@ from pru_upr.kinematics.closed_form import (  # noqa: F401
     joint_motion_batch,
     joint_positions,
     joint_positions_batch,
+    piston_axis_base,
     platform_pose,
     reach,
     seed_jacobian,

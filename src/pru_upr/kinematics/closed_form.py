@@ -81,6 +81,21 @@ def built_constants(geometry: Geometry) -> B.Frame:
     return B.frame(geometry)
 
 
+def piston_axis_base(geometry: Geometry, eta: Array, psi3: Array) -> Array:
+    """Limb 3's piston axis in the base frame (N, 3): Rx(-alpha) Ry(psi3) d3 (d3 along B3 -> A3 when ideal).
+
+    Args:
+        geometry: The robot (its ``piston_3_axis`` tilt gives d3 in the cylinder_3 frame).
+        eta: (N, 3) poses.
+        psi3: (N,) the ``u_3b_joint`` values of those poses.
+    """
+    dx, dy, dz = B.frame(geometry).d3
+    a = -eta[:, 1]
+    ca, sa, cp, sp = np.cos(a), np.sin(a), np.cos(psi3), np.sin(psi3)
+    lx, lz = cp * dx + sp * dz, -sp * dx + cp * dz  # Ry(psi3) d3, then Rx(-alpha)
+    return np.stack([lx, ca * dy - sa * lz, sa * dy + ca * lz], axis=-1)
+
+
 def split_eta(eta: Array) -> tuple[Array, Array, Array]:
     """The columns z, alpha, beta of a batch (N, 3)."""
     return eta[:, 0], eta[:, 1], eta[:, 2]

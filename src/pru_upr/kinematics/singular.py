@@ -14,6 +14,7 @@ from pru_upr.kinematics.closed_form import (
     actuator_jacobian,
     anchors,
     base_points,
+    piston_axis_base,
     platform_pose,
     reach,
     workspace_violations,
@@ -88,7 +89,16 @@ def wrench_matrix(geometry: Geometry, eta: ArrayLike) -> Array:
     rows.append(np.concatenate([x, np.cross(mid, x) / L], axis=-1))
     c = np.cross(x, v)
     rows.append(np.concatenate([np.zeros_like(c), c], axis=-1))
-    rows.append(np.concatenate([v, np.cross(B[:, 2], v) / L], axis=-1))
+    f3 = v
+    if not geometry.is_ideal:
+        # a built robot's limb-3 constraint force: through B3, perpendicular to the piston axis d3
+        # and to v x (A3 - B3) (reciprocal to the U joint at B3, the piston and the revolute at A3)
+        tree = reach(geometry, e).tree
+        assert tree is not None  # reach() fills the tree values by default
+        d3 = piston_axis_base(geometry, e, tree[:, 9])
+        f3 = np.cross(d3, np.cross(v, A[:, 2] - B[:, 2]))
+        f3 = f3 / np.linalg.norm(f3, axis=-1, keepdims=True)
+    rows.append(np.concatenate([f3, np.cross(B[:, 2], f3) / L], axis=-1))
     return squeeze(np.stack(rows, axis=1), single)
 
 

@@ -104,12 +104,7 @@ def built_pose_geometry(params: Parameters, eta: Array, enforce_limits: bool) ->
     axes = np.empty((3, 3, n))
     for i in range(2):
         axes[:, i] = (np.array([f.sign[i], f.sign[i], 1.0]) * np.asarray(f.s[i]))[:, None]
-    a, psi = -eta[:, 1], tree[:, 9]  # u_3a = -alpha, u_3b = psi3
-    ca, sa, cp, sp = np.cos(a), np.sin(a), np.cos(psi), np.sin(psi)
-    dx, dy, dz = f.d3
-    lx = cp * dx + sp * dz  # Ry(psi) d3, then Rx(-alpha)
-    lz = -sp * dx + cp * dz
-    axes[0, 2], axes[1, 2], axes[2, 2] = lx, ca * dy - sa * lz, sa * dy + ca * lz
+    axes[:, 2] = K.piston_axis_base(g, eta, tree[:, 9]).T  # u_3b = psi3
     shift = np.stack([-np.array([f.sign[i], f.sign[i], 1.0]) * np.asarray(f.P[i]) for i in range(2)], axis=-1)
     return PoseGeometry(
         q=q.T, p=p.T, R=R.transpose(1, 2, 0), points=pts, d=d, axes=axes, tree=tree.T, slider_shift=shift,
