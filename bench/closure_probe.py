@@ -64,6 +64,27 @@ def forced(params: Parameters, errors: BuildErrors) -> Parameters:
     return out
 
 
+def tilted_axis(params: Parameters, joint: str, axis: tuple[float, float, float]) -> float:
+    """The closure residual with one revolute joint's axis written as ``axis`` in the URDF (not a field)."""
+    from pru_upr import description
+
+    original = description.urdf_text
+
+    def patched(p: Parameters, *, standalone: bool = False) -> str:
+        text = original(p, standalone=standalone)
+        head = f'<joint name="{joint}" type="revolute">'
+        i = text.index(head)
+        j = text.index("<axis", i)
+        k = text.index("/>", j)
+        return text[:j] + f'<axis xyz="{axis[0]!r} {axis[1]!r} {axis[2]!r}"' + text[k:]
+
+    description.urdf_text = patched  # type: ignore[assignment]
+    try:
+        return closure_residual(params, params)
+    finally:
+        description.urdf_text = original  # type: ignore[assignment]
+
+
 def main() -> None:
     ideal = Parameters.paper()
     print(f"{'field':<18} {'k':>2} {'size':>8}  {'max weld residual':>18}  verdict")
@@ -86,6 +107,18 @@ def main() -> None:
     }
     for label, errors in pairs.items():
         res = closure_residual(forced(ideal, errors), ideal)
+        print(f"{label:<48} {res:.3e}  {'compatible' if res < 1e-12 else 'INCOMPATIBLE'}")
+    t = 3e-3
+    for joint, axis in (
+        ("link_1_joint", (1.0, t, 0.0)),
+        ("link_1_joint", (1.0, 0.0, t)),
+        ("u_1a_joint", (1.0, 0.0, t)),
+        ("u_3a_joint", (1.0, t, 0.0)),
+        ("u_3b_joint", (t, 1.0, 0.0)),
+        ("platform_joint", (0.0, 1.0, t)),
+    ):
+        res = tilted_axis(ideal, joint, axis)
+        label = f"axis of {joint} tilted to {axis}"
         print(f"{label:<48} {res:.3e}  {'compatible' if res < 1e-12 else 'INCOMPATIBLE'}")
     print(f"{ENCODER_FIELD}: maps readings to q only (q = reading + offset); no closure effect")
     for seed in range(3):
