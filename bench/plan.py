@@ -114,7 +114,7 @@ def study() -> None:
             ts = np.linspace(0, traj.duration, 20 * grid)
             use = np.max(np.abs(inv_dyn(traj(ts), traj(ts, 1), traj(ts, 2))) / d.peak_torque)
             print(f"  {label:<24} {grid:4d} points: {traj.duration:.4f} s, torque use {use:.3f} between samples")
-    tool_path = planning._toppra_path(planning.fit_path(robot, circle))
+    tool_path = planning.rows._toppra_path(planning.fit_path(robot, circle))
     for grid in (101, 201, 401):
         jtc = tc.JointTorqueConstraint(inv_dyn, tl, np.zeros(3), tc.DiscretizationType.Interpolation)
         gp = np.linspace(0, tool_path.path_interval[1], grid)

@@ -117,7 +117,7 @@ def test_force_coefficients_are_exact(robot, rng):
     """a s_ddot + b s_dot^2 + c equals the inverse dynamics (the other solver) at any rate and acceleration."""
     path = P.fit_path(robot, P.paper_waypoints(robot))
     p = path.evaluate(rng.uniform(0, path.length, 40))
-    a, b, c = P._dynamics_coefficients(robot, p, "auto")
+    a, b, c = P.rows._dynamics_coefficients(robot, p, "auto")
     sd, sdd = rng.uniform(0.0, 2.0, 40), rng.uniform(-50.0, 50.0, 40)
     tau = robot.inverse_dynamics(
         p.eta, p.eta_s * sd[:, None], p.eta_s * sdd[:, None] + p.eta_ss * (sd**2)[:, None], solver="pinocchio"
@@ -140,8 +140,8 @@ def test_rows_bound_the_motor_torque(robot, rng):
     path = P.fit_path(rob, P.paper_waypoints(rob))
     p = path.evaluate(np.linspace(0.1, 0.9, 30) * path.length)
     lim = P.PlanLimits.of(d)
-    abc = P._dynamics_coefficients(rob, p, "auto")
-    rows = P._rows(rob, p, lim, abc, np.ones((30, 6)), np.zeros(30))
+    abc = P.rows._dynamics_coefficients(rob, p, "auto")
+    rows = P.rows._rows(rob, p, lim, abc, np.ones((30, 6)), np.zeros(30))
     _, q1, q2 = rob.actuator_motion(p.eta, p.eta_s, p.eta_ss)
     checked = 0
     for _ in range(20):
