@@ -21,7 +21,7 @@ TARGET = 1.0  # s
 def measure(repeats: int = 3) -> tuple[float, pru_upr.TimeOptimal]:
     """Best wall time (s) of planning the helix on 1,000 grid points, and the last plan."""
     robot = pru_upr.Robot()
-    waypoints = planning.paper_waypoints(robot)
+    waypoints = planning.paper_waypoints(robot.mechanism)
     result = robot.time_optimal(waypoints, grid=1000, curves=False)  # warm-up
     best = float("inf")
     for _ in range(repeats):
@@ -55,10 +55,10 @@ def study() -> None:
 
     logging.getLogger("toppra").setLevel(logging.CRITICAL)
     robot = pru_upr.Robot()
-    wp = planning.paper_waypoints(robot)
+    wp = planning.paper_waypoints(robot.mechanism)
     r = robot.time_optimal(wp, grid=1000)
-    paper = planning.uniform_time_scaling(robot, pru_upr.paper_helix())
-    rest = planning.uniform_time_scaling(robot, r.path.rest_to_rest(1.0))
+    paper = planning.uniform_time_scaling(robot.mechanism, pru_upr.paper_helix())
+    rest = planning.uniform_time_scaling(robot.mechanism, r.path.rest_to_rest(1.0))
     print("eq. 48 helix, prototype drives (peak 0.96 N m, 5000 rpm), paper parameters")
     print("  paper timing                               0.6000 s")
     print(f"  paper timing, best uniform scaling         {paper.duration:.4f} s  (x{paper.factor:.3f}, "
@@ -114,7 +114,7 @@ def study() -> None:
             ts = np.linspace(0, traj.duration, 20 * grid)
             use = np.max(np.abs(inv_dyn(traj(ts), traj(ts, 1), traj(ts, 2))) / d.peak_torque)
             print(f"  {label:<24} {grid:4d} points: {traj.duration:.4f} s, torque use {use:.3f} between samples")
-    tool_path = planning.rows._toppra_path(planning.fit_path(robot, circle))
+    tool_path = planning.rows.toppra_path(planning.fit_path(robot.mechanism, circle))
     for grid in (101, 201, 401):
         jtc = tc.JointTorqueConstraint(inv_dyn, tl, np.zeros(3), tc.DiscretizationType.Interpolation)
         gp = np.linspace(0, tool_path.path_interval[1], grid)

@@ -11,7 +11,9 @@ BAD_CALLS = {
     "NaN collision margin": (lambda r: r.in_collision([0.13, 0, 0], margin=float("nan")), pru_upr.InputError, "margin"),
     "duration not a number": (lambda r: r.simulate([0.13, 0, 0], duration="x"), pru_upr.InputError, "duration"),
     "forces not numbers": (lambda r: r.simulate([0.13, 0, 0], duration=0.01, tau="abc"), pru_upr.InputError, "forces"),
-    "gains not numbers": (lambda r: r.simulate([0.13, 0, 0], duration=0.01, baumgarte="x"), pru_upr.InputError, "Kp"),
+    "gains not numbers": (
+        lambda r: r.simulate([0.13, 0, 0], duration=0.01, baumgarte="x", solver="pinocchio"), pru_upr.InputError, "Kp"
+    ),
     "negative duration": (lambda r: r.simulate([0.13, 0, 0], duration=-1.0), pru_upr.InputError, "duration"),
     "unknown M_eta solver": (lambda r: r.reduced_inertia([0.13, 0, 0], solver="adams"), pru_upr.InputError, "solver"),
     "huge map": (lambda r: r.dme_map(0.1, np.zeros(3000), np.zeros(3000)), pru_upr.InputError, "at most"),

@@ -1,4 +1,10 @@
-"""The import layers: a core module, imported alone in a fresh interpreter, brings no presentation.
+"""The import layers, from the source (every import, in functions too) and at run time.
+
+The static part reads the import graph of ``src/pru_upr`` (:mod:`import_graph`) and checks it
+against the layer table: base -> kinematics -> solvers -> analysis -> the Robot facade ->
+presentation, imports only downward or sideways, no cycle at run time, and no module using
+another's underscore names. The run-time part: a core module, imported alone in a fresh
+interpreter, brings no presentation.
 
 Presentation is the viewer, the command line (``pru_upr.cli``, ``argparse``) and plotting
 (``matplotlib``). A core module may import third-party libraries that themselves import one of
@@ -16,7 +22,12 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
+
+import pru_upr
+from import_graph import LAYER_NAMES, cycles, layer_of, scan, table, upward
+from pru_upr import kinematics
 
 PRESENTATION = ("pru_upr.viewer", "pru_upr.cli", "argparse", "matplotlib")
 
@@ -123,24 +134,126 @@ def test_the_probe_sees_what_a_module_brings():
     assert _added("pru_upr.cli", (), PRESENTATION) != []
 
 
-@pytest.mark.parametrize(
-    ("old", "new", "name"),
-    [
-        ("pru_upr.model", "pru_upr.pinocchio.model", "ClosedLoopModel"),
-        ("pru_upr.loader", "pru_upr.pinocchio.loader", "load_pinocchio"),
-        ("pru_upr.collision", "pru_upr.pinocchio.collision", "SelfCollision"),
-    ],
-)
-def test_deprecated_aliases_warn_and_re_export(old, new, name):
-    probe = (
-        "import importlib, warnings\n"
-        "with warnings.catch_warnings(record=True) as w:\n"
-        "    warnings.simplefilter('always')\n"
-        f"    old = importlib.import_module({old!r})\n"
-        f"new = importlib.import_module({new!r})\n"
-        f"assert getattr(old, {name!r}) is getattr(new, {name!r})\n"
-        f"assert any(issubclass(x.category, DeprecationWarning) and {new.rsplit('.', 1)[0]!r} in str(x.message) "
-        "for x in w), [str(x.message) for x in w]\n"
+# --------------------------------------------------------------------------------------------
+# The static layer check: every import of the source against the layer table
+# --------------------------------------------------------------------------------------------
+#: Upward imports in the identification code, which its own developer is moving in parallel
+#: (issue 26; the Robot-taking functions of identification and the Pinocchio regressor's use of
+#: identification's column layout). TEMPORARY: the lead removes these after merging that branch.
+KNOWN_VIOLATIONS = {
+    ("pru_upr.identification.estimate", "pru_upr.robot"),
+    ("pru_upr.identification.synthetic", "pru_upr.robot"),
+    ("pru_upr.pinocchio.regressor", "pru_upr.identification.layout"),
+    ("pru_upr.pinocchio.regressor", "pru_upr.identification.regressor"),
+}
+
+#: Underscore names still used across modules, by (user, owner) and count. They sit in code other
+#: developers rewrite in parallel (the screw solver and its kernels, the identification regressor,
+#: the description the MJCF export reads); the test fails on any new pair or a larger count.
+KNOWN_PRIVATE = {
+    ("pru_upr.identification.regressor", "pru_upr.screw.pru_upr"): 11,
+    ("pru_upr.pinocchio.regressor", "pru_upr.identification.regressor"): 1,
+    ("pru_upr.mjcf", "pru_upr.description"): 11,
+    ("pru_upr.screw.forward", "pru_upr.screw.pru_upr"): 6,
+    ("pru_upr._rk4", "pru_upr.screw._forward"): 4,
+    ("pru_upr.screw._forward", "pru_upr.screw._kernel"): 4,
+    # the viewer package re-exports its scene module's helpers for the viewer tests (31 uses there)
+    ("pru_upr.viewer", "pru_upr.viewer.scene"): 7,
+    ("pru_upr.viewer.transport", "pru_upr.viewer.scene"): 3,
+}
+
+
+@functools.cache
+def _graph():
+    return scan()
+
+
+def test_every_module_has_a_layer():
+    for name in _graph().modules:
+        assert LAYER_NAMES[layer_of(name)]
+
+
+def test_the_scan_sees_imports_inside_functions_and_type_checking():
+    edges = _graph().edges
+    assert any(e.function and e.target.startswith("pru_upr.pinocchio") for e in edges)
+    assert any(e.type_only for e in edges)
+    assert len(edges) > 300
+
+
+def test_imports_run_downward():
+    bad = sorted(
+        f"{e.source} -> {e.target} (line {e.line}{', in ' + e.function if e.function else ''}; "
+        f"{LAYER_NAMES[layer_of(e.source)]} imports {LAYER_NAMES[layer_of(e.target)]})"
+        for e in upward(_graph())
+        if (e.source, e.target) not in KNOWN_VIOLATIONS
     )
-    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300, check=False)
-    assert out.returncode == 0, out.stderr
+    assert bad == []
+
+
+def test_the_known_violations_are_still_there():
+    """Each temporary entry is a real edge today: one that goes away must leave the list too."""
+    seen = {(e.source, e.target) for e in upward(_graph())}
+    assert sorted(KNOWN_VIOLATIONS - seen) == []
+
+
+def test_no_import_cycles_at_run_time():
+    assert cycles(_graph()) == []
+
+
+def test_the_checks_can_fail(tmp_path, monkeypatch):
+    """An analysis module that imports the facade inside a function is caught, and so is its cycle."""
+    import import_graph
+
+    pkg = tmp_path / "pru_upr"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "robot.py").write_text("from pru_upr import planning\n")
+    (pkg / "planning.py").write_text("def f():\n    from pru_upr.robot import Robot\n    return Robot\n")
+    monkeypatch.setattr(import_graph, "SRC", tmp_path)
+    g = import_graph.scan()
+    assert [(e.source, e.target, e.function) for e in import_graph.upward(g)] == [
+        ("pru_upr.planning", "pru_upr.robot", "f")
+    ]
+    assert import_graph.cycles(g) == [["pru_upr.planning", "pru_upr.robot"]]
+
+
+def test_no_new_cross_module_underscore_names():
+    counts: dict[tuple[str, str], int] = {}
+    for source, target, _name, _line in _graph().private:
+        counts[(source, target)] = counts.get((source, target), 0) + 1
+    over = {k: v for k, v in counts.items() if v > KNOWN_PRIVATE.get(k, 0)}
+    assert over == {}, sorted((s, t, n, line) for s, t, n, line in _graph().private if (s, t) in over)
+
+
+def test_no_analysis_function_takes_a_robot():
+    """The analysis layer takes Parameters or a Mechanism: no annotation names Robot there."""
+    import ast
+
+    bad = []
+    for name, path in _graph().modules.items():
+        if LAYER_NAMES[layer_of(name)] != "analysis" or name.startswith("pru_upr.identification"):
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.arg) and node.annotation is not None and "Robot" in ast.unparse(node.annotation):
+                bad.append(f"{name}: {node.arg}")
+    assert bad == []
+
+
+def test_architecture_doc_names_every_module():
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "architecture.md").read_text(encoding="utf-8")
+    missing = [m for m in _graph().modules if f"`{m}`" not in doc]
+    assert missing == []
+    assert table(_graph()) in doc, "docs/architecture.md's module table is out of date: python tests/import_graph.py"
+
+
+def test_the_assembly_check_is_the_closed_form_ik():
+    """parameters (base) repeats eq. 8 at alpha = beta = 0 instead of importing kinematics: they agree."""
+    p = pru_upr.Parameters.paper()
+    g = p.geometry
+    z = np.linspace(0.01, 0.9 * min(g.l1, g.l2), 50)
+    eta = np.stack([z, np.zeros_like(z), np.zeros_like(z)], axis=-1)
+    q = kinematics.reach(g, eta, tree=False).q
+    expected = np.stack([g.a1 + np.sqrt(g.l1**2 - z**2), g.a2 + np.sqrt(g.l2**2 - z**2), np.hypot(g.a3 - g.b3, z)], -1)
+    np.testing.assert_allclose(q, expected, rtol=0, atol=1e-15)

@@ -34,7 +34,7 @@ HELIX = pru_upr.paper_helix(samples=61)
 def test_simulation_budget_is_refused_up_front(robot, kwargs, words):
     t0 = time.perf_counter()
     with pytest.raises(pru_upr.InputError, match=words):
-        robot.simulate(HELIX.eta[0], HELIX.eta_dot[0], **kwargs)
+        robot.simulate(HELIX.eta[0], HELIX.eta_dot[0], solver="pinocchio", **kwargs)
     assert time.perf_counter() - t0 < 5.0  # refused before any allocation or step
 
 
@@ -45,7 +45,7 @@ def test_interrupted_simulation_returns_what_it_computed(robot, caplog):
         return np.zeros(3)
 
     with caplog.at_level(logging.WARNING, logger="pru_upr"):
-        sim = robot.simulate(HELIX.eta[0], HELIX.eta_dot[0], duration=0.05, controller=controller)
+        sim = robot.simulate(HELIX.eta[0], HELIX.eta_dot[0], duration=0.05, controller=controller, solver="pinocchio")
     assert sim.stop_reason.startswith("interrupted (KeyboardInterrupt) at t = 0.004")
     assert len(sim.t) == 5 and sim.t[-1] == pytest.approx(0.004)
     assert np.isfinite(sim.eta).all() and sim.eta.shape == (5, 3)
@@ -57,7 +57,7 @@ def test_early_stop_logs_a_warning(params, caplog):
     tight = dataclasses.replace(params.limits, actuator_upper=(q0[0] + 1e-4, 0.45, 0.45))
     robot = pru_upr.Robot(dataclasses.replace(params, limits=tight))
     with caplog.at_level(logging.WARNING, logger="pru_upr"):
-        sim = robot.simulate(HELIX.eta[0], HELIX.eta_dot[0], duration=0.2)  # falls under gravity
+        sim = robot.simulate(HELIX.eta[0], HELIX.eta_dot[0], duration=0.2, solver="pinocchio")  # falls under gravity
     assert "actuator_limit" in sim.stop_reason or "actuator limits" in sim.stop_reason
     assert sim.t[-1] < 0.2
     assert any("stopped early" in r.message and r.levelno == logging.WARNING for r in caplog.records)

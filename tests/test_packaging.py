@@ -35,7 +35,7 @@ def test_top_level_description_folders_are_copies_of_the_packaged_ones():
 
     The packaged files under src/pru_upr/ are the ones importlib.resources finds in every install
     mode (wheel, ``pip install -e .``, PYTHONPATH=src); the top-level copies are for readers of the
-    repository. Regenerate both with ``python -m pru_upr.description --write --top-level .``.
+    repository. Regenerate both with ``python -m pru_upr.cli.urdf --write --top-level .``.
     """
     packaged = {"urdf": pru_upr.packaged_urdf_path().parent, "meshes": pru_upr.description.packaged_mesh_dir()}
     for folder, source in packaged.items():
@@ -47,5 +47,5 @@ def test_top_level_description_folders_are_copies_of_the_packaged_ones():
             assert not (top / name).is_symlink(), name
             assert (top / name).read_bytes() == (source / name).read_bytes(), (
                 f"{folder}/{name} differs from the packaged file; "
-                "run python -m pru_upr.description --write --top-level ."
+                "run python -m pru_upr.cli.urdf --write --top-level ."
             )

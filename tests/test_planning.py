@@ -29,7 +29,7 @@ def random_paths(robot, rng, count, points=5):
             [rng.uniform(-0.03, 0.03, points), rng.uniform(-0.04, 0.04, points), rng.uniform(0.13, 0.2, points)]
         )
         try:
-            P.fit_path(robot, wp)
+            P.fit_path(robot.mechanism, wp)
         except (WorkspaceError, SingularityError):
             continue
         paths.append(wp)
@@ -38,7 +38,7 @@ def random_paths(robot, rng, count, points=5):
 
 @pytest.fixture(scope="module")
 def helix_plan(robot):
-    return robot.time_optimal(P.paper_waypoints(robot), grid=1000)
+    return robot.time_optimal(P.paper_waypoints(robot.mechanism), grid=1000)
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +80,7 @@ def test_helix_limits_and_speed_up(robot, helix_plan):
     worst = r.max_use
     assert max(worst.values()) <= 1.0 + PLAN_OVERSHOOT, worst
     assert max(worst.values()) >= PLAN_BINDING  # some limit binds: not just a slow feasible plan
-    uni = P.uniform_time_scaling(robot, pru_upr.paper_helix())
+    uni = P.uniform_time_scaling(robot.mechanism, pru_upr.paper_helix())
     assert max(uni.max_use.values()) <= 1.0 + 1e-9 and max(uni.max_use.values()) >= 1.0 - 1e-6
     assert r.duration < uni.duration < 0.6, (r.duration, uni.duration)
     # issue 11's sizing report finds the same uniform speed-up (it also checks the RMS torque,
@@ -100,7 +100,7 @@ def test_random_paths_respect_every_limit_on_the_dense_check(random_plans):
 def test_random_paths_checked_again_with_pinocchio(robot, random_plans):
     """The dense check repeated with the other solver: same uses (the solvers agree to ~1e-12 N)."""
     wp, r = random_plans[0]
-    use, T, _ = P.limit_use(robot, r.trajectory(), r.limits, solver="pinocchio")
+    use, T, _ = P.limit_use(robot.mechanism, r.trajectory(), r.limits, solver="pinocchio")
     for name, u in use.items():
         assert u.max() <= 1.0 + PLAN_OVERSHOOT, (wp, name, u.max())
     assert np.abs(T - r.motor_torque).max() < 1e-9
@@ -109,15 +109,15 @@ def test_random_paths_checked_again_with_pinocchio(robot, random_plans):
 def test_random_paths_beat_the_best_uniform_time_scaling(robot, random_plans):
     for wp, r in random_plans:
         base = r.path.rest_to_rest(1.0)
-        uni = P.uniform_time_scaling(robot, base)
+        uni = P.uniform_time_scaling(robot.mechanism, base)
         assert r.duration < uni.duration, (wp, r.duration, uni.duration)
 
 
 def test_force_coefficients_are_exact(robot, rng):
     """a s_ddot + b s_dot^2 + c equals the inverse dynamics (the other solver) at any rate and acceleration."""
-    path = P.fit_path(robot, P.paper_waypoints(robot))
+    path = P.fit_path(robot.mechanism, P.paper_waypoints(robot.mechanism))
     p = path.evaluate(rng.uniform(0, path.length, 40))
-    a, b, c = P.rows._dynamics_coefficients(robot, p, "auto")
+    a, b, c = P.rows.dynamics_coefficients(robot.mechanism, p, "auto")
     sd, sdd = rng.uniform(0.0, 2.0, 40), rng.uniform(-50.0, 50.0, 40)
     tau = robot.inverse_dynamics(
         p.eta, p.eta_s * sd[:, None], p.eta_s * sdd[:, None] + p.eta_ss * (sd**2)[:, None], solver="pinocchio"
@@ -137,11 +137,11 @@ def test_rows_bound_the_motor_torque(robot, rng):
 
     rob = pru_upr.Robot(dataclasses.replace(robot.params, drives=drives))
     d = rob.drive_arrays
-    path = P.fit_path(rob, P.paper_waypoints(rob))
+    path = P.fit_path(rob.mechanism, P.paper_waypoints(rob.mechanism))
     p = path.evaluate(np.linspace(0.1, 0.9, 30) * path.length)
     lim = P.PlanLimits.of(d)
-    abc = P.rows._dynamics_coefficients(rob, p, "auto")
-    rows = P.rows._rows(rob, p, lim, abc, np.ones((30, 6)), np.zeros(30))
+    abc = P.rows.dynamics_coefficients(rob.mechanism, p, "auto")
+    rows = P.rows.build_rows(rob.mechanism, p, lim, abc, np.ones((30, 6)), np.zeros(30))
     _, q1, q2 = rob.actuator_motion(p.eta, p.eta_s, p.eta_ss)
     checked = 0
     for _ in range(20):
@@ -173,10 +173,10 @@ def test_drives_with_friction_and_lower_back_efficiency(robot):
         for d in robot.params.drives
     )
     rob = pru_upr.Robot(dataclasses.replace(robot.params, drives=drives))
-    r = rob.time_optimal(P.paper_waypoints(rob), grid=GRID)
+    r = rob.time_optimal(P.paper_waypoints(rob.mechanism), grid=GRID)
     worst = r.max_use
     assert max(worst.values()) <= 1.0 + PLAN_OVERSHOOT and max(worst.values()) >= PLAN_BINDING, worst
-    plain = robot.time_optimal(P.paper_waypoints(robot), grid=GRID)
+    plain = robot.time_optimal(P.paper_waypoints(robot.mechanism), grid=GRID)
     assert r.duration > plain.duration  # friction costs time
     expected = motor_torque(rob.drive_arrays, rob.inverse_dynamics(r.eta, r.eta_dot, r.eta_ddot, solver="screw"),
                             *rob.actuator_motion(r.eta, r.eta_dot, r.eta_ddot)[1:])
@@ -190,7 +190,7 @@ def test_drives_with_friction_and_lower_back_efficiency(robot):
 
 
 def test_tool_speed_and_acceleration_limits(robot):
-    wp = P.paper_waypoints(robot, samples=31)
+    wp = P.paper_waypoints(robot.mechanism, samples=31)
     r = robot.time_optimal(wp, tool_speed=0.05, tool_acceleration=2.0, grid=GRID)
     assert r.max_use["tool_speed"] <= 1.0 + PLAN_OVERSHOOT and r.max_use["tool_speed"] >= PLAN_BINDING
     assert r.max_use["tool_acceleration"] <= 1.0 + PLAN_OVERSHOOT and r.max_use["tool_acceleration"] >= PLAN_BINDING
@@ -203,7 +203,7 @@ def test_tool_speed_and_acceleration_limits(robot):
 def test_a_coarse_grid_is_tightened_until_the_check_passes(robot):
     """On 12 grid points one solve crosses a limit by about 0.3 % between grid points: within the
     default 0.5 %, but a 0.01 % tolerance forces the tightening rounds."""
-    wp = P.paper_waypoints(robot)
+    wp = P.paper_waypoints(robot.mechanism)
     once = robot.time_optimal(wp, grid=12)
     assert once.rounds == 1 and 1.0 + 1e-4 < max(once.max_use.values()) <= 1.0 + PLAN_OVERSHOOT
     tight = robot.time_optimal(wp, grid=12, tolerance=1e-4)
@@ -214,7 +214,7 @@ def test_a_coarse_grid_is_tightened_until_the_check_passes(robot):
 
 
 def test_eta_waypoints(robot):
-    eta = robot.tool_to_eta(P.paper_waypoints(robot, samples=41))
+    eta = robot.tool_to_eta(P.paper_waypoints(robot.mechanism, samples=41))
     r = robot.time_optimal(eta, kind="eta", grid=GRID)
     assert max(r.max_use.values()) <= 1.0 + PLAN_OVERSHOOT
     assert np.abs(robot.tool_point(r.eta) - r.tool).max() < 1e-12
@@ -308,7 +308,7 @@ def test_path_through_a_singularity(robot):
 
 
 def test_bad_limits(robot):
-    wp = P.paper_waypoints(robot, samples=11)
+    wp = P.paper_waypoints(robot.mechanism, samples=11)
     for kwargs in (
         {"peak_torque": 0.0},
         {"peak_torque": [1.0, -1.0, 1.0]},
@@ -326,7 +326,7 @@ def test_bad_limits(robot):
 
 
 def test_drives_that_cannot_hold_the_path_at_rest(robot):
-    wp = P.paper_waypoints(robot, samples=11)
+    wp = P.paper_waypoints(robot.mechanism, samples=11)
     with pytest.raises(ConvergenceError, match=r"cannot hold the path even at rest: drive \d needs"):
         robot.time_optimal(wp, peak_torque=0.05)
 
@@ -334,7 +334,7 @@ def test_drives_that_cannot_hold_the_path_at_rest(robot):
 def test_cli_plan_writes_a_loadable_trajectory(tmp_path, robot):
     from pru_upr.cli import main
 
-    wp = P.paper_waypoints(robot, samples=21)
+    wp = P.paper_waypoints(robot.mechanism, samples=21)
     src = tmp_path / "tool.csv"
     src.write_text("x,y,z\n" + "\n".join(",".join(repr(float(v)) for v in row) for row in wp) + "\n")
     out = tmp_path / "plan"
@@ -369,7 +369,7 @@ def test_computed_torque_tracks_the_time_optimal_helix(robot):
     peak = np.array([d.peak_torque for d in robot.params.drives])
     errors = []
     for share, bound in ((1.0, PLAN_TRACKED_FULL), (0.9, PLAN_TRACKED_RESERVE)):
-        plan = robot.time_optimal(P.paper_waypoints(robot), peak_torque=share * peak, grid=GRID)
+        plan = robot.time_optimal(P.paper_waypoints(robot.mechanism), peak_torque=share * peak, grid=GRID)
         ct = robot.track(plan, "computed-torque", rate=1000.0)
         assert ct.stop_reason == "" and ct.t[-1] >= plan.duration - 1e-3
         assert ct.summary.max_tool_error < bound, (share, ct.summary.max_tool_error)

@@ -72,7 +72,7 @@ import numpy as np
 import pru_upr
 from pru_upr import compare, manipulability as dme, plots
 robot = pru_upr.Robot()
-c = compare.compare(robot, pru_upr.paper_helix(samples=21), repeats=1)
+c = compare.compare(robot.mechanism, pru_upr.paper_helix(samples=21), repeats=1)
 png = plots.plot_forces(c, {str(tmp_path / "forces.png")!r})
 ang = np.radians(np.linspace(-30, 30, 9))
 fig = plots.plot_dme_maps(dme.dme_maps(robot.params, (0.12, 0.2), ang, ang, progress=False))
@@ -179,8 +179,6 @@ def test_description_regenerate_prints_help_without_write(capsys):
     assert "--write" in capsys.readouterr().out
 
 
-# --------------------------------------------------------------------------------------------
-# Names that moved keep working for one release, with a warning
 # --------------------------------------------------------------------------------------------
 @pytest.mark.parametrize(
     ("module", "old", "new"),

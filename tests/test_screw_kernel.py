@@ -190,11 +190,13 @@ def test_concurrent_calls_from_python_threads(params, helix):
 
 def test_a_forked_child_makes_its_own_threads(params, helix, monkeypatch):
     screw.inverse_dynamics(params, *helix, backend="compiled")
-    pool = _kernel._POOL
-    monkeypatch.setattr(_kernel, "_POOL_PID", -1)  # as if this process were a forked child
+    from pru_upr import threads
+
+    pool = threads._state["pool"]
+    monkeypatch.setitem(threads._state, "pid", -1)  # as if this process were a forked child
     tau = screw.inverse_dynamics(params, *helix, backend="compiled")
-    if _kernel._threads() > 1:
-        assert _kernel._POOL is not pool and _kernel._POOL_PID > 0
+    if threads.available_cpus() > 1:
+        assert threads._state["pool"] is not pool and threads._state["pid"] > 0
         pool.shutdown(wait=True)
     assert_backends_agree(tau, screw.inverse_dynamics(params, *helix, backend="numpy"))
 

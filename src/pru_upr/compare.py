@@ -2,7 +2,7 @@
 
 :func:`compare` runs one trajectory through both inverse-dynamics solvers (the screw-theory
 method of the paper and Pinocchio's closed-loop model), times them, and returns a
-:class:`Comparison`. :func:`pru_upr.reports.comparison_table` (also :meth:`Comparison.table`),
+:class:`Comparison`. :meth:`Comparison.table` (also :func:`pru_upr.reports.comparison_table`),
 :func:`pru_upr.reports.write_comparison_csv` and :func:`pru_upr.plots.plot_forces` give the
 table, ``compare.csv`` and ``forces.png`` (the CLI also writes ``compare.html`` with
 :func:`pru_upr.viewer.export_html`).
@@ -17,9 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from pru_upr._moved import moved_names
+from pru_upr.mechanism import Mechanism
 from pru_upr.options import Solver
-from pru_upr.robot import Robot
+from pru_upr.parameters import Parameters
 from pru_upr.trajectory import Trajectory
 
 Array = NDArray[np.float64]
@@ -60,13 +60,32 @@ class Comparison:
         return float(np.abs(self.difference).max())
 
     def table(self) -> str:
-        """A plain-text table: per actuator, each solver's max and RMS force and the max difference.
+        """A plain-text table: per actuator, each solver's max and RMS force and the max difference."""
+        n = len(self.trajectory)
+        lines = [
+            f"{n} samples over {self.trajectory.duration:.3g} s",
+            f"{'actuator':>8} | {'screw max':>11} {'screw RMS':>11} | {'pin max':>11} {'pin RMS':>11} | "
+            f"{'max |delta|':>11}",
+        ]
+        for i in range(3):
+            ts, tp = self.tau_screw[:, i], self.tau_pinocchio[:, i]
+            lines.append(
+                f"{'tau' + str(i + 1):>8} | {np.abs(ts).max():11.6f} {np.sqrt(np.mean(ts**2)):11.6f} | "
+                f"{np.abs(tp).max():11.6f} {np.sqrt(np.mean(tp**2)):11.6f} | {np.abs(ts - tp).max():11.3e}"
+            )
+        lines.append(
+            f"time per sample: screw {1e6 * self.seconds_screw / n:.2f} us, "
+            f"pinocchio {1e6 * self.seconds_pinocchio / n:.2f} us (best of {self.repeats} runs; forces in N)"
+        )
+        return "\n".join(lines)
 
-        The same as :func:`pru_upr.reports.comparison_table`.
-        """
-        from pru_upr.reports import comparison_table
-
-        return comparison_table(self)
+    def __repr__(self) -> str:
+        n = len(self.trajectory)
+        return (
+            f"Comparison({n} samples over {self.trajectory.duration:.3g} s, max |screw - pinocchio| = "
+            f"{self.max_difference:.3g} N, {1e6 * self.seconds_screw / n:.3g} vs "
+            f"{1e6 * self.seconds_pinocchio / n:.3g} us per sample)"
+        )
 
 
 def _timed(fn: Callable[[], Array], repeats: int) -> tuple[Array, float]:
@@ -79,27 +98,27 @@ def _timed(fn: Callable[[], Array], repeats: int) -> tuple[Array, float]:
     return out, best
 
 
-def compare(robot: Robot, trajectory: Trajectory, repeats: int = 3) -> Comparison:
+def compare(mech: Mechanism | Parameters, trajectory: Trajectory, repeats: int = 3) -> Comparison:
     """Run both solvers on a trajectory (gravity on, no external load).
 
     Each solver is warmed up once (model building, first-call compilation) and then timed as
     the best of ``repeats`` runs over the whole trajectory.
+
+    Args:
+        mech: The mechanism (``robot.mechanism``, whose Pinocchio model is reused) or a parameter set.
+        trajectory: The platform motion.
+        repeats: Timed runs per solver (the best counts).
+
+    Raises:
+        WorkspaceError, SingularityError: A sample the solvers refuse (the first one named).
     """
-    robot.check_trajectory(trajectory)
-    q = robot.inverse_kinematics(trajectory.eta)
+    mech = Mechanism.of(mech)
+    mech.check_trajectory(trajectory)
+    q = mech.inverse_kinematics(trajectory.eta)
     args = (trajectory.eta, trajectory.eta_dot, trajectory.eta_ddot)
     first = (trajectory.eta[:1], trajectory.eta_dot[:1], trajectory.eta_ddot[:1])
     for solver in SOLVERS:  # warm-up outside the timing
-        robot.inverse_dynamics(*first, solver=solver)
-    tau_s, t_s = _timed(lambda: robot.inverse_dynamics(*args, solver="screw"), max(1, repeats))
-    tau_p, t_p = _timed(lambda: robot.inverse_dynamics(*args, solver="pinocchio"), max(1, repeats))
+        mech.inverse_dynamics(*first, solver=solver)
+    tau_s, t_s = _timed(lambda: mech.inverse_dynamics(*args, solver="screw"), max(1, repeats))
+    tau_p, t_p = _timed(lambda: mech.inverse_dynamics(*args, solver="pinocchio"), max(1, repeats))
     return Comparison(trajectory, q, tau_s, tau_p, t_s, t_p, max(1, repeats))
-
-
-_MOVED: dict[str, tuple[str, str]] = {
-    "write_csv": ("pru_upr.reports", "write_comparison_csv"),
-    "plot_forces": ("pru_upr.plots", "plot_forces"),
-}
-
-
-__getattr__ = moved_names(__name__, _MOVED)

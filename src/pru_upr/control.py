@@ -60,7 +60,9 @@ from pru_upr import kinematics as K
 from pru_upr import topology
 from pru_upr.drives import Drive, DriveArrays, friction_force, motor_torque
 from pru_upr.errors import InputError, WorkspaceError, single_state_message
+from pru_upr.mechanism import Mechanism
 from pru_upr.parameters import Parameters
+from pru_upr.sampled import LoopSetup
 from pru_upr.screw import forward as F
 from pru_upr.trajectory import Trajectory
 
@@ -443,27 +445,6 @@ def _noise(sensors: Sensors, n: int) -> Array:
     return out
 
 
-@dataclass(frozen=True)
-class _Setup:
-    """Everything a loop needs, built and checked once (shared by the two solvers)."""
-
-    ref: Trajectory
-    mode: int
-    gains: Array  # (2, 3)
-    qref: Array  # (n + 1, 6)
-    ff: Array  # (n + 1, 3)
-    lim: Array  # (2, 3)
-    quantum: Array  # (3,)
-    noise: Array  # (n + 1, 6)
-    differencing: bool
-    callback: Callable[[float, Array, Array], ArrayLike] | None
-    name: str
-    rate: float
-    dt: float
-    sub: int
-    x0: Array  # (6,)
-
-
 def _setup(
     plant: Parameters,
     reference: Trajectory,
@@ -475,7 +456,7 @@ def _setup(
     saturation: bool,
     eta0: ArrayLike | None,
     eta_dot0: ArrayLike | None,
-) -> _Setup:
+) -> LoopSetup:
     from pru_upr.screw import _forward as FW  # the mode numbers; numba compiles nothing on import
 
     rate, dt, sub = check_rate(rate, dt)
@@ -528,9 +509,7 @@ def _setup(
             qref = _actuator_reference(model, ref.eta, ref.eta_dot)
             mode = FW.PD
             if isinstance(controller, FeedForwardPD):
-                from pru_upr.robot import Robot
-
-                ff = Robot(model).inverse_dynamics(ref.eta, ref.eta_dot, ref.eta_ddot, solver="screw", drives=True)
+                ff = Mechanism(model).inverse_dynamics(ref.eta, ref.eta_dot, ref.eta_ddot, solver="screw", drives=True)
                 mode = FW.FF_PD
     elif callable(controller):
         callback = controller
@@ -545,7 +524,7 @@ def _setup(
     lim = force_limits(plant) if saturation else np.full((2, 3), np.inf)
     d = _drive_arrays(plant.drives)
     quantum = np.zeros(3) if sensors.counts_per_rev is None else d.lead / sensors.counts_per_rev
-    return _Setup(
+    return LoopSetup(
         ref=ref, mode=mode, gains=np.ascontiguousarray(gains), qref=np.ascontiguousarray(qref),
         ff=np.ascontiguousarray(ff), lim=np.ascontiguousarray(lim), quantum=np.ascontiguousarray(quantum),
         noise=_noise(sensors, n + 1), differencing=sensors.counts_per_rev is not None, callback=callback,
@@ -640,7 +619,7 @@ def track(
                    solver)  # fmt: skip
 
 
-def _track_screw(plant: Parameters, model: Parameters, s: _Setup, backend: str) -> tuple[Any, ...]:
+def _track_screw(plant: Parameters, model: Parameters, s: LoopSetup, backend: str) -> tuple[Any, ...]:
     mod = F.compiled_module(backend)
     if mod is None:
         raise InputError("track(solver='screw') needs the compiled backend (numba); use solver='pinocchio'",
@@ -652,7 +631,7 @@ def _track_screw(plant: Parameters, model: Parameters, s: _Setup, backend: str) 
     U = np.zeros((n, 3))
     C = (s.mode, s.gains, ref, s.qref, s.ff, U, s.lim)
     Sm = (s.quantum, s.noise, s.differencing, s.rate)
-    O = F._outputs(n)
+    O = F.loop_outputs(n)
     x, head, est, bad = s.x0.copy(), np.zeros(21), s.x0.copy(), np.zeros(6)
     if s.callback is None:
         k, flag = mod.run(0, n, s.sub, s.dt, x, head, est, P, Pm, C, Sm, O, bad)
@@ -698,7 +677,7 @@ def _compiled_entry(dispatcher: Any, args: tuple[Any, ...]) -> Callable[..., Any
 
 def _result(
     plant: Parameters,
-    s: _Setup,
+    s: LoopSetup,
     X: Array,
     QQ: Array,
     QM: Array,

@@ -32,7 +32,7 @@ The visual and collision meshes are the packaged canonical meshes of :mod:`pru_u
 stretched to the parameter set with ``<mesh scale>``, so a URDF written for any parameter set
 loads with :func:`package_dirs` and needs no files of its own.
 
-Run ``python -m pru_upr.description --write --top-level .`` from a source checkout to regenerate
+Run ``python -m pru_upr.cli.urdf --write --top-level .`` from a source checkout to regenerate
 the packaged files (under ``src/pru_upr/``) and their top-level copies (``urdf/``, ``meshes/``).
 """
 
@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import logging
 import math
-import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -423,52 +422,3 @@ def write_description(
             written.append(dst)
     logger.info("wrote %s and %s (%d meshes)", urdf_path, sidecar_path, len(written) - 2)
     return tuple(written)
-
-
-def write_packaged(top_level: str | Path | None = None) -> list[Path]:
-    """Regenerate the packaged paper-set URDF, sidecar, MJCF and meshes inside the package folder.
-
-    Args:
-        top_level: A source checkout's root: the same files are also written into its
-            top-level ``urdf/`` and ``meshes/`` folders (plain copies, no symlinks; a test
-            checks they equal the packaged ones).
-
-    Returns:
-        The paths written.
-    """
-    from pru_upr import _meshes, mjcf
-
-    urdf_path, sidecar_path = write_description(Parameters.paper(), packaged_urdf_path().parent)
-    mjcf_path = mjcf.packaged_mjcf_path()
-    mjcf_path.write_text(mjcf.packaged_mjcf_text(), encoding="utf-8")
-    written = [urdf_path, sidecar_path, mjcf_path, *_meshes.write_meshes(packaged_mesh_dir())]
-    if top_level is not None:
-        root = Path(top_level)
-        for folder in ("urdf", "meshes"):
-            target = root / folder
-            if target.is_symlink():
-                target.unlink()
-            target.mkdir(exist_ok=True)
-        for path in list(written):
-            copy = root / path.parent.name / path.name
-            copy.write_bytes(path.read_bytes())
-            written.append(copy)
-    return written
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Deprecated: the command line moved to :func:`pru_upr.cli.urdf.regenerate_main`."""
-    warnings.warn(
-        "pru_upr.description.main moved to pru_upr.cli.urdf.regenerate_main; the old name goes in the next release",
-        DeprecationWarning,
-        stacklevel=2,
-    )
-    from pru_upr.cli.urdf import regenerate_main
-
-    return regenerate_main(argv)
-
-
-if __name__ == "__main__":
-    from pru_upr.cli.urdf import regenerate_main
-
-    raise SystemExit(regenerate_main())

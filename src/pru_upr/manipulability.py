@@ -58,11 +58,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as kin
-from pru_upr._moved import moved_names
 from pru_upr.errors import InputError, SingularityError, WorkspaceError
 from pru_upr.options import SOLVERS as OPTION_SOLVERS
 from pru_upr.options import check_solver
 from pru_upr.parameters import Parameters
+from pru_upr.threads import available_cpus, helper_pool
 
 if TYPE_CHECKING:
     # Types only: Pinocchio is imported when its model is used.
@@ -475,16 +475,14 @@ def _parallel(fn: Callable[[int, int], dict[str, NDArray[Any]]], n: int) -> dict
     starts = list(range(0, n, _CHUNK))
     if len(starts) <= 1:
         return fn(0, n)
-    from pru_upr.screw import _kernel
-
-    workers = min(_kernel._threads(), len(starts))
+    workers = min(available_cpus(), len(starts))
     groups = [starts[g::workers] for g in range(workers)]
 
     def run(group: list[int]) -> list[tuple[int, dict[str, NDArray[Any]]]]:
         return [(i, fn(i, min(i + _CHUNK, n))) for i in group]
 
     if workers > 1:
-        pool = _kernel._pool(_kernel._threads() - 1)
+        pool = helper_pool(available_cpus() - 1)
         futures = [pool.submit(run, g) for g in groups[1:]]
         done = run(groups[0])
         for f in futures:
@@ -855,21 +853,3 @@ def dme_statistics(m: DmeMap, threshold: float = COLLAPSE_THRESHOLD) -> DmeStati
         omega_t=_index_statistics(m.omega_t, m, threshold),
         omega_r=_index_statistics(m.omega_r, m, threshold),
     )
-
-
-# --------------------------------------------------------------------------------------------
-# Names that moved out (presentation): kept for one release, with a DeprecationWarning
-# --------------------------------------------------------------------------------------------
-_MOVED: dict[str, tuple[str, str]] = {
-    "statistics_table": ("pru_upr.reports", "statistics_table"),
-    "write_csv": ("pru_upr.reports", "write_dme_csv"),
-    "CSV_COLUMNS": ("pru_upr.reports", "DME_CSV_COLUMNS"),
-    "DmeOutputs": ("pru_upr.reports", "DmeOutputs"),
-    "write_dme_outputs": ("pru_upr.reports", "write_dme_outputs"),
-    "plot_dme_maps": ("pru_upr.plots", "plot_dme_maps"),
-    "run_dme": ("pru_upr.cli.dme", "run"),
-    "add_dme_subcommand": ("pru_upr.cli.dme", "add_dme_subcommand"),
-}
-
-
-__getattr__ = moved_names(__name__, _MOVED)

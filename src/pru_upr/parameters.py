@@ -368,13 +368,15 @@ def _check_assembly(p: Parameters) -> None:
     """Refuse geometry for which no pose with alpha = beta = 0 is reachable inside the limits."""
     g = p.geometry
     lo, hi = p.limits.actuator_lower, p.limits.actuator_upper
-    from pru_upr import kinematics  # imports this module: at call time
-
     zmax = min(g.l1, g.l2)
     n = 400
     z = zmax * np.arange(1, n) / n
-    level = np.stack([z, np.zeros_like(z), np.zeros_like(z)], axis=-1)
-    q = kinematics.reach(g, level, tree=False).q  # the closed-form IK (eq. 8) at alpha = beta = 0
+    # The closed-form IK (eq. 8, kinematics.reach) at alpha = beta = 0, where it reduces to these three
+    # lines (parameters sits below kinematics, so it does not import it; test_parameters checks they agree).
+    with np.errstate(invalid="ignore"):
+        q = np.stack(
+            [g.a1 + np.sqrt(g.l1**2 - z**2), g.a2 + np.sqrt(g.l2**2 - z**2), np.hypot(g.a3 - g.b3, z)], axis=-1
+        )
     inside = np.all((q >= np.asarray(lo)) & (q <= np.asarray(hi)), axis=1)
     if bool(inside.any()):
         return

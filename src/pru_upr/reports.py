@@ -100,24 +100,8 @@ def write_forces_csv(path: str | Path, t: ArrayLike, tau: ArrayLike) -> Path:
 # The two-solver comparison
 # --------------------------------------------------------------------------------------------
 def comparison_table(c: Comparison) -> str:
-    """A plain-text table: per actuator, each solver's max and RMS force and the max difference."""
-    n = len(c.trajectory)
-    lines = [
-        f"{n} samples over {c.trajectory.duration:.3g} s",
-        f"{'actuator':>8} | {'screw max':>11} {'screw RMS':>11} | {'pin max':>11} {'pin RMS':>11} | "
-        f"{'max |delta|':>11}",
-    ]
-    for i in range(3):
-        ts, tp = c.tau_screw[:, i], c.tau_pinocchio[:, i]
-        lines.append(
-            f"{'tau' + str(i + 1):>8} | {np.abs(ts).max():11.6f} {np.sqrt(np.mean(ts**2)):11.6f} | "
-            f"{np.abs(tp).max():11.6f} {np.sqrt(np.mean(tp**2)):11.6f} | {np.abs(ts - tp).max():11.3e}"
-        )
-    lines.append(
-        f"time per sample: screw {1e6 * c.seconds_screw / n:.2f} us, "
-        f"pinocchio {1e6 * c.seconds_pinocchio / n:.2f} us (best of {c.repeats} runs; forces in N)"
-    )
-    return "\n".join(lines)
+    """Per actuator, each solver's max and RMS force and the max difference (:meth:`Comparison.table`)."""
+    return c.table()
 
 
 def write_comparison_csv(c: Comparison, path: str | Path) -> Path:

@@ -1,12 +1,12 @@
 """The :class:`Robot` facade: one parameter set, every computation the package offers.
 
-``Robot`` holds a validated :class:`~pru_upr.parameters.Parameters` and forwards to the
-modules that do the work (kinematics, the screw solver, the Pinocchio model, manipulability).
-Every method that can use either solver takes keyword-only ``solver=`` (default ``"screw"``,
-:data:`pru_upr.options.DEFAULT_SOLVER`, which imports no Pinocchio) and, where a load applies,
-``wrench=``. The Pinocchio model is built on first use and cached on the robot
-(:attr:`Robot.pinocchio`: one model per parameter set), so kinematics-only and screw-only users
-never import Pinocchio.
+``Robot`` holds a validated :class:`~pru_upr.parameters.Parameters` and its
+:class:`~pru_upr.mechanism.Mechanism` (the parameter set with both solvers and the one
+Pinocchio model, built on first use: :attr:`Robot.pinocchio`), and forwards to the modules that
+do the work. Every method that can use either solver takes keyword-only ``solver=`` (default
+``"screw"``, :data:`pru_upr.options.DEFAULT_SOLVER`, which imports no Pinocchio) and, where a
+load applies, ``wrench=``. The kinematics and dynamics are here; the analyses built on them
+(sizing, simulation, control, manipulability, planning) are in :class:`~pru_upr.robot_analyses.Analyses`.
 """
 
 from __future__ import annotations
@@ -18,28 +18,25 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as kin
-from pru_upr.drives import DriveArrays, drive_force
+from pru_upr.drives import DriveArrays
 from pru_upr.errors import InputError
-from pru_upr.options import DEFAULT_SOLVER, Backend, Solver, check_backend, check_solver
+from pru_upr.mechanism import Mechanism
+from pru_upr.options import DEFAULT_SOLVER, Backend, Solver, check_solver
 from pru_upr.parameters import Geometry, Parameters
-from pru_upr.results import Mobility, Reactions, Simulation
+from pru_upr.results import Mobility, Reactions
+from pru_upr.robot_analyses import Analyses
 
 if TYPE_CHECKING:
     # Types only: importing these modules at run time would import Pinocchio.
-    from pru_upr.control import TrackResult
     from pru_upr.identification.estimate import Identification
-    from pru_upr.manipulability import DmeMap, Manipulability
     from pru_upr.pinocchio import ClosedLoopModel
     from pru_upr.pinocchio.collision import Clearance, SelfCollision
-    from pru_upr.planning import TimeOptimal
-    from pru_upr.screw.forward import ScrewSimulation
-    from pru_upr.sizing import DriveSizing, MotorLoads
     from pru_upr.trajectory import Trajectory
 
 Array = NDArray[np.float64]
 
 
-class Robot:
+class Robot(Analyses):
     """A 2PRU-UPR robot with one parameter set.
 
     Args:
@@ -59,6 +56,7 @@ class Robot:
                 f"got {type(self.params).__name__}",
                 name="params",
             )
+        self.mechanism = Mechanism(self.params)
 
     def __repr__(self) -> str:
         return f"Robot(params=<{self.params.name}>)"
@@ -135,24 +133,16 @@ class Robot:
                 the paper's catches a crossing however coarse the sampling, including a jump
                 over the singular surface and back.
         """
-        eta = np.asarray(trajectory.eta)
-        err = kin.first_violation(self.geometry, eta, self.params.limits)
-        if err is not None:
-            raise err
-        sing = kin.first_singularity(self.geometry, eta, self.params.limits.actuator_condition)
-        if sing is not None:
-            raise sing
+        self.mechanism.check_trajectory(trajectory)
 
     # Description and models -------------------------------------------------------------------
-    @cached_property
+    @property
     def pinocchio(self) -> ClosedLoopModel:
         """The closed-loop Pinocchio model (:class:`pru_upr.pinocchio.ClosedLoopModel`), built on first use.
 
         The one model of this parameter set: every Pinocchio computation of the robot uses it.
         """
-        from pru_upr.pinocchio import ClosedLoopModel
-
-        return ClosedLoopModel(self.params)
+        return self.mechanism.pinocchio
 
     @cached_property
     def collisions(self) -> SelfCollision:
@@ -207,64 +197,18 @@ class Robot:
             WorkspaceError: A pose is out of reach or outside the limits.
             SingularityError: J_d is singular at a pose.
         """
-        if check_solver(solver) == "screw":
-            from pru_upr.screw import inverse_dynamics
+        return self.mechanism.inverse_dynamics(
+            eta, eta_dot, eta_ddot, solver=solver, wrench=wrench, backend=backend, drives=drives
+        )
 
-            tau = inverse_dynamics(self.params, eta, eta_dot, eta_ddot, wrench, backend=check_backend(backend))
-        else:
-            check_backend(backend)
-            tau = self.pinocchio.inverse_dynamics(eta, eta_dot, eta_ddot, wrench).tau
-        if drives:
-            tau = tau + self._drive_force(eta, eta_dot, eta_ddot)
-        return tau
-
-    @cached_property
+    @property
     def drive_arrays(self) -> DriveArrays:
         """The three drives of the parameter set as (3,) arrays (:class:`pru_upr.drives.DriveArrays`)."""
-        return DriveArrays.of(self.params.drives)
+        return self.mechanism.drive_arrays
 
     def actuator_motion(self, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike) -> tuple[Array, Array, Array]:
         """Actuator positions, rates and accelerations (q, q_dot, q_ddot) of a platform motion."""
-        return kin.actuator_motion(self.geometry, eta, eta_dot, eta_ddot, self.params.limits)
-
-    def _drive_force(self, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike) -> Array:
-        _, qd, qdd = self.actuator_motion(eta, eta_dot, eta_ddot)
-        return drive_force(self.drive_arrays, qd, qdd)
-
-    def motor_loads(
-        self,
-        trajectory: Trajectory,
-        *,
-        solver: Solver = DEFAULT_SOLVER,
-        wrench: ArrayLike | None = None,
-        backend: Backend = "auto",
-    ) -> MotorLoads:
-        """Motor-side loads per sample and actuator: F, F_total, torque, speed, power.
-
-        See :func:`pru_upr.sizing.motor_loads`; both solvers give the same loads.
-        """
-        from pru_upr.sizing import motor_loads
-
-        return motor_loads(self, trajectory, solver=solver, wrench=wrench, backend=backend)
-
-    def size_drives(
-        self,
-        trajectory: Trajectory,
-        *,
-        solver: Solver = DEFAULT_SOLVER,
-        wrench: ArrayLike | None = None,
-        inertia_ratio_limit: float = 10.0,
-        backend: Backend = "auto",
-    ) -> DriveSizing:
-        """Servo sizing report: peak/RMS torque, speed, inertia ratio, margins, largest speed-up.
-
-        See :func:`pru_upr.sizing.size_drives`.
-        """
-        from pru_upr.sizing import size_drives
-
-        return size_drives(
-            self, trajectory, solver=solver, wrench=wrench, inertia_ratio_limit=inertia_ratio_limit, backend=backend
-        )
+        return self.mechanism.actuator_motion(eta, eta_dot, eta_ddot)
 
     def reactions(
         self,
@@ -285,11 +229,7 @@ class Robot:
         1e-12 N. The three internal wrenches a rigid model leaves undetermined (see
         :meth:`mobility`) are the minimum-norm ones.
         """
-        if check_solver(solver) == "screw":
-            from pru_upr.screw import reactions
-
-            return reactions(self.params, eta, eta_dot, eta_ddot, wrench)
-        return self.pinocchio.reactions(eta, eta_dot, eta_ddot, wrench)
+        return self.mechanism.reactions(eta, eta_dot, eta_ddot, solver=solver, wrench=wrench)
 
     def reduced_inertia(
         self, eta: ArrayLike, *, solver: Solver = DEFAULT_SOLVER, backend: Backend = "auto", drives: bool = False
@@ -298,47 +238,11 @@ class Robot:
 
         With ``drives=True`` it gains the drives' reflected armature, J_d^T diag(m_a) J_d.
         """
-        if check_solver(solver) == "screw":
-            from pru_upr.screw import reduced_inertia
-
-            M = reduced_inertia(self.params, eta, backend=check_backend(backend))
-        else:
-            check_backend(backend)
-            M = self.pinocchio.reduced_inertia(eta)
-        if drives:
-            Jd = self.actuator_jacobian(eta)
-            M = M + np.einsum("...ki,k,...kj->...ij", Jd, self.drive_arrays.armature, Jd)
-        return M
+        return self.mechanism.reduced_inertia(eta, solver=solver, backend=backend, drives=drives)
 
     def mobility(self, eta: ArrayLike | None = None) -> Mobility:
         """Tree dof, constraint rows, rank, mobility and redundant directions of the closures (Pinocchio)."""
         return self.pinocchio.mobility(eta)
-
-    def simulate(
-        self, eta0: ArrayLike, eta_dot0: ArrayLike | None = None, *, solver: Solver = "pinocchio", **kwargs: Any
-    ) -> Simulation | ScrewSimulation:
-        """Forward dynamics from a pose: RK4 on either solver's model.
-
-        ``solver="pinocchio"``: constrained dynamics of the tree
-        (:meth:`pru_upr.pinocchio.ClosedLoopModel.simulate`, reports the closure drift);
-        ``solver="screw"``: the ODE in eta (:func:`pru_upr.screw.forward.simulate`, compiled,
-        no drift; also takes ``drives=True`` and ``wrench``). Both integrate the same motion.
-        The default stays ``"pinocchio"`` (unlike the other methods) so that existing callers keep
-        getting a :class:`~pru_upr.results.Simulation` with its closure drift.
-        """
-        check_solver(solver)
-        if solver == "screw":
-            from pru_upr.screw.forward import simulate
-
-            pinocchio_only = sorted(k for k in kwargs if k in ("mu", "iterations", "baumgarte"))
-            if pinocchio_only:
-                raise InputError(
-                    f"{', '.join(pinocchio_only)}: settings of the Pinocchio path's KKT solve; "
-                    "solver='screw' solves no constraint",
-                    name=pinocchio_only[0],
-                )
-            return simulate(self.params, eta0, eta_dot0, **kwargs)
-        return self.pinocchio.simulate(eta0, eta_dot0, **kwargs)
 
     def forward_dynamics(
         self,
@@ -357,39 +261,6 @@ class Robot:
         from pru_upr.screw.forward import forward_dynamics
 
         return forward_dynamics(self.params, eta, eta_dot, tau, wrench, drives=drives, backend=backend)
-
-    def track(self, reference: Trajectory, controller: Any, rate: float = 1000.0, **kwargs: Any) -> TrackResult:
-        """Track a reference with a sampled controller on this robot and its drives (:func:`pru_upr.control.track`).
-
-        ``controller`` is "pd", "ff-pd", "computed-torque", a controller of :mod:`pru_upr.control`
-        or a callable ``(t, q, q_dot) -> (3,)``; ``model=`` another parameter set for the controller.
-        """
-        from pru_upr.control import track
-
-        if kwargs.get("solver") == "pinocchio":
-            kwargs.setdefault("pinocchio_model", self.pinocchio)
-        return track(self.params, reference, controller, rate, **kwargs)
-
-    def manipulability(self, eta: ArrayLike, *, solver: Solver = DEFAULT_SOLVER) -> Manipulability:
-        """Dynamic manipulability indices omega_R, omega_T and the ellipsoid axes (section VI)."""
-        check_solver(solver)
-        from pru_upr.manipulability import manipulability
-
-        return manipulability(self.params, eta, solver=solver, model=self.pinocchio if solver == "pinocchio" else None)
-
-    def dme_map(
-        self,
-        z: float,
-        alpha: ArrayLike | None = None,
-        beta: ArrayLike | None = None,
-        *,
-        solver: Solver = DEFAULT_SOLVER,
-    ) -> DmeMap:
-        """omega_T and omega_R over alpha x beta at height z (the paper's Figs. 3 and 4)."""
-        check_solver(solver)
-        from pru_upr.manipulability import dme_map
-
-        return dme_map(self.params, z, alpha, beta, solver, model=self.pinocchio if solver == "pinocchio" else None)
 
     # Identification (issue 14) -----------------------------------------------------------------
     def regressor(
@@ -429,54 +300,3 @@ class Robot:
         from pru_upr.identification.estimate import identify
 
         return identify(self, t, q, tau, **kwargs)
-
-    # Planning ---------------------------------------------------------------------------------
-    def time_optimal(
-        self,
-        waypoints: ArrayLike,
-        kind: str = "tool",
-        *,
-        tool_speed: float | None = None,
-        tool_acceleration: float | None = None,
-        peak_torque: ArrayLike | None = None,
-        max_speed: ArrayLike | None = None,
-        grid: int = 1000,
-        solver: str = "seidel",
-        tolerance: float = 0.005,
-        **options: Any,
-    ) -> TimeOptimal:
-        """The fastest rest-to-rest motion along a C2 path through waypoints, within the drives' limits.
-
-        Returns a :class:`~pru_upr.planning.TimeOptimal`, which is a :class:`Trajectory` (write it
-        with ``to_csv``, give it to every command) that also holds the timing s(t), the motor
-        torques and speeds, and the use of every limit at every sample (``use``, ``max_use``,
-        ``binding()``). Method, further ``options`` and errors: :func:`pru_upr.planning.time_optimal`
-        and ``docs/planning.md``.
-
-        Args:
-            waypoints: (M, 3), M >= 2: tool points o' (m, fixed frame) or eta (m, rad).
-            kind: ``"tool"`` or ``"eta"``: what the waypoints are.
-            tool_speed: Bound on the tool point's speed (m/s), e.g. a machining feed; None for none.
-            tool_acceleration: Bound on its acceleration (m/s^2); None for none.
-            peak_torque: Motor torque bound (N m), scalar or (3,); the drives' peak torque by default.
-            max_speed: Motor speed bound (rad/s), scalar or (3,); the drives' maximum speed by default.
-            grid: Planning grid points; the check runs on a grid ten times denser.
-            solver: toppra's solver wrapper (``"seidel"``, ``"cvxpy"``, ...).
-            tolerance: Largest overshoot of any limit accepted on the dense check (0.005 = 0.5 %).
-            **options: ``max_rounds``, ``check_solver``, ``backend``, ``curves``.
-        """
-        from pru_upr.planning import time_optimal
-
-        return time_optimal(
-            self,
-            waypoints,
-            kind,
-            tool_speed=tool_speed,
-            tool_acceleration=tool_acceleration,
-            peak_torque=peak_torque,
-            max_speed=max_speed,
-            grid=grid,
-            solver=solver,
-            tolerance=tolerance,
-            **options,
-        )

@@ -35,13 +35,14 @@ from numpy.typing import ArrayLike, NDArray
 from pru_upr import kinematics as kin
 from pru_upr.drives import DriveArrays, friction_force, motor_speed, motor_torque
 from pru_upr.errors import ConvergenceError, InputError
+from pru_upr.mechanism import Mechanism
 from pru_upr.options import DEFAULT_SOLVER, Backend, Solver, check_backend, check_solver
+from pru_upr.parameters import Parameters
 from pru_upr.trajectory import Trajectory
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from pru_upr.robot import Robot
 
 Array = NDArray[np.float64]
 logger = logging.getLogger(__name__)
@@ -127,7 +128,7 @@ def _check_trajectory(trajectory: Any) -> Trajectory:
 
 
 def motor_loads(
-    robot: Robot,
+    mech: Mechanism | Parameters,
     trajectory: Trajectory,
     *,
     solver: Solver = DEFAULT_SOLVER,
@@ -137,7 +138,7 @@ def motor_loads(
     """Motor torque, speed and power of each actuator along a trajectory.
 
     Args:
-        robot: The robot; its ``params.drives`` give the drive figures.
+        mech: The mechanism (``robot.mechanism``) or parameter set; its ``params.drives`` give the drive figures.
         trajectory: The platform motion.
         solver: ``"screw"`` or ``"pinocchio"`` for the rigid force F; both give the same loads
             (to ~1e-12 N m).
@@ -154,19 +155,20 @@ def motor_loads(
             bad one is named).
         SingularityError: J_d is singular at a sample.
     """
+    mech = Mechanism.of(mech)
     traj = _check_trajectory(trajectory)
     if check_solver(solver) == "screw":  # the forces and the actuator motion from one pass
         from pru_upr.screw.pru_upr import inverse_dynamics_and_motion
 
         F, q, qd, qdd = inverse_dynamics_and_motion(
-            robot.params, traj.eta, traj.eta_dot, traj.eta_ddot, wrench, backend=check_backend(backend)
+            mech.params, traj.eta, traj.eta_dot, traj.eta_ddot, wrench, backend=check_backend(backend)
         )
-        return _loads(robot.drive_arrays, traj.t, q, qd, qdd, F, solver)
+        return _loads(mech.drive_arrays, traj.t, q, qd, qdd, F, solver)
     # The inverse dynamics validates the motion (workspace, limits, singularity) first.
-    F = robot.inverse_dynamics(traj.eta, traj.eta_dot, traj.eta_ddot, solver=solver, wrench=wrench, backend=backend)
+    F = mech.inverse_dynamics(traj.eta, traj.eta_dot, traj.eta_ddot, solver=solver, wrench=wrench, backend=backend)
     # ... so the actuator motion need not check it again (a third of its cost).
-    q, qd, qdd = kin.actuator_motion(robot.geometry, traj.eta, traj.eta_dot, traj.eta_ddot, check=False)
-    return _loads(robot.drive_arrays, traj.t, q, qd, qdd, F, solver)
+    q, qd, qdd = kin.actuator_motion(mech.geometry, traj.eta, traj.eta_dot, traj.eta_ddot, check=False)
+    return _loads(mech.drive_arrays, traj.t, q, qd, qdd, F, solver)
 
 
 def _loads(d: DriveArrays, t: Array, q: Array, qd: Array, qdd: Array, F: Array, solver: str) -> MotorLoads:
@@ -359,7 +361,7 @@ class DriveSizing:
         p.write_text(buf.getvalue(), encoding="utf-8")
         return p
 
-    def plot(self) -> Figure:
+    def figure(self) -> Figure:
         """Torque and speed per actuator over time against the limits (:func:`pru_upr.plots.plot_drive_sizing`)."""
         from pru_upr.plots import plot_drive_sizing
 
@@ -367,7 +369,7 @@ class DriveSizing:
 
 
 def size_drives(
-    robot: Robot,
+    mech: Mechanism | Parameters,
     trajectory: Trajectory,
     *,
     solver: Solver = DEFAULT_SOLVER,
@@ -378,7 +380,7 @@ def size_drives(
     """Servo sizing report of a trajectory: peaks, RMS, inertia ratio, margins, speed-up.
 
     Args:
-        robot: The robot; its ``params.drives`` give the drive figures and ratings.
+        mech: The mechanism (``robot.mechanism``) or parameter set; its drives give the figures and ratings.
         trajectory: The platform motion (at least 2 samples: the RMS is a time integral).
         solver: ``"screw"`` or ``"pinocchio"`` for the rigid forces and M_eta.
         wrench: Optional load at the tool point, as in :func:`motor_loads`. It is a load per
@@ -395,14 +397,15 @@ def size_drives(
         ConvergenceError: The speed-up found does not reproduce a worst limit use of 1 when
             the loads are evaluated again (it would be a bug).
     """
+    mech = Mechanism.of(mech)
     traj = _check_trajectory(trajectory)
     limit = _positive("inertia_ratio_limit", inertia_ratio_limit)
     if len(traj) < 2:
         raise InputError(
             f"the sizing report needs at least 2 samples (RMS over time), got {len(traj)}", name="trajectory"
         )
-    loads = motor_loads(robot, traj, solver=solver, wrench=wrench, backend=backend)
-    d = robot.drive_arrays
+    loads = motor_loads(mech, traj, solver=solver, wrench=wrench, backend=backend)
+    d = mech.drive_arrays
     tq = loads.torque
     duration = traj.duration
     w = _trapezoid_weights(traj.t)
@@ -412,8 +415,8 @@ def size_drives(
     power = np.abs(loads.power).max(axis=0)
 
     # reflected load inertia: diag(J_d^-T M_eta J_d^-1) (lead / 2 pi)^2, over the rotor's
-    M = robot.reduced_inertia(traj.eta, solver=solver, backend=backend)
-    Jinv = np.linalg.inv(robot.actuator_jacobian(traj.eta))
+    M = mech.reduced_inertia(traj.eta, solver=solver, backend=backend)
+    Jinv = np.linalg.inv(mech.actuator_jacobian(traj.eta))
     Mq = np.einsum("nki,nkl,nlj->nij", Jinv, M, Jinv)
     reflected = np.einsum("nii->ni", Mq) / d.ratio**2
     ratio = reflected / d.rotor_inertia
@@ -426,7 +429,7 @@ def size_drives(
         LimitCheck.of("inertia ratio", "1", ratio_range[:, 1], np.full(3, limit)),
     )
 
-    rest = robot.inverse_dynamics(traj.eta, np.zeros_like(traj.eta), np.zeros_like(traj.eta), solver=solver,
+    rest = mech.inverse_dynamics(traj.eta, np.zeros_like(traj.eta), np.zeros_like(traj.eta), solver=solver,
                                   wrench=wrench, backend=backend)  # fmt: skip
     model = _ScaleModel(d, loads.force - rest, rest, loads.q_dot, loads.q_ddot, w, duration)
     by_limit = model.first_crossings()

@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     log.info("solving %d samples with both solvers", len(traj))
-    c = compare.compare(robot, traj)
+    c = compare.compare(robot.mechanism, traj)
     print(reports.comparison_table(c))
     written = [reports.write_comparison_csv(c, out / "compare.csv"), plots.plot_forces(c, out / "forces.png")]
     if not args.no_html:

@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
 
     robot = load_robot(args)
     if args.path == "paper":
-        waypoints, kind = planning.paper_waypoints(robot), "tool"
+        waypoints, kind = planning.paper_waypoints(robot.mechanism), "tool"
     else:
         waypoints, kind = planning.read_waypoints(args.path), args.kind
     result = robot.time_optimal(
@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     print(reports.plan_table(result))
     if args.path == "paper":
         uni = planning.uniform_time_scaling(
-            robot, helix(robot, 601), tool_speed=args.feed, tool_acceleration=args.acceleration
+            robot.mechanism, helix(robot, 601), tool_speed=args.feed, tool_acceleration=args.acceleration
         )
         print(
             f"eq. 48 helix: paper 0.6 s; best uniform time scaling {uni.duration:.4f} s (x{uni.factor:.3f}, "

@@ -1,6 +1,6 @@
 """``pru-upr urdf``: the URDF and loop-closure sidecar of a parameter set.
 
-Also the maintainers' command ``python -m pru_upr.description --write`` (:func:`regenerate_main`),
+Also the maintainers' command ``python -m pru_upr.cli.urdf --write`` (:func:`regenerate_main`),
 which regenerates the packaged paper-set URDF, sidecar, MJCF and meshes (``--top-level .`` also
 refreshes the checkout's top-level ``urdf/`` and ``meshes/`` copies).
 """
@@ -42,11 +42,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def regenerate_main(argv: Sequence[str] | None = None) -> int:
-    """``python -m pru_upr.description --write``: regenerate the packaged files (for maintainers)."""
+    """``python -m pru_upr.cli.urdf --write``: regenerate the packaged files (for maintainers)."""
     from pru_upr import description
 
     parser = argparse.ArgumentParser(
-        prog="python -m pru_upr.description", description=(description.__doc__ or "").splitlines()[0]
+        prog="python -m pru_upr.cli.urdf", description=(description.__doc__ or "").splitlines()[0]
     )
     parser.add_argument("--write", action="store_true", help="regenerate the packaged URDF, sidecar, MJCF and meshes")
     parser.add_argument("--top-level", metavar="ROOT", help="also copy them into ROOT/urdf and ROOT/meshes "
@@ -56,6 +56,42 @@ def regenerate_main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    for path in description.write_packaged(args.top_level):
+    for path in write_packaged(args.top_level):
         logger.info("wrote %s", path)
     return 0
+
+
+def write_packaged(top_level: str | Path | None = None) -> list[Path]:
+    """Regenerate the packaged paper-set URDF, sidecar, MJCF and meshes inside the package folder.
+
+    Args:
+        top_level: A source checkout's root: the same files are also written into its
+            top-level ``urdf/`` and ``meshes/`` folders (plain copies, no symlinks; a test
+            checks they equal the packaged ones).
+
+    Returns:
+        The paths written.
+    """
+    from pru_upr import _meshes, mjcf
+    from pru_upr.description import Parameters, packaged_mesh_dir, packaged_urdf_path, write_description
+
+    urdf_path, sidecar_path = write_description(Parameters.paper(), packaged_urdf_path().parent)
+    mjcf_path = mjcf.packaged_mjcf_path()
+    mjcf_path.write_text(mjcf.packaged_mjcf_text(), encoding="utf-8")
+    written = [urdf_path, sidecar_path, mjcf_path, *_meshes.write_meshes(packaged_mesh_dir())]
+    if top_level is not None:
+        root = Path(top_level)
+        for folder in ("urdf", "meshes"):
+            target = root / folder
+            if target.is_symlink():
+                target.unlink()
+            target.mkdir(exist_ok=True)
+        for path in list(written):
+            copy = root / path.parent.name / path.name
+            copy.write_bytes(path.read_bytes())
+            written.append(copy)
+    return written
+
+
+if __name__ == "__main__":
+    raise SystemExit(regenerate_main())

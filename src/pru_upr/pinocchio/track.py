@@ -38,7 +38,7 @@ if TYPE_CHECKING:
     from collections.abc import Callable
     from types import ModuleType
 
-    from pru_upr.control import _Setup
+    from pru_upr.sampled import LoopSetup
 
 Array = NDArray[np.float64]
 logger = logging.getLogger(__name__)
@@ -140,7 +140,7 @@ def _computed_torque(model: Parameters) -> tuple[ModuleType, Any]:
 def track_pinocchio(
     plant: Parameters,
     model: Parameters,
-    s: _Setup,
+    s: LoopSetup,
     owner: ClosedLoopModel | None,
     checked_force: Callable[[Any, float], Array],
 ) -> tuple[Any, ...]:

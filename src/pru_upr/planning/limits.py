@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -14,11 +13,10 @@ from pru_upr import _jets as J
 from pru_upr import options
 from pru_upr.drives import DriveArrays, motor_speed, motor_torque
 from pru_upr.errors import ConvergenceError, InputError
-from pru_upr.planning.path import _parts, _tool_from_eta
+from pru_upr.mechanism import Mechanism
+from pru_upr.parameters import Parameters
+from pru_upr.planning.path import jet_parts, tool_from_eta
 from pru_upr.trajectory import Trajectory
-
-if TYPE_CHECKING:
-    from pru_upr.robot import Robot
 
 Array = NDArray[np.float64]
 
@@ -101,25 +99,27 @@ class PlanLimits:
         return out
 
 
-def _tool_motion(eta: Array, eta_dot: Array, eta_ddot: Array, H: float) -> tuple[Array, Array, Array]:
+def tool_motion(eta: Array, eta_dot: Array, eta_ddot: Array, H: float) -> tuple[Array, Array, Array]:
+    """The tool point's position, velocity and acceleration (N, 3) each, of a platform motion."""
     jets = [J.Jet(eta[:, k], eta_dot[:, k], eta_dot[:, k], eta_ddot[:, k]) for k in range(3)]
-    return _parts(_tool_from_eta(jets, H), eta.shape[0])
+    return jet_parts(tool_from_eta(jets, H), eta.shape[0])
 
 
 def limit_use(
-    robot: Robot, trajectory: Trajectory, limits: PlanLimits, solver: options.Solver = "screw"
+    mech: Mechanism | Parameters, trajectory: Trajectory, limits: PlanLimits, solver: options.Solver = "screw"
 ) -> tuple[dict[str, Array], Array, Array]:
     """Use of each limit at each sample of a trajectory (1.0 = at the limit).
 
-    The forces come from :meth:`Robot.inverse_dynamics` (rigid mechanism) and the motor torque
+    The forces come from :meth:`pru_upr.mechanism.Mechanism.inverse_dynamics` (rigid mechanism) and the motor torque
     from :func:`pru_upr.drives.motor_torque`, which adds friction, armature and efficiency.
 
     Returns:
         ``use`` by limit name ((N,) each), the motor torques (N, 3) (N m) and speeds (N, 3) (rad/s).
     """
-    drives = robot.drive_arrays
-    tau = robot.inverse_dynamics(trajectory.eta, trajectory.eta_dot, trajectory.eta_ddot, solver=solver)
-    _, qd, qdd = robot.actuator_motion(trajectory.eta, trajectory.eta_dot, trajectory.eta_ddot)
+    mech = Mechanism.of(mech)
+    drives = mech.drive_arrays
+    tau = mech.inverse_dynamics(trajectory.eta, trajectory.eta_dot, trajectory.eta_ddot, solver=solver)
+    _, qd, qdd = mech.actuator_motion(trajectory.eta, trajectory.eta_dot, trajectory.eta_ddot)
     T = motor_torque(drives, tau, qd, qdd)
     w = motor_speed(drives, qd)
     use: dict[str, Array] = {}
@@ -128,7 +128,7 @@ def limit_use(
     for i in range(3):
         use[f"speed[{i}]"] = np.abs(w[:, i]) / limits.max_speed[i]
     if limits.tool_speed is not None or limits.tool_acceleration is not None:
-        _, pd, pdd = _tool_motion(trajectory.eta, trajectory.eta_dot, trajectory.eta_ddot, robot.geometry.H)
+        _, pd, pdd = tool_motion(trajectory.eta, trajectory.eta_dot, trajectory.eta_ddot, mech.geometry.H)
         if limits.tool_speed is not None:
             use["tool_speed"] = np.linalg.norm(pd, axis=1) / limits.tool_speed
         if limits.tool_acceleration is not None:
@@ -158,7 +158,7 @@ class UniformScaling:
 
 
 def uniform_time_scaling(
-    robot: Robot,
+    mech: Mechanism | Parameters,
     trajectory: Trajectory,
     *,
     tool_speed: float | None = None,
@@ -178,14 +178,15 @@ def uniform_time_scaling(
         InputError: Limits as in :func:`time_optimal`.
         ConvergenceError: The drives cannot hold the trajectory even at rest.
     """
-    lim = PlanLimits.of(robot.drive_arrays, peak_torque, max_speed, tool_speed, tool_acceleration)
-    d = robot.drive_arrays
+    mech = Mechanism.of(mech)
+    lim = PlanLimits.of(mech.drive_arrays, peak_torque, max_speed, tool_speed, tool_acceleration)
+    d = mech.drive_arrays
     e, ed, edd = trajectory.eta, trajectory.eta_dot, trajectory.eta_ddot
-    grav = robot.inverse_dynamics(e, np.zeros_like(e), np.zeros_like(e), solver=solver)
-    dyn = robot.inverse_dynamics(e, ed, edd, solver=solver) - grav
-    _, qd, qdd = robot.actuator_motion(e, ed, edd)
+    grav = mech.inverse_dynamics(e, np.zeros_like(e), np.zeros_like(e), solver=solver)
+    dyn = mech.inverse_dynamics(e, ed, edd, solver=solver) - grav
+    _, qd, qdd = mech.actuator_motion(e, ed, edd)
     if lim.tool_speed is not None or lim.tool_acceleration is not None:
-        _, pd, pdd = _tool_motion(e, ed, edd, robot.geometry.H)
+        _, pd, pdd = tool_motion(e, ed, edd, mech.geometry.H)
         vt, at = np.linalg.norm(pd, axis=1), np.linalg.norm(pdd, axis=1)
 
     def uses(k: Array) -> Array:

@@ -6,7 +6,6 @@ import logging
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -14,21 +13,20 @@ from numpy.typing import ArrayLike, NDArray
 from pru_upr import options
 from pru_upr.drives import motor_torque
 from pru_upr.errors import ConvergenceError, InputError
+from pru_upr.mechanism import Mechanism
+from pru_upr.parameters import Parameters
 from pru_upr.planning.limits import PlanLimits, limit_use
-from pru_upr.planning.path import PathSample, SplinePath, _where, fit_path
+from pru_upr.planning.path import PathSample, SplinePath, describe_point, fit_path
 from pru_upr.planning.rows import (
     TOPPRA_SOLVERS,
-    _dynamics_coefficients,
-    _rate_scale,
-    _Rows,
-    _rows,
-    _solve,
+    Rows,
+    build_rows,
+    dynamics_coefficients,
     feasible_speed,
+    rate_scale,
+    solve_rate,
 )
 from pru_upr.trajectory import Trajectory
-
-if TYPE_CHECKING:
-    from pru_upr.robot import Robot
 
 Array = NDArray[np.float64]
 
@@ -147,7 +145,7 @@ def _timing(grid: Array, x: Array, dense: Array, factor: int) -> tuple[Array, Ar
 
 
 def time_optimal(
-    robot: Robot,
+    mech: Mechanism | Parameters,
     waypoints: ArrayLike,
     kind: str = "tool",
     *,
@@ -171,7 +169,7 @@ def time_optimal(
     optionally the tool point's speed and acceleration (machining feeds).
 
     Args:
-        robot: The robot.
+        mech: The mechanism (:class:`pru_upr.mechanism.Mechanism`, e.g. ``robot.mechanism``) or a parameter set.
         waypoints: (M, 3), M >= 2: tool points o' (m, fixed frame) or eta, see ``kind``.
         kind: ``"tool"`` or ``"eta"``.
         tool_speed: Bound on the tool point's speed (m/s), or None.
@@ -198,6 +196,7 @@ def time_optimal(
             torque, the point and drive named); toppra finds no parameterization; or the check
             still overshoots after ``max_rounds``.
     """
+    mech = Mechanism.of(mech)
     t_start = time.perf_counter()
     if solver not in TOPPRA_SOLVERS:
         raise InputError(f"solver must be one of toppra's {TOPPRA_SOLVERS}, got {solver!r}", name="solver")
@@ -209,23 +208,23 @@ def time_optimal(
         raise InputError(f"tolerance must be in (0, 1), got {tolerance!r}", name="tolerance")
     if isinstance(max_rounds, bool) or not isinstance(max_rounds, int) or max_rounds < 1:
         raise InputError(f"max_rounds must be a whole number >= 1, got {max_rounds!r}", name="max_rounds")
-    lim = PlanLimits.of(robot.drive_arrays, peak_torque, max_speed, tool_speed, tool_acceleration)
-    path = fit_path(robot, waypoints, kind, check_samples=(int(grid) - 1) * CHECK_FACTOR + 1)
+    lim = PlanLimits.of(mech.drive_arrays, peak_torque, max_speed, tool_speed, tool_acceleration)
+    path = fit_path(mech, waypoints, kind, check_samples=(int(grid) - 1) * CHECK_FACTOR + 1)
     s_grid = np.linspace(0.0, path.length, int(grid))
     dense = np.linspace(0.0, path.length, (int(grid) - 1) * CHECK_FACTOR + 1)
     p = path.evaluate(s_grid)
-    abc = _dynamics_coefficients(robot, p, backend)
-    _check_static(robot, path, p, abc[2], lim)
+    abc = dynamics_coefficients(mech, p, backend)
+    _check_static(mech, path, p, abc[2], lim)
 
     names = lim.names()
     shrink = np.ones((s_grid.size, len(names)))
     x0 = np.zeros(s_grid.size)
-    rows = _rows(robot, p, lim, abc, shrink, x0)
+    rows = build_rows(mech, p, lim, abc, shrink, x0)
     x0 = rows.xmax.copy()
     pd = path.evaluate(dense)
     for rnd in range(1, max_rounds + 1):
-        rows = _rows(robot, p, lim, abc, shrink, x0)
-        x = _solve(path, rows, s_grid, solver, interpolate=True)
+        rows = build_rows(mech, p, lim, abc, shrink, x0)
+        x = solve_rate(path, rows, s_grid, solver, interpolate=True)
         if x is None:
             raise ConvergenceError(
                 f"toppra ({solver}) found no rest-to-rest parameterization of the path on {grid} grid points "
@@ -242,7 +241,7 @@ def time_optimal(
         eta_dot = pd.eta_s * sd[:, None]
         eta_ddot = pd.eta_s * sdd[:, None] + pd.eta_ss * (sd**2)[:, None]
         traj = Trajectory(t, pd.eta, eta_dot, eta_ddot)
-        use, T, w = limit_use(robot, traj, lim, solver=check_solver)
+        use, T, w = limit_use(mech, traj, lim, solver=check_solver)
         worst = {k: float(np.max(v)) for k, v in use.items()}
         logger.debug("round %d: duration %.6f s, max use %s", rnd, t[-1], worst)
         if max(worst.values()) <= 1.0 + tolerance:
@@ -274,7 +273,7 @@ def time_optimal(
         for gname, members in groups.items():
             keep = np.isin(rows.group, members)
             xm = np.min(rows.xmax_by[:, members], axis=1) if gname in ("speed", "tool_speed") else None
-            sub = _Rows(
+            sub = Rows(
                 rows.alpha[:, keep],
                 rows.beta[:, keep],
                 rows.gamma[:, keep],
@@ -285,7 +284,7 @@ def time_optimal(
             if gname in ("speed", "tool_speed"):
                 limit_curves[gname] = np.sqrt(sub.xmax)
             else:
-                limit_curves[gname] = feasible_speed(path, sub, s_grid, solver, _rate_scale(rows))
+                limit_curves[gname] = feasible_speed(path, sub, s_grid, solver, rate_scale(rows))
     s_grid.setflags(write=False)
     for a in (sd, sdd, dense, T, w, pd.tool, *limit_curves.values()):
         a.setflags(write=False)
@@ -313,16 +312,16 @@ def time_optimal(
     )
 
 
-def _check_static(robot: Robot, path: SplinePath, p: PathSample, c: Array, lim: PlanLimits) -> None:
+def _check_static(mech: Mechanism, path: SplinePath, p: PathSample, c: Array, lim: PlanLimits) -> None:
     """The drives must hold every grid point at rest: |motor torque of gravity| <= peak."""
     zeros = np.zeros_like(c)
-    T = motor_torque(robot.drive_arrays, c, zeros, zeros)
+    T = motor_torque(mech.drive_arrays, c, zeros, zeros)
     use = np.abs(T) / lim.peak_torque
     if (use > 1.0).any():
         i, j = np.unravel_index(int(np.argmax(use > 1.0)), use.shape)
         raise ConvergenceError(
             f"the drives cannot hold the path even at rest: drive {j} needs {abs(T[i, j]):.4g} N m against "
-            f"gravity, over its peak {lim.peak_torque[j]:.4g} N m, {_where(path, p, int(i))}",
+            f"gravity, over its peak {lim.peak_torque[j]:.4g} N m, {describe_point(path, p, int(i))}",
             residual=float(use[i, j] - 1.0),
             tolerance=0.0,
         )

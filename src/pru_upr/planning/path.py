@@ -13,12 +13,13 @@ from numpy.typing import ArrayLike, NDArray
 from pru_upr import _jets as J
 from pru_upr import kinematics as kin
 from pru_upr.errors import InputError, SingularityError, WorkspaceError
+from pru_upr.mechanism import Mechanism
+from pru_upr.parameters import Parameters
 from pru_upr.trajectory import Trajectory
 
 if TYPE_CHECKING:
     from scipy.interpolate import CubicSpline
 
-    from pru_upr.robot import Robot
 
 Array = NDArray[np.float64]
 
@@ -91,10 +92,10 @@ class SplinePath:
         P2 = self.spline(ss, 2)
         jets = [J.Jet(P[:, k], P1[:, k], P1[:, k], P2[:, k]) for k in range(3)]
         if self.kind == "tool":
-            other = _eta_from_tool(jets, self.H)
-            return PathSample(ss, *_parts(other, ss.size), P, P1, P2)
-        other = _tool_from_eta(jets, self.H)
-        return PathSample(ss, P, P1, P2, *_parts(other, ss.size))
+            other = eta_from_tool(jets, self.H)
+            return PathSample(ss, *jet_parts(other, ss.size), P, P1, P2)
+        other = tool_from_eta(jets, self.H)
+        return PathSample(ss, P, P1, P2, *jet_parts(other, ss.size))
 
     def timed(self, s: Array, s_dot: Array, s_ddot: Array, t: Array) -> Trajectory:
         """The platform trajectory of a timing s(t) along this path."""
@@ -116,12 +117,13 @@ class SplinePath:
         return self.timed(s, sd, sdd, t)
 
 
-def _parts(jets: list[Any], n: int) -> tuple[Array, Array, Array]:
+def jet_parts(jets: list[Any], n: int) -> tuple[Array, Array, Array]:
+    """Stack the value, first and second derivative of three jets: three (n, 3) arrays."""
     out = [np.stack([np.broadcast_to(getattr(j, part), (n,)) for j in jets], axis=-1) for part in ("x", "da", "dab")]
     return out[0], out[1], out[2]
 
 
-def _eta_from_tool(tool: list[Any], H: float) -> list[Any]:
+def eta_from_tool(tool: list[Any], H: float) -> list[Any]:
     """Platform coordinates eta of the tool point (closed form, as kinematics.tool_to_eta), on jets."""
     x, y, z = tool
     a = J.arctan(y / z)
@@ -129,18 +131,20 @@ def _eta_from_tool(tool: list[Any], H: float) -> list[Any]:
     return [z - H * J.cos(a) * J.cos(b), a, b]
 
 
-def _tool_from_eta(eta: list[Any], H: float) -> list[Any]:
+def tool_from_eta(eta: list[Any], H: float) -> list[Any]:
     """Tool point o' = p + H w of eta (eq. 7), on jets."""
     z, a, b = eta
     ca, sa, cb, sb = J.cos(a), J.sin(a), J.cos(b), J.sin(b)
     return [H * sb, z * sa / ca + H * sa * cb, z + H * ca * cb]
 
 
-def fit_path(robot: Robot, waypoints: ArrayLike, kind: str = "tool", check_samples: int | None = None) -> SplinePath:
+def fit_path(
+    mech: Mechanism | Parameters, waypoints: ArrayLike, kind: str = "tool", check_samples: int | None = None
+) -> SplinePath:
     """Fit the C2 path of :class:`SplinePath` through waypoints and check it lies in the workspace.
 
     Args:
-        robot: The robot (geometry and limits).
+        mech: The mechanism or parameter set (geometry and limits).
         waypoints: (M, 3), M >= 2: tool points o' (m, fixed frame) or eta (m, rad).
         kind: ``"tool"`` or ``"eta"``.
         check_samples: Samples of the workspace check (default: 20 per waypoint interval, at
@@ -153,6 +157,7 @@ def fit_path(robot: Robot, waypoints: ArrayLike, kind: str = "tool", check_sampl
             the actuator limits; the message names the first bad point.
         SingularityError: The path crosses (or touches) an actuator singularity.
     """
+    mech = Mechanism.of(mech)
     from scipy.interpolate import CubicSpline
 
     if kind not in KINDS:
@@ -184,7 +189,7 @@ def fit_path(robot: Robot, waypoints: ArrayLike, kind: str = "tool", check_sampl
             name="waypoints",
             shape=W.shape,
         )
-    geometry, limits = robot.geometry, robot.params.limits
+    geometry, limits = mech.geometry, mech.limits
     err: WorkspaceError | None = None
     if kind == "tool":
         try:
@@ -207,11 +212,12 @@ def fit_path(robot: Robot, waypoints: ArrayLike, kind: str = "tool", check_sampl
     n = check_samples if check_samples is not None else max(2001, 20 * (W.shape[0] - 1) + 1)
     with np.errstate(invalid="ignore"):  # eta is NaN where the tool leaves |x'| < H: checked first
         sample = path.evaluate(np.linspace(0.0, path.length, n))
-    _check_path(robot, path, sample)
+    _check_path(mech, path, sample)
     return path
 
 
-def _where(path: SplinePath, sample: PathSample, i: int) -> str:
+def describe_point(path: SplinePath, sample: PathSample, i: int) -> str:
+    """Where sample i of a path lies: s, the waypoint interval, the tool point and eta (for messages)."""
     k = int(path.segment(sample.s[i]))
     return (
         f"at s = {sample.s[i]:.6g} of {path.length:.6g} (between waypoints {k} and {k + 1}), tool point "
@@ -219,16 +225,17 @@ def _where(path: SplinePath, sample: PathSample, i: int) -> str:
     )
 
 
-def _check_path(robot: Robot, path: SplinePath, sample: PathSample) -> None:
+def _check_path(mech: Mechanism, path: SplinePath, sample: PathSample) -> None:
     """Workspace, limits and singularity on a dense sample of the path."""
-    geometry, limits = robot.geometry, robot.params.limits
+    geometry, limits = mech.geometry, mech.limits
     if path.kind == "tool":
         x, z = sample.tool[:, 0], sample.tool[:, 2]
         bad = (np.abs(x) >= geometry.H) | (z <= 0.0)
         if bad.any():
             i = int(np.argmax(bad))
             raise WorkspaceError(
-                f"the path leaves the workspace {_where(path, sample, i)}: need |x'| < H = {geometry.H} m and z' > 0",
+                f"the path leaves the workspace {describe_point(path, sample, i)}: "
+                f"need |x'| < H = {geometry.H} m and z' > 0",
                 condition="tool_x" if abs(x[i]) >= geometry.H else "tool_z",
                 value=float(x[i] if abs(x[i]) >= geometry.H else z[i]),
                 limit=float(geometry.H if abs(x[i]) >= geometry.H else 0.0),
@@ -237,7 +244,7 @@ def _check_path(robot: Robot, path: SplinePath, sample: PathSample) -> None:
     err = kin.first_violation(geometry, sample.eta, limits)
     if err is not None:
         i = int(err.index or 0)
-        raise err.restated(f"the path leaves the workspace {_where(path, sample, i)}: {err}", i)
+        raise err.restated(f"the path leaves the workspace {describe_point(path, sample, i)}: {err}", i)
     Jd = kin.actuator_jacobian(geometry, sample.eta)
     cond = np.linalg.cond(Jd)
     det = np.linalg.det(Jd)
@@ -249,7 +256,8 @@ def _check_path(robot: Robot, path: SplinePath, sample: PathSample) -> None:
             i = min(i, int(flips[0]))
         raise SingularityError(
             f"the path crosses an actuator singularity (det J_d changes sign or cond J_d > "
-            f"{kin.SINGULAR_CONDITION:.0e}) {_where(path, sample, i)}; the actuators cannot hold the platform there",
+            f"{kin.SINGULAR_CONDITION:.0e}) {describe_point(path, sample, i)}; "
+            "the actuators cannot hold the platform there",
             kind="actuator",
             condition_number=float(cond[i]) if np.isfinite(cond[i]) else float("inf"),
             limit=kin.SINGULAR_CONDITION,
@@ -258,11 +266,12 @@ def _check_path(robot: Robot, path: SplinePath, sample: PathSample) -> None:
 
 
 
-def paper_waypoints(robot: Robot, samples: int = 121) -> Array:
+def paper_waypoints(mech: Mechanism | Parameters, samples: int = 121) -> Array:
     """Tool points of the paper's helix (eq. 48) for this robot's H: (samples, 3) waypoints (m)."""
+    mech = Mechanism.of(mech)
     from pru_upr.trajectory import paper_helix
 
-    return robot.tool_point(paper_helix(samples=samples, H=robot.geometry.H).eta)
+    return mech.tool_point(paper_helix(samples=samples, H=mech.geometry.H).eta)
 
 
 

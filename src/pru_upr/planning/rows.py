@@ -13,7 +13,7 @@ from pru_upr.planning.limits import PlanLimits
 from pru_upr.planning.path import PathSample, SplinePath
 
 if TYPE_CHECKING:
-    from pru_upr.robot import Robot
+    from pru_upr.mechanism import Mechanism
 
 Array = NDArray[np.float64]
 
@@ -28,7 +28,7 @@ ACCEL_SIDES = 32
 # The constraint rows
 # ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class _Rows:
+class Rows:
     """Rows ``alpha u + beta x + gamma <= 1`` per grid point, and the bound x <= xmax."""
 
     alpha: Array  # (n, m)
@@ -39,11 +39,11 @@ class _Rows:
     xmax_by: Array  # (n, n_limits): the x bound each speed-type limit alone gives
 
 
-def _dynamics_coefficients(robot: Robot, p: PathSample, backend: options.Backend) -> tuple[Array, Array, Array]:
+def dynamics_coefficients(mech: Mechanism, p: PathSample, backend: options.Backend) -> tuple[Array, Array, Array]:
     """a, b, c (n, 3) of tau = a s_ddot + b s_dot^2 + c, exact, from three screw-solver calls."""
     n = p.s.size
     zeros = np.zeros_like(p.eta)
-    tau = robot.inverse_dynamics(
+    tau = mech.inverse_dynamics(
         np.concatenate([p.eta, p.eta, p.eta]),
         np.concatenate([zeros, zeros, p.eta_s]),
         np.concatenate([zeros, p.eta_s, p.eta_ss]),
@@ -54,17 +54,23 @@ def _dynamics_coefficients(robot: Robot, p: PathSample, backend: options.Backend
     return tau[n : 2 * n] - c, tau[2 * n :] - c, c
 
 
-def _rows(
-    robot: Robot,
+def build_rows(
+    mech: Mechanism,
     p: PathSample,
     limits: PlanLimits,
     abc: tuple[Array, Array, Array],
     shrink: Array,
     x0: Array,
-) -> _Rows:
-    d = robot.drive_arrays
+) -> Rows:
+    """The drive-limit rows on the grid samples ``p`` (module docstring of :mod:`pru_upr.planning`).
+
+    ``abc`` is the force decomposition of :func:`dynamics_coefficients`, ``shrink`` (n, n_limits)
+    the tightening of each limit at each grid point (1 = none), ``x0`` (n,) the previous round's
+    s_dot^2 (the tangent point of the viscous term).
+    """
+    d = mech.drive_arrays
     a, b, c = abc
-    _, q1, q2 = robot.actuator_motion(p.eta, p.eta_s, p.eta_ss)  # q' and q'' along s
+    _, q1, q2 = mech.actuator_motion(p.eta, p.eta_s, p.eta_ss)  # q' and q'' along s
     n = p.s.size
     sigma = np.sign(q1)
     # At rest (the path's two ends, q_dot = 0) motor_torque takes the motoring branch whatever the
@@ -125,7 +131,7 @@ def _rows(
         if limits.tool_speed is not None:
             gi = names.index("tool_speed")
             xmax_by[:, gi] = (limits.tool_speed * shrink[:, gi] / np.linalg.norm(p.tool_s, axis=1)) ** 2
-    return _Rows(
+    return Rows(
         np.concatenate(alphas, axis=1),
         np.concatenate(betas, axis=1),
         np.concatenate(gammas, axis=1),
@@ -135,7 +141,8 @@ def _rows(
     )
 
 
-def _toppra_constraint(rows: _Rows, interpolate: bool) -> Any:
+def toppra_constraint(rows: Rows, interpolate: bool) -> Any:
+    """The rows as a toppra LinearConstraint (interpolation or collocation discretization)."""
     import toppra.constraint as tc
 
     class _Constraint(tc.LinearConstraint):  # type: ignore[misc]
@@ -162,7 +169,7 @@ def _toppra_constraint(rows: _Rows, interpolate: bool) -> Any:
     return _Constraint()
 
 
-def _toppra_path(path: SplinePath, scale: float = 1.0) -> Any:
+def toppra_path(path: SplinePath, scale: float = 1.0) -> Any:
     """The path as toppra's geometric path, in the scaled parameter sigma = s / scale."""
     from toppra.interpolator import AbstractGeometricPath
 
@@ -182,7 +189,7 @@ def _toppra_path(path: SplinePath, scale: float = 1.0) -> Any:
     return _Path()
 
 
-def _rate_scale(rows: _Rows) -> float:
+def rate_scale(rows: Rows) -> float:
     """A path-parameter unit in which the speed limits allow s_dot ~ 1.
 
     toppra's seidel LP has absolute bounds and tolerances (x <= 1e4, 1e-8): measured on a tool
@@ -194,25 +201,25 @@ def _rate_scale(rows: _Rows) -> float:
     return float(np.sqrt(np.median(finite))) if finite.size else 1.0
 
 
-def _scaled(rows: _Rows, scale: float) -> _Rows:
+def scaled_rows(rows: Rows, scale: float) -> Rows:
     """The rows in sigma = s / scale: u_s = scale u_sigma, x_s = scale^2 x_sigma."""
-    return _Rows(
+    return Rows(
         rows.alpha * scale, rows.beta * scale**2, rows.gamma, rows.group, rows.xmax / scale**2, rows.xmax_by
     )
 
 
-def _solve(path: SplinePath, rows: _Rows, grid: Array, solver: str, interpolate: bool) -> Array | None:
+def solve_rate(path: SplinePath, rows: Rows, grid: Array, solver: str, interpolate: bool) -> Array | None:
     """The squared path rate x = s_dot^2 at the grid points (toppra, rest to rest), or None when toppra finds none.
 
     toppra's backward pass (controllable sets) and forward pass, in the rescaled parameter of
-    :func:`_rate_scale`. The trajectory is then built from x alone (s_ddot = dx / (2 delta) on each
+    :func:`rate_scale`. The trajectory is then built from x alone (s_ddot = dx / (2 delta) on each
     segment), so it is consistent whatever margin toppra's forward pass takes (1e-8 on x).
     """
     import toppra.algorithm as ta
 
-    scale = _rate_scale(rows)
-    constraint = _toppra_constraint(_scaled(rows, scale), interpolate)
-    inst = ta.TOPPRA([constraint], _toppra_path(path, scale), gridpoints=grid / scale, solver_wrapper=solver)
+    scale = rate_scale(rows)
+    constraint = toppra_constraint(scaled_rows(rows, scale), interpolate)
+    inst = ta.TOPPRA([constraint], toppra_path(path, scale), gridpoints=grid / scale, solver_wrapper=solver)
     _, sd, _ = inst.compute_parameterization(0.0, 0.0)
     if sd is None or not np.all(np.isfinite(sd)):
         return None
@@ -221,15 +228,15 @@ def _solve(path: SplinePath, rows: _Rows, grid: Array, solver: str, interpolate:
     return x
 
 
-def feasible_speed(path: SplinePath, rows: _Rows, grid: Array, solver: str = "seidel", scale: float = 1.0) -> Array:
+def feasible_speed(path: SplinePath, rows: Rows, grid: Array, solver: str = "seidel", scale: float = 1.0) -> Array:
     """Largest s_dot each group of rows allows at each grid point on its own (the limit curves).
 
-    ``scale`` is the parameter unit of the solve (see :func:`_rate_scale`).
+    ``scale`` is the parameter unit of the solve (see :func:`rate_scale`).
     """
     import toppra.algorithm as ta
 
-    sub = _scaled(rows, scale)
-    inst = ta.TOPPRA([_toppra_constraint(sub, False)], _toppra_path(path, scale), gridpoints=grid / scale,
+    sub = scaled_rows(rows, scale)
+    inst = ta.TOPPRA([toppra_constraint(sub, False)], toppra_path(path, scale), gridpoints=grid / scale,
                      solver_wrapper=solver)
     X = inst.compute_feasible_sets()
     return np.sqrt(np.maximum(X[:, 1], 0.0)) * scale

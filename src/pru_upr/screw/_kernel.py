@@ -69,10 +69,7 @@ Compilation is lazy (on the first call) and cached on disk (``cache=True``); imp
 from __future__ import annotations
 
 import math
-import os
-import threading
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -81,6 +78,7 @@ from numpy.typing import NDArray
 
 from pru_upr import topology as T
 from pru_upr._jitcache import key_on_sources
+from pru_upr.threads import available_cpus, helper_pool
 
 Array = NDArray[np.float64]
 
@@ -727,27 +725,8 @@ def inertia_range(start, stop, eta, k, mass, com, moments, lo, hi, has_passive, 
 _NO_WRENCH = np.zeros((1, 6))
 _NO_WRENCH.setflags(write=False)
 _NO_MOTION = np.zeros((1, 9))  # tau_range's motion output when it records none (writable: one signature)
-_POOL: ThreadPoolExecutor | None = None
-_POOL_PID = 0
-_POOL_LOCK = threading.Lock()
-
-
-def _threads() -> int:
-    """CPUs this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):  # not Linux
-        return os.cpu_count() or 1
-
-
-def _pool(workers: int) -> ThreadPoolExecutor:
-    """The helper threads (created on first use, and again in a forked child, where they are gone)."""
-    global _POOL, _POOL_PID
-    with _POOL_LOCK:
-        if _POOL is None or _POOL_PID != os.getpid():
-            _POOL = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="pru_upr-screw")
-            _POOL_PID = os.getpid()
-        return _POOL
+_threads = available_cpus  # the CPUs and helper threads of pru_upr.threads (no second pool)
+_pool = helper_pool
 
 
 def _chunks(n: int) -> int:

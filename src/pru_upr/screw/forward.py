@@ -355,7 +355,7 @@ def _simulate_compiled(
     lim = np.full((2, 3), np.inf)
     C = (mod.EXTERNAL, gains, empty, np.zeros((n, 6)), np.zeros((n, 3)), U, lim)
     Sm = (np.zeros(3), np.zeros((n + 1, 6)), False, 1.0 / dt)
-    O = _outputs(n)
+    O = loop_outputs(n)
     x, head, est, bad = x0.copy(), np.zeros(21), np.zeros(6), np.zeros(6)
     k, flag = mod.run(0, n, 1, dt, x, head, est, P, P, C, Sm, O, bad)
     reason = ""
@@ -366,7 +366,7 @@ def _simulate_compiled(
     return _finish(params, O[0][: k + 1], T, TAU, reason, dt, enforce_limits)
 
 
-def _outputs(n: int) -> tuple[Array, ...]:
+def loop_outputs(n: int) -> tuple[Array, ...]:
     """The output arrays ``O`` of :func:`pru_upr.screw._forward.run` for n samples."""
     return (
         np.zeros((n + 1, 6)), np.zeros((n + 1, 6)), np.zeros((n + 1, 6)), np.full((n + 1, 6), np.nan),
