@@ -4,12 +4,12 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 OUT ?= out
 
-.PHONY: install demo test lint bench clean
+.PHONY: install demo test test-fast lint bench clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[test]"
+	$(BIN)/python -m pip install --quiet -e ".[all,test]"
 	touch $@
 
 install: $(BIN)/.installed
@@ -23,6 +23,10 @@ lint: install
 
 test: install lint
 	$(BIN)/python -m pytest
+
+# The inner loop: lint and the tests marked fast (tests/conftest.py: FAST_FILES), under 2 minutes.
+test-fast: install lint
+	$(BIN)/python -m pytest -m "fast and not slow and not browser" -q
 
 bench: install
 	$(BIN)/python bench/bench.py

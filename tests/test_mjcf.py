@@ -266,16 +266,9 @@ def test_user_parameters_and_export(tmp_path):
 
 
 def test_missing_mujoco_is_a_clear_error(monkeypatch):
-    import builtins
+    import sys
 
-    real = builtins.__import__
-
-    def fake(name, *args, **kwargs):
-        if name == "mujoco":
-            raise ImportError("No module named 'mujoco'")
-        return real(name, *args, **kwargs)
-
-    monkeypatch.setattr(builtins, "__import__", fake)
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # as if not installed: importing it raises ImportError
     with pytest.raises(MissingDependencyError, match=r"pru-upr\[mujoco\]") as info:
         mjcf.load_mujoco()
     assert info.value.package == "mujoco" and isinstance(info.value, ImportError)

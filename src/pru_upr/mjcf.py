@@ -56,7 +56,8 @@ from numpy.typing import NDArray
 
 from pru_upr import description, topology
 from pru_upr import kinematics as kin
-from pru_upr.errors import DescriptionError, InputError, MissingDependencyError, ParameterError, WorkspaceError
+from pru_upr._extras import require
+from pru_upr.errors import DescriptionError, InputError, ParameterError, WorkspaceError
 from pru_upr.parameters import BodyInertia, Parameters
 from pru_upr.trajectory import Trajectory
 
@@ -439,15 +440,7 @@ def export_mjcf(params: Parameters, path: str | Path, *, copy_meshes: bool = Tru
 
 # MuJoCo --------------------------------------------------------------------------------------
 def _import_mujoco() -> Any:
-    try:
-        import mujoco
-    except ImportError as exc:
-        raise MissingDependencyError(
-            "this needs the optional dependency mujoco: pip install 'pru-upr[mujoco]' (mujoco>=3.2,<4.1)",
-            package="mujoco",
-            extra="mujoco",
-        ) from exc
-    return mujoco
+    return require("mujoco", extra="mujoco")
 
 
 def load_mujoco(params: Parameters | None = None) -> tuple[mujoco.MjModel, mujoco.MjData]:

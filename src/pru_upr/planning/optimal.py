@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import options
+from pru_upr._extras import require
 from pru_upr.drives import motor_torque
 from pru_upr.errors import ConvergenceError, InputError
 from pru_upr.mechanism import Mechanism
@@ -197,6 +198,7 @@ def time_optimal(
             still overshoots after ``max_rounds``.
     """
     mech = Mechanism.of(mech)
+    require("toppra", extra="planning")  # up front, before the path is fitted
     t_start = time.perf_counter()
     if solver not in TOPPRA_SOLVERS:
         raise InputError(f"solver must be one of toppra's {TOPPRA_SOLVERS}, got {solver!r}", name="solver")

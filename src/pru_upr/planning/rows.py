@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pru_upr import options
+from pru_upr._extras import require
 from pru_upr.planning.limits import PlanLimits
 from pru_upr.planning.path import PathSample, SplinePath
 
@@ -143,7 +144,7 @@ def build_rows(
 
 def toppra_constraint(rows: Rows, interpolate: bool) -> Any:
     """The rows as a toppra LinearConstraint (interpolation or collocation discretization)."""
-    import toppra.constraint as tc
+    tc: Any = require("toppra.constraint", extra="planning")
 
     class _Constraint(tc.LinearConstraint):  # type: ignore[misc]
         """The rows as toppra's canonical linear constraint: F v <= g with F = I, g = 1."""
@@ -171,9 +172,9 @@ def toppra_constraint(rows: Rows, interpolate: bool) -> Any:
 
 def toppra_path(path: SplinePath, scale: float = 1.0) -> Any:
     """The path as toppra's geometric path, in the scaled parameter sigma = s / scale."""
-    from toppra.interpolator import AbstractGeometricPath
+    interpolator: Any = require("toppra.interpolator", extra="planning")
 
-    class _Path(AbstractGeometricPath):  # type: ignore[misc]
+    class _Path(interpolator.AbstractGeometricPath):  # type: ignore[misc]
         def __call__(self, sigma: Any, order: int = 0) -> Any:
             smp = path.evaluate(np.asarray(sigma) * scale)
             return (smp.eta, smp.eta_s * scale, smp.eta_ss * scale**2)[order]
@@ -215,7 +216,7 @@ def solve_rate(path: SplinePath, rows: Rows, grid: Array, solver: str, interpola
     :func:`rate_scale`. The trajectory is then built from x alone (s_ddot = dx / (2 delta) on each
     segment), so it is consistent whatever margin toppra's forward pass takes (1e-8 on x).
     """
-    import toppra.algorithm as ta
+    ta = require("toppra.algorithm", extra="planning")
 
     scale = rate_scale(rows)
     constraint = toppra_constraint(scaled_rows(rows, scale), interpolate)
@@ -233,7 +234,7 @@ def feasible_speed(path: SplinePath, rows: Rows, grid: Array, solver: str = "sei
 
     ``scale`` is the parameter unit of the solve (see :func:`rate_scale`).
     """
-    import toppra.algorithm as ta
+    ta = require("toppra.algorithm", extra="planning")
 
     sub = scaled_rows(rows, scale)
     inst = ta.TOPPRA([toppra_constraint(sub, False)], toppra_path(path, scale), gridpoints=grid / scale,
