@@ -69,12 +69,12 @@ def main() -> int:
         s = pru_upr.paper_helix([t])
         return robot.inverse_dynamics(s.eta[0], s.eta_dot[0], s.eta_ddot[0], solver="pinocchio")
 
-    sim = robot.simulate(h.eta[0], h.eta_dot[0], duration=0.6, dt=1e-3, tau=forces)
+    sim = robot.simulate(h.eta[0], h.eta_dot[0], duration=0.6, dt=1e-3, tau=forces, solver="pinocchio")
     err = np.linalg.norm(sim.tool - robot.tool_point(pru_upr.paper_helix(sim.t).eta), axis=1)
     print(f"feed-forward simulation, RK4 1 ms, 0.6 s: tool-point error {err.max():.2g} m, "
           f"closure drift {sim.closure_position.max():.2g}")
 
-    fall = robot.simulate(ref.eta[0], duration=0.3, dt=1e-3)
+    fall = robot.simulate(ref.eta[0], duration=0.3, dt=1e-3, solver="pinocchio")
     T, V = cl.tree_energy(fall.q_tree, fall.v_tree)
     released = V[0] - V.min()
     drift = np.abs(T + V - T[0] - V[0]).max()

@@ -121,7 +121,7 @@ def main():
         return robot.inverse_dynamics(h.eta[0], h.eta_dot[0], h.eta_ddot[0])
 
     start = time.perf_counter()
-    sim = robot.simulate(h0.eta[0], h0.eta_dot[0], duration=DURATION, dt=1e-3, tau=tau)
+    sim = robot.simulate(h0.eta[0], h0.eta_dot[0], duration=DURATION, dt=1e-3, tau=tau, solver="pinocchio")
     wall = time.perf_counter() - start
     ref = pru_upr.kinematics.tool_point(params.geometry, paper_helix(sim.t).eta)
     err = np.linalg.norm(sim.tool - ref, axis=1)

@@ -1,4 +1,4 @@
-"""The presentation layer: what each module pulls in, the CLI's registry, the moved names, the scene alone.
+"""The presentation layer: what each module pulls in, the CLI's registry, the scene alone.
 
 Imports are checked in a fresh interpreter (``sys.modules`` of this test session already holds
 everything). The scene is computed there too, without meshcat, and checked against the
@@ -13,13 +13,12 @@ import json
 import os
 import subprocess
 import sys
-import warnings
 
 import numpy as np
 import pytest
 
 import pru_upr
-from pru_upr import cli, compare, kinematics, manipulability, reports
+from pru_upr import cli, kinematics, manipulability
 from pru_upr.errors import InputError
 from tolerances import VIEWER_POSE_MATCH
 
@@ -177,37 +176,6 @@ def test_description_regenerate_prints_help_without_write(capsys):
 
     assert regenerate_main([]) == 0
     assert "--write" in capsys.readouterr().out
-
-
-# --------------------------------------------------------------------------------------------
-@pytest.mark.parametrize(
-    ("module", "old", "new"),
-    [
-        (manipulability, "statistics_table", reports.statistics_table),
-        (manipulability, "write_dme_outputs", reports.write_dme_outputs),
-        (manipulability, "CSV_COLUMNS", reports.DME_CSV_COLUMNS),
-        (compare, "write_csv", reports.write_comparison_csv),
-    ],
-)
-def test_moved_names_warn_and_point_to_the_new_ones(module, old, new):
-    with pytest.warns(DeprecationWarning, match=f"{old} moved to"):
-        assert getattr(module, old) is new
-
-
-def test_moved_cli_and_plot_names_warn():
-    from pru_upr import plots
-    from pru_upr.cli import dme
-
-    with pytest.warns(DeprecationWarning):
-        assert manipulability.run_dme is dme.run
-    with pytest.warns(DeprecationWarning):
-        assert manipulability.plot_dme_maps is plots.plot_dme_maps
-    with pytest.warns(DeprecationWarning):
-        assert compare.plot_forces is plots.plot_forces
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        with pytest.raises(AttributeError):
-            _ = manipulability.no_such_name
 
 
 # --------------------------------------------------------------------------------------------

@@ -64,6 +64,7 @@ from pru_upr.mechanism import Mechanism
 from pru_upr.parameters import Parameters
 from pru_upr.sampled import LoopSetup
 from pru_upr.screw import forward as F
+from pru_upr.summary import summary_repr
 from pru_upr.trajectory import Trajectory
 
 Array = NDArray[np.float64]
@@ -275,6 +276,8 @@ class TrackResult:
         solver: "screw" or "pinocchio".
         rate: Sample rate (Hz); ``dt`` the RK4 step (s).
     """
+
+    __repr__ = summary_repr
 
     t: Array
     eta: Array

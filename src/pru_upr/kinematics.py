@@ -29,6 +29,7 @@ from pru_upr import _jets as J
 from pru_upr import topology as T
 from pru_upr.errors import ConvergenceError, InputError, SingularityError, WorkspaceError
 from pru_upr.parameters import ACTUATOR_CONDITION_LIMIT, Geometry, Limits
+from pru_upr.summary import summary_repr
 from pru_upr.topology import ACTUATED_INDICES, JOINT_LIMB, TREE_JOINT_NAMES
 
 Array = NDArray[np.float64]
@@ -839,6 +840,8 @@ class PoseReport:
         paper_mode: The sign of the paper's assembly mode for this geometry.
         parallel_limit: The wrench-matrix condition number taken as singular.
     """
+
+    __repr__ = summary_repr
 
     reachable: NDArray[np.bool_]
     reason: NDArray[np.object_]

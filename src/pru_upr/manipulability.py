@@ -62,6 +62,7 @@ from pru_upr.errors import InputError, SingularityError, WorkspaceError
 from pru_upr.options import SOLVERS as OPTION_SOLVERS
 from pru_upr.options import check_solver
 from pru_upr.parameters import Parameters
+from pru_upr.summary import summary_repr
 from pru_upr.threads import available_cpus, helper_pool
 
 if TYPE_CHECKING:
@@ -133,6 +134,8 @@ class Manipulability:
         solver: Which solver supplied M_eta ("screw", "pinocchio" or "given").
     """
 
+    __repr__ = summary_repr
+
     omega_r: Any
     omega_t: Any
     axes_r: Array
@@ -170,6 +173,8 @@ class DmeMap:
         solver: Which solver supplied M_eta.
         params_name: Name of the parameter set.
     """
+
+    __repr__ = summary_repr
 
     z: float
     alpha: Array

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from pru_upr.summary import summary_repr
 from pru_upr.topology import WELD_NAMES
 
 Array = NDArray[np.float64]
@@ -34,6 +35,8 @@ class TreeMotion:
             constraint acceleration drift from ``forwardKinematics(q, v, 0)``.
         tolerance: The tolerance of :attr:`ok` (:data:`MOTION_TOLERANCE`).
     """
+
+    __repr__ = summary_repr
 
     q: Array
     v: Array
@@ -69,6 +72,8 @@ class Mobility:
             space of J_c: constraint force directions that do no work and produce no
             generalized force (the internal wrenches the rigid model cannot resolve).
     """
+
+    __repr__ = summary_repr
 
     eta: Array
     tree_dof: int
@@ -121,6 +126,8 @@ class InverseDynamics:
         power: (N,) actuator power ``tau . q_dot`` (W).
     """
 
+    __repr__ = summary_repr
+
     tau: Array
     tree_forces: Array
     power: Array
@@ -152,6 +159,8 @@ class Reactions:
             (Pinocchio's constraint Jacobian with its columns in that order).
         weld_names: Names of the two welds (:data:`pru_upr.topology.WELD_NAMES`).
     """
+
+    __repr__ = summary_repr
 
     tau: Array
     wrenches: Array
@@ -185,6 +194,8 @@ class Simulation:
             Ctrl-C); the samples up to the stop are kept, and a warning is logged.
         dt: The step (s).
     """
+
+    __repr__ = summary_repr
 
     t: Array
     eta: Array

@@ -38,6 +38,7 @@ from pru_upr.errors import ConvergenceError, InputError
 from pru_upr.mechanism import Mechanism
 from pru_upr.options import DEFAULT_SOLVER, Backend, Solver, check_backend, check_solver
 from pru_upr.parameters import Parameters
+from pru_upr.summary import summary_repr
 from pru_upr.trajectory import Trajectory
 
 if TYPE_CHECKING:
@@ -84,6 +85,8 @@ class MotorLoads:
             the load drives the motor.
         solver: The solver that gave F.
     """
+
+    __repr__ = summary_repr
 
     t: Array
     q: Array
@@ -225,6 +228,8 @@ class LimitCheck:
         passed: (3,) ``value <= rating``.
     """
 
+    __repr__ = summary_repr
+
     name: str
     unit: str
     value: Array
@@ -272,6 +277,8 @@ class DriveSizing:
         duration: The trajectory's duration (s).
         drives: The drive figures used.
     """
+
+    __repr__ = summary_repr
 
     loads: MotorLoads
     peak_torque: Array

@@ -7,6 +7,7 @@ and numeric, their range; nested results, mappings and long sequences as their s
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -25,7 +26,7 @@ def describe(value: Any) -> str:
         return f"array({shape})"
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return f"{type(value).__name__}(...)"
-    if isinstance(value, dict):
+    if isinstance(value, Mapping):
         return f"{{{len(value)} entries}}"
     if isinstance(value, list | tuple) and len(value) > 6:
         return f"{type(value).__name__}({len(value)} items)"

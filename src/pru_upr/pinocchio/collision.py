@@ -40,6 +40,7 @@ from pru_upr import description, topology
 from pru_upr import kinematics as kin
 from pru_upr.errors import DescriptionError, InputError
 from pru_upr.pinocchio.model import ClosedLoopModel
+from pru_upr.summary import summary_repr
 from pru_upr.trajectory import Trajectory
 
 #: Pairs that touch by design (:data:`pru_upr.topology.DESIGNED_CONTACTS`).
@@ -61,6 +62,8 @@ class Clearance:
         pair_names: Names of every checked pair.
         t: (N,) sample times when a trajectory was given, else sample indices.
     """
+
+    __repr__ = summary_repr
 
     distance: Array
     pair: NDArray[np.intp]

@@ -27,6 +27,7 @@ from pru_upr.planning.rows import (
     rate_scale,
     solve_rate,
 )
+from pru_upr.summary import summary_repr
 from pru_upr.trajectory import Trajectory
 
 Array = NDArray[np.float64]
@@ -66,6 +67,8 @@ class TimeOptimal(Trajectory):
         path: The fitted path.
         elapsed: Wall time of the plan, fit and check included (s).
     """
+
+    __repr__ = summary_repr
 
     s: Array = field(default_factory=lambda: np.zeros(0))
     s_dot: Array = field(default_factory=lambda: np.zeros(0))

@@ -15,6 +15,7 @@ from pru_upr import kinematics as kin
 from pru_upr.errors import InputError, SingularityError, WorkspaceError
 from pru_upr.mechanism import Mechanism
 from pru_upr.parameters import Parameters
+from pru_upr.summary import summary_repr
 from pru_upr.trajectory import Trajectory
 
 if TYPE_CHECKING:
@@ -43,6 +44,8 @@ class PathSample:
         tool, tool_s, tool_ss: (N, 3) the tool point o'(s) and its derivatives (m, m/m, 1/m).
     """
 
+    __repr__ = summary_repr
+
     s: Array
     eta: Array
     eta_s: Array
@@ -68,6 +71,8 @@ class SplinePath:
         waypoints: (M, 3) the points it passes through, read-only.
         knots: (M,) their path positions.
     """
+
+    __repr__ = summary_repr
 
     kind: str
     waypoints: Array

@@ -38,6 +38,7 @@ from pru_upr.drives import DriveArrays, friction_force
 from pru_upr.errors import InputError, PruUprError, single_state_message
 from pru_upr.parameters import Parameters
 from pru_upr.screw import pru_upr as _S
+from pru_upr.summary import summary_repr
 
 Array = NDArray[np.float64]
 logger = logging.getLogger(__name__)
@@ -61,6 +62,8 @@ class ScrewSimulation:
         stop_reason: Empty when the full duration was simulated, otherwise why it stopped.
         dt: The RK4 step (s).
     """
+
+    __repr__ = summary_repr
 
     t: Array
     eta: Array
