@@ -42,7 +42,8 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
         "analysis",
         (
             "pru_upr.sizing", "pru_upr.planning", "pru_upr.control", "pru_upr.identification",
-            "pru_upr.manipulability", "pru_upr.design", "pru_upr.calibration", "pru_upr.compare",
+            "pru_upr.manipulability", "pru_upr.dme_indices", "pru_upr.design", "pru_upr.calibration",
+            "pru_upr.compare",
         ),
     ),
     ("facade", ("pru_upr.robot", "pru_upr.robot_analyses", "pru_upr")),

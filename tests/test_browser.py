@@ -193,7 +193,7 @@ def test_static_page_draws_the_robot_offline(browser, tmp_path, empty_canvas, ta
 
 def test_live_page_draws_and_follows_the_robot(browser, empty_canvas, params, tau):
     helix = paper_helix()
-    scene = viewer._build_scene(helix, params, tau, None, speed=1.0, fps=30.0, force_scale=None, ellipsoid_scale=1.0)
+    scene = viewer.build_scene(helix, params, tau, None, speed=1.0, fps=30.0, force_scale=None, ellipsoid_scale=1.0)
     with viewer._session(None) as (server, vis):
         viewer._load(vis, scene)
         assert server.web_url.startswith("http://127.0.0.1:")

@@ -157,9 +157,6 @@ KNOWN_PRIVATE = {
     ("pru_upr.screw.forward", "pru_upr.screw.pru_upr"): 6,
     ("pru_upr._rk4", "pru_upr.screw._forward"): 4,
     ("pru_upr.screw._forward", "pru_upr.screw._kernel"): 4,
-    # the viewer package re-exports its scene module's helpers for the viewer tests (31 uses there)
-    ("pru_upr.viewer", "pru_upr.viewer.scene"): 7,
-    ("pru_upr.viewer.transport", "pru_upr.viewer.scene"): 3,
 }
 
 
@@ -257,3 +254,33 @@ def test_the_assembly_check_is_the_closed_form_ik():
     q = kinematics.reach(g, eta, tree=False).q
     expected = np.stack([g.a1 + np.sqrt(g.l1**2 - z**2), g.a2 + np.sqrt(g.l2**2 - z**2), np.hypot(g.a3 - g.b3, z)], -1)
     np.testing.assert_allclose(q, expected, rtol=0, atol=1e-15)
+
+
+# --------------------------------------------------------------------------------------------
+# Sizes: modules of at most about 800 lines, classes of at most about 350
+# --------------------------------------------------------------------------------------------
+MODULE_LINES, CLASS_LINES = 800, 350
+#: Being split by the developer who rewrites them in parallel (issue 26); TEMPORARY, with their size today.
+KNOWN_LARGE = {
+    "pru_upr.kinematics": 1300,
+    "pru_upr.screw.pru_upr": 900,
+    "pru_upr.screw._kernel": 860,
+    "pru_upr.pinocchio.model.ClosedLoopModel": 460,
+}
+
+
+def test_modules_and_classes_stay_small():
+    import ast
+
+    big = []
+    for name, path in _graph().modules.items():
+        text = path.read_text(encoding="utf-8")
+        n = len(text.splitlines())
+        if n > KNOWN_LARGE.get(name, MODULE_LINES):
+            big.append(f"{name}: {n} lines")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.ClassDef):
+                size = (node.end_lineno or node.lineno) - node.lineno + 1
+                if size > KNOWN_LARGE.get(f"{name}.{node.name}", CLASS_LINES):
+                    big.append(f"{name}.{node.name}: {size} lines")
+    assert big == []

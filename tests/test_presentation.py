@@ -94,7 +94,7 @@ from pru_upr.viewer import scene
 robot = pru_upr.Robot()
 traj = pru_upr.paper_helix(samples=61)
 tau = {"screw": np.tile([-200.0, -180.0, 65.0], (61, 1))}
-s = scene._build_scene(traj, robot, tau, None, speed=1.0, fps=30.0, force_scale=None, ellipsoid_scale=1.0)
+s = scene.build_scene(traj, robot, tau, None, speed=1.0, fps=30.0, force_scale=None, ellipsoid_scale=1.0)
 tracks = {t.path: t for t in s.tracks}
 print(json.dumps({
     "meshcat": "meshcat" in sys.modules or "zmq" in sys.modules,

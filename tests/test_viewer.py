@@ -61,7 +61,7 @@ def tau(helix) -> dict[str, np.ndarray]:
 @pytest.fixture(scope="module")
 def scene(helix, tau, params):
     axes = np.tile(np.diag([0.05, 0.03, 0.0]), (len(helix), 1, 1))
-    return viewer._build_scene(
+    return viewer.build_scene(
         helix, params, tau, axes, speed=0.5, fps=30.0, force_scale=None, ellipsoid_scale=1.0
     )
 
@@ -84,7 +84,7 @@ def test_quaternions_match_meshcat_including_half_turns(rng):
     half_turns = np.stack([mtf.rotation_matrix(np.pi, axis)[:3, :3] for axis in rng.normal(size=(20, 3))])
     near = np.stack([mtf.rotation_matrix(np.pi - 1e-9, axis)[:3, :3] for axis in rng.normal(size=(20, 3))])
     R = np.concatenate([_random_rotations(rng, 200), half_turns, near, np.eye(3)[None]])
-    ours = viewer._quaternions(R)  # x, y, z, w
+    ours = viewer.quaternions(R)  # x, y, z, w
     theirs = np.stack([mtf.quaternion_from_matrix(np.pad(r, (0, 1)) + np.diag([0, 0, 0, 1.0])) for r in R])
     theirs = theirs[:, [1, 2, 3, 0]]
     sign = np.sign(np.sum(ours * theirs, axis=1, keepdims=True))
@@ -96,21 +96,21 @@ def test_quaternions_match_meshcat_including_half_turns(rng):
 def test_schedule_picks_the_nearest_sample_and_ends_on_the_last():
     t = np.cumsum(np.r_[0.0, np.random.default_rng(1).uniform(0.001, 0.02, 300)])
     for speed, fps in [(1.0, 30.0), (0.25, 60.0), (3.0, 24.0)]:
-        times, samples = viewer._schedule(t, speed, fps)
+        times, samples = viewer.schedule(t, speed, fps)
         np.testing.assert_allclose(np.diff(times)[:-1], 1 / fps, rtol=VIEWER_FRAME_INTERVAL)
         assert times[-1] == pytest.approx((t[-1] - t[0]) / speed)
         assert samples[-1] == t.size - 1
         target = t[0] + speed * times[:-1]
         brute = np.argmin(np.abs(t[None, :] - target[:, None]), axis=1)
         np.testing.assert_array_equal(samples[:-1], brute)
-    times, samples = viewer._schedule(np.array([2.0]), 1.0, 30.0)
+    times, samples = viewer.schedule(np.array([2.0]), 1.0, 30.0)
     assert times.tolist() == [0.0] and samples.tolist() == [0]
 
 
 def test_ellipsoid_frames_reproduce_the_ellipsoid(rng):
     A = rng.normal(size=(50, 3, 3))
     A[:5, :, 2] = 0.0  # rank 2, as a dynamic manipulability ellipsoid is
-    U, s = viewer._ellipsoid_frames(A)
+    U, s = viewer.ellipsoid_frames(A)
     np.testing.assert_allclose(np.linalg.det(U), 1.0, atol=VIEWER_ELLIPSOID_FRAMES)
     # The ellipsoid {A x : |x| <= 1} has shape matrix A A^T = U S^2 U^T.
     rebuilt = U @ (s[:, :, None] ** 2 * np.swapaxes(U, 1, 2))
@@ -280,7 +280,7 @@ def test_static_page_holds_robot_overlays_and_animation(helix, tau, params):
     page = viewer.scene_html(helix, params, tau, loop=False)
     cmds = _commands(page)
     objects = {c["path"] for c in cmds if c["type"] == "set_object"}
-    visual_names = [g.name for g in viewer._robot_models(params)[1].geometryObjects]
+    visual_names = [g.name for g in viewer.robot_models(params)[1].geometryObjects]
     for name in visual_names:
         assert f"/meshcat/{viewer.ROOT}/visuals/{name}/<object>" in objects or any(
             p.startswith(f"/meshcat/{viewer.ROOT}/visuals/{name}") for p in objects
@@ -290,7 +290,7 @@ def test_static_page_holds_robot_overlays_and_animation(helix, tau, params):
     (anim,) = [c for c in cmds if c["type"] == "set_animation"]
     assert anim["options"] == {"play": True, "repetitions": 1}
     clips = {a["path"]: a["clip"] for a in anim["animations"]}
-    times, _ = viewer._schedule(helix.t, 1.0, viewer.DEFAULT_FPS)
+    times, _ = viewer.schedule(helix.t, 1.0, viewer.DEFAULT_FPS)
     clip = clips[f"/meshcat/{viewer.ROOT}/platform_frame"]
     (position,) = [tr for tr in clip["tracks"] if tr["name"] == ".position"]
     assert len(position["keys"]) == times.size
@@ -468,7 +468,7 @@ def test_server_stops_when_its_owner_exits_normally():
 
 def test_a_reference_path_is_drawn_beside_the_tool_path(helix, params):
     ref = kinematics.tool_point(params.geometry, helix.eta) + np.array([0.0, 0.0, 0.01])
-    scene = viewer._build_scene(
+    scene = viewer.build_scene(
         helix, params, None, None, speed=1.0, fps=30.0, force_scale=None, ellipsoid_scale=1.0, reference=ref
     )
     (drawn,) = [o for name, o in scene.objects if name.endswith("reference_path")]
@@ -476,6 +476,6 @@ def test_a_reference_path_is_drawn_beside_the_tool_path(helix, params):
     np.testing.assert_allclose(drawn.points, ref, atol=VIEWER_FLOAT32_PATH)
     assert ("reference tool path", viewer.scene.REFERENCE_COLOR) in scene.legend
     with pytest.raises(InputError, match="reference"):
-        viewer._build_scene(
+        viewer.build_scene(
             helix, params, None, None, speed=1.0, fps=30.0, force_scale=None, ellipsoid_scale=1.0, reference=ref[:, :2]
         )

@@ -15,7 +15,7 @@ moves in the y-z plane, so ``J~_R`` and ``J~_T`` have rank 2 and so have ``M~ J~
 
 Rank 2 is checked, not assumed: each pose's ``J~`` is split into its component in the plane
 its columns span and the component normal to it; the pseudo-inverse is taken in the plane (the
-rank-2 truncation), and a pose whose normal component exceeds :data:`RANK_TOLERANCE` of
+rank-2 truncation), and a pose whose normal component exceeds :data:`pru_upr.dme_indices.RANK_TOLERANCE` of
 ``|J~|`` is refused (maps mask it with reason "rank", :func:`manipulability` raises). The
 mobility of the mechanism makes that component zero; it measures about 1e-16. Within the
 plane everything is 2x2 and in closed form, so no SVD is needed per pose.
@@ -58,6 +58,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as kin
+from pru_upr.dme_indices import DEGENERATE_RATIO, indices, pose_status
 from pru_upr.errors import InputError, SingularityError, WorkspaceError
 from pru_upr.options import SOLVERS as OPTION_SOLVERS
 from pru_upr.options import check_solver
@@ -81,10 +82,6 @@ PAPER_HEIGHTS: tuple[float, ...] = (0.10, 0.14, 0.18, 0.22)
 PAPER_RANGE_DEG: float = 40.0
 #: Samples per axis of the paper-style maps (0.5 deg steps over +-40 deg).
 PAPER_SAMPLES: int = 161
-#: sigma_3 / sigma_1 of J~_R or J~_T above this: the matrix is not rank 2 as eq. (54) assumes.
-RANK_TOLERANCE: float = 1e-8
-#: sigma_2 / sigma_1 of J~_R or J~_T below this: rank 1, the DME degenerates (a singularity).
-DEGENERATE_RATIO: float = 1.0 / kin.SINGULAR_CONDITION
 #: Index value below which :func:`dme_statistics` says the index has collapsed.
 COLLAPSE_THRESHOLD: float = 0.1
 
@@ -127,7 +124,7 @@ class Manipulability:
         sigma_t: (N, 3) singular values of ``M~ J~_T^+``, descending (N s^2 / m = kg).
         rank_defect: (N,) the rank check: the larger over R and T of ``|n^T J~| / |J~|``, n the
             normal of the plane J~'s columns span (the analogue of sigma_3 / sigma_1 of J~; about
-            1e-16 here, at most :data:`RANK_TOLERANCE` or the pose is refused).
+            1e-16 here, at most :data:`pru_upr.dme_indices.RANK_TOLERANCE` or the pose is refused).
         actuator_inertia: (N, 3, 3) ``M~ = J_d^-T M_eta J_d^-1`` (kg).
         reduced_inertia: (N, 3, 3) ``M_eta`` (kg, kg m, kg m^2 by block).
         eta: (N, 3) the poses (m, rad).
@@ -291,147 +288,6 @@ def reduced_inertia(
     return M[0] if single else M
 
 
-# --------------------------------------------------------------------------------------------
-# The indices
-# --------------------------------------------------------------------------------------------
-def _cross(a: Array, b: Array) -> Array:
-    """Cross products of (..., 3) arrays (faster than np.cross for large batches)."""
-    return np.stack(
-        [
-            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
-            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
-        ],
-        axis=-1,
-    )
-
-
-def _plane(J: Array) -> tuple[Array, Array, Array]:
-    """The plane spanned by the columns of rank-2 matrices J (N, 3, 3).
-
-    Returns:
-        ``(B, rank_defect, degeneracy)``: an orthonormal basis (N, 3, 2) of the plane; the
-        out-of-plane part ``|n^T J| / |J|`` (N,) (zero for rank 2, the analogue of
-        sigma_3 / sigma_1); and sigma_2 / sigma_1 of J (N,) (zero for rank 1).
-    """
-    cols = np.swapaxes(J, 1, 2)  # (N, 3 columns, 3)
-    c = _cross(cols[:, [0, 1, 2]], cols[:, [1, 2, 0]])  # the three column-pair normals
-    k = np.argmax(np.einsum("nki,nki->nk", c, c), axis=1)
-    n = c[np.arange(J.shape[0]), k]
-    nn = np.linalg.norm(n, axis=-1, keepdims=True)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        n = n / nn
-        # a unit vector normal to n: n x e_j with e_j the axis least aligned with n
-        e = np.eye(3)[np.argmin(np.abs(n), axis=-1)]
-        b1 = _cross(n, e)
-        b1 = b1 / np.linalg.norm(b1, axis=-1, keepdims=True)
-        b2 = _cross(n, b1)
-        B = np.stack([b1, b2], axis=-1)
-        norm = np.sqrt(np.einsum("nij,nij->n", J, J))
-        rank_defect = np.linalg.norm(np.einsum("ni,nij->nj", n, J), axis=-1) / norm
-        K = np.einsum("nia,nij->naj", B, J)  # J = B K (2 x 3), K of full row rank
-        s1, s2 = _singular_values_2(K[:, 0], K[:, 1])
-        degeneracy = s2 / s1
-    return B, rank_defect, degeneracy
-
-
-def _singular_values_2(g1: Array, g2: Array) -> tuple[Array, Array]:
-    """Singular values (larger, smaller) of the (N, 3, 2) matrices with columns g1, g2 (N, 3).
-
-    From the 2x2 Gram matrix: ``s1^2`` is its larger eigenvalue and ``s1 s2 = |g1 x g2|``
-    (Lagrange's identity), which keeps the small one accurate.
-    """
-    a = np.einsum("ni,ni->n", g1, g1)
-    d = np.einsum("ni,ni->n", g2, g2)
-    b = np.einsum("ni,ni->n", g1, g2)
-    lam1 = 0.5 * (a + d) + np.hypot(0.5 * (a - d), b)
-    s1 = np.sqrt(lam1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s2 = np.linalg.norm(_cross(g1, g2), axis=-1) / s1
-    return s1, s2
-
-
-def _ellipse(Mt: Array, J: Array) -> dict[str, Array]:
-    """Index, semi-axes and singular values of ``A = M~ J~^+`` for rank-2 J (eqs. 53-55).
-
-    With the columns of J spanning a plane with orthonormal basis B, ``J = B K`` and
-    ``J^+ = K^+ B^T`` (K is 2x3 of full row rank), so ``A = G B^T`` with ``G = M~ K^+`` (3x2):
-    the nonzero singular values of A are those of G and its right singular vectors are
-    ``B v``, v the eigenvectors of the 2x2 ``G^T G``, all in closed form. The third singular
-    value of A is zero by construction (this is the rank-2 truncation of the pseudo-inverse).
-
-    Returns:
-        ``omega`` (N,), ``axes`` (N, 3, 3), ``sigma`` (N, 3), ``rank_defect`` (N,),
-        ``degeneracy`` (N,).
-    """
-    B, rank_defect, degeneracy = _plane(J)
-    K = np.einsum("nia,nij->naj", B, J)  # (N, 2, 3)
-    KKt = np.einsum("naj,nbj->nab", K, K)
-    det = KKt[:, 0, 0] * KKt[:, 1, 1] - KKt[:, 0, 1] ** 2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = (
-            np.stack([np.stack([KKt[:, 1, 1], -KKt[:, 0, 1]], -1), np.stack([-KKt[:, 1, 0], KKt[:, 0, 0]], -1)], -2)
-            / det[:, None, None]
-        )
-        G = Mt @ (np.swapaxes(K, 1, 2) @ inv)  # M~ K^+, K^+ = K^T (K K^T)^-1
-        g1, g2 = G[..., 0], G[..., 1]
-        s1, s2 = _singular_values_2(g1, g2)
-        # eigenvectors of [[a, b], [b, d]] = G^T G: angle of the larger one
-        a = np.einsum("ni,ni->n", g1, g1)
-        d = np.einsum("ni,ni->n", g2, g2)
-        b = np.einsum("ni,ni->n", g1, g2)
-        th = 0.5 * np.arctan2(2.0 * b, a - d)
-        c, s = np.cos(th), np.sin(th)
-        v1 = B[..., 0] * c[:, None] + B[..., 1] * s[:, None]  # right singular vector of s1
-        v2 = B[..., 1] * c[:, None] - B[..., 0] * s[:, None]  # ... of s2
-        axes = np.zeros_like(J)
-        axes[:, :, 0] = v2 / s2[:, None]  # the longest semi-axis: the smallest singular value
-        axes[:, :, 1] = v1 / s1[:, None]
-        omega = s2 / s1
-    sigma = np.stack([s1, s2, np.zeros_like(s1)], axis=-1)
-    return {"omega": omega, "axes": axes, "sigma": sigma, "rank_defect": rank_defect, "degeneracy": degeneracy}
-
-
-def _indices(Jd: Array, Je: Array, M_eta: Array) -> dict[str, Array]:
-    """Every DME quantity for (N,) poses from J_d (N,3,3), J_e (N,6,3), M_eta (N,3,3); never raises.
-
-    Returns arrays with NaN where J_d cannot be inverted, plus the status arrays
-    ``rank_defect`` (N,): the larger over R, T of the out-of-plane part of J~ (the analogue of
-    sigma_3 / sigma_1) and ``degeneracy`` (N,): the smaller over R, T of sigma_2 / sigma_1 of J~.
-    """
-    n = Jd.shape[0]
-    fin: NDArray[np.bool_] = np.all(np.isfinite(Jd), axis=(1, 2)) & np.all(np.isfinite(M_eta), axis=(1, 2))
-    Jd0 = np.where(fin[:, None, None], Jd, np.eye(3))
-    fin &= np.abs(np.linalg.det(Jd0)) > 0
-    Jd_inv = np.linalg.inv(np.where(fin[:, None, None], Jd0, np.eye(3)))
-    Mt = np.swapaxes(Jd_inv, 1, 2) @ np.where(fin[:, None, None], M_eta, 0.0) @ Jd_inv  # eq. 52
-    Jt = Je @ Jd_inv
-    out: dict[str, Array] = {"actuator_inertia": Mt}
-    rank_defect = np.zeros(n)
-    degeneracy = np.ones(n)
-    for key, rows in (("r", slice(0, 3)), ("t", slice(3, 6))):
-        e = _ellipse(Mt, Jt[:, rows])
-        rank_defect = np.fmax(rank_defect, e["rank_defect"])
-        degeneracy = np.fmin(degeneracy, e["degeneracy"])
-        out[f"omega_{key}"], out[f"axes_{key}"], out[f"sigma_{key}"] = e["omega"], e["axes"], e["sigma"]
-    out["rank_defect"] = rank_defect
-    out["degeneracy"] = degeneracy
-    for name in out:
-        out[name][~fin] = np.nan
-    return out
-
-
-def _status(ind: dict[str, Array]) -> NDArray[np.object_]:
-    """Per-pose reason the indices are not usable ("" when they are), an object array of str."""
-    n = ind["omega_r"].shape[0]
-    reason = np.full(n, "", dtype=object)
-    finite = np.isfinite(ind["omega_r"]) & np.isfinite(ind["omega_t"])
-    reason[~finite] = "numerical"
-    reason[finite & ~(ind["degeneracy"] >= DEGENERATE_RATIO)] = "degenerate"
-    reason[finite & (ind["rank_defect"] > RANK_TOLERANCE)] = "rank"
-    return reason
-
-
 def _empty(n: int) -> dict[str, NDArray[Any]]:
     """The per-pose DME fields of n poses, all NaN."""
     return {
@@ -459,11 +315,11 @@ def _workspace(params: Parameters, eta: Array) -> tuple[NDArray[np.bool_], NDArr
 
 
 def _dme_fields(params: Parameters, eta: Array, M: Array, refused: NDArray[np.bool_]) -> dict[str, NDArray[Any]]:
-    """Stage 3 of a map: every :func:`_indices` field of regular poses (N, 3), and their ``status``."""
+    """Stage 3 of a map: every :func:`indices` field of regular poses (N, 3), and their ``status``."""
     Jd, Je = kin.actuator_jacobian(params.geometry, eta), kin.twist_jacobian(eta)
-    ind: dict[str, NDArray[Any]] = dict(_indices(Jd, Je, M))
+    ind: dict[str, NDArray[Any]] = dict(indices(Jd, Je, M))
     ind["reduced_inertia"] = M
-    status = _status(ind)
+    status = pose_status(ind)
     status[refused] = "singular (solver)"
     ind["status"] = status
     return ind
@@ -508,7 +364,7 @@ def _evaluate(
     compiled screw kernel parallelises itself; Pinocchio runs in this thread), then the indices
     (numpy, in chunks on the kernel's threads).
 
-    Returns a dict of (N, ...) arrays: every :func:`_indices` field (NaN where masked),
+    Returns a dict of (N, ...) arrays: every :func:`indices` field (NaN where masked),
     ``reachable``, ``mask`` and ``reason``.
     """
     n = eta.shape[0]
@@ -602,8 +458,8 @@ def manipulability(
                 shape=tuple(np.shape(m_eta)),
             )
         used = "given"
-    ind = _indices(kin.actuator_jacobian(g, e), kin.twist_jacobian(e), M)
-    status = _status(ind)
+    ind = indices(kin.actuator_jacobian(g, e), kin.twist_jacobian(e), M)
+    status = pose_status(ind)
     if (status != "").any():
         i = int(np.argmax(status != ""))
         raise SingularityError(

@@ -58,13 +58,13 @@ from pru_upr.viewer.scene import (
     Shape,
     legend_html,
 )
-from pru_upr.viewer.scene import _build_scene as _build_scene  # private helpers the tests use
-from pru_upr.viewer.scene import _ellipsoid_frames as _ellipsoid_frames
-from pru_upr.viewer.scene import _quaternions as _quaternions
-from pru_upr.viewer.scene import _robot_models as _robot_models
-from pru_upr.viewer.scene import _Scene as _Scene
-from pru_upr.viewer.scene import _schedule as _schedule
-from pru_upr.viewer.scene import _Track as _Track
+from pru_upr.viewer.scene import Scene as Scene
+from pru_upr.viewer.scene import Track as Track
+from pru_upr.viewer.scene import build_scene as build_scene  # helpers the tests use
+from pru_upr.viewer.scene import ellipsoid_frames as ellipsoid_frames
+from pru_upr.viewer.scene import quaternions as quaternions
+from pru_upr.viewer.scene import robot_models as robot_models
+from pru_upr.viewer.scene import schedule as schedule
 
 #: Names of :mod:`pru_upr.viewer.transport` (meshcat), imported on first use (PEP 562).
 _TRANSPORT = frozenset({

@@ -88,7 +88,7 @@ _TOOL_FRAME = topology.TOOL_FRAME
 # Scene description: everything the viewer sends, computed before any server starts
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class _Track:
+class Track:
     """Poses of one scene node at the K frames of the playback.
 
     Attributes:
@@ -139,7 +139,7 @@ class Shape:
 
 
 @dataclass(frozen=True)
-class _Scene:
+class Scene:
     """What the viewer draws.
 
     Attributes:
@@ -159,7 +159,7 @@ class _Scene:
     times: Array
     samples: NDArray[np.intp]
     objects: tuple[tuple[str, Shape], ...]
-    tracks: tuple[_Track, ...]
+    tracks: tuple[Track, ...]
     force_scale: float
     title: str
     legend: tuple[tuple[str, int], ...] = ()
@@ -178,7 +178,7 @@ def _robot(robot: Robot | Parameters | None) -> Robot:
     return Robot(robot)
 
 
-def _robot_models(robot: Robot | Parameters | None) -> tuple[Any, Any]:
+def robot_models(robot: Robot | Parameters | None) -> tuple[Any, Any]:
     """Pinocchio tree model and visual model of a Robot (its ``pinocchio`` model) or parameter set."""
     cl = _robot(robot).pinocchio
     return cl.model, cl.visual_model
@@ -212,7 +212,7 @@ def _positive(value: float, name: str) -> float:
     return x
 
 
-def _schedule(t: Array, speed: float, fps: float) -> tuple[Array, NDArray[np.intp]]:
+def schedule(t: Array, speed: float, fps: float) -> tuple[Array, NDArray[np.intp]]:
     """Playback times (K,) of the frames, and the sample (K,) nearest to each.
 
     Frames are 1/fps apart in playback time; playback time tau shows trajectory time
@@ -236,7 +236,7 @@ def _schedule(t: Array, speed: float, fps: float) -> tuple[Array, NDArray[np.int
 
 def _robot_poses(
     model: Any, visual_model: Any, q: Array
-) -> tuple[list[_Track], dict[str, tuple[Array, Array]]]:
+) -> tuple[list[Track], dict[str, tuple[Array, Array]]]:
     """Placements of every visual geometry and of the overlay frames for configurations (K, nq).
 
     Returns:
@@ -268,7 +268,7 @@ def _robot_poses(
         for f, fid in enumerate(frame_ids):
             f_pos[i, f], f_rot[i, f] = data.oMf[fid].translation, data.oMf[fid].rotation
     tracks = [
-        _Track(
+        Track(
             f"{ROOT}/visuals/{obj.name}",
             g_pos[:, g],
             g_rot[:, g],
@@ -288,7 +288,7 @@ def _arrow_frames(direction: Array, lateral: Array) -> Array:
 
 def _force_overlays(
     frames: dict[str, tuple[Array, Array]], forces: dict[str, Array], force_scale: float
-) -> tuple[list[tuple[str, Shape]], list[_Track]]:
+) -> tuple[list[tuple[str, Shape]], list[Track]]:
     """Arrow objects and their poses; ``forces[name]`` is (K, 3) at the playback frames."""
     (b1, r1), (b2, r2) = frames[_SLIDER_FRAMES[0]], frames[_SLIDER_FRAMES[1]]
     a3, r3 = frames[_PISTON_FRAME]
@@ -300,7 +300,7 @@ def _force_overlays(
         (a3, r3 @ e_z, r3 @ e_y),  # piston 3 slides along B3->A3; its y axis is parallel to v
     )
     objects: list[tuple[str, Shape]] = []
-    tracks: list[_Track] = []
+    tracks: list[Track] = []
     n_sets = len(forces)
     for s, (name, tau) in enumerate(forces.items()):
         color = FORCE_COLORS.get(name, PALETTE[s % len(PALETTE)])
@@ -318,14 +318,14 @@ def _force_overlays(
             objects.append((f"{path}/head", Shape("cone", color, (ARROW_HEAD_LENGTH, ARROW_HEAD_RADIUS))))
             ones = np.ones((k, 3))
             shaft_scale = np.column_stack([np.ones(k), length, np.ones(k)])
-            tracks.append(_Track(f"{path}/shaft", base + 0.5 * length[:, None] * direction, rot, shaft_scale))
+            tracks.append(Track(f"{path}/shaft", base + 0.5 * length[:, None] * direction, rot, shaft_scale))
             tracks.append(
-                _Track(f"{path}/head", base + (length + 0.5 * ARROW_HEAD_LENGTH)[:, None] * direction, rot, ones)
+                Track(f"{path}/head", base + (length + 0.5 * ARROW_HEAD_LENGTH)[:, None] * direction, rot, ones)
             )
     return objects, tracks
 
 
-def _ellipsoid_frames(axes: Array) -> tuple[Array, Array]:
+def ellipsoid_frames(axes: Array) -> tuple[Array, Array]:
     """Orientation (K, 3, 3) and semi-axis lengths (K, 3) of the ellipsoids {A x : |x| <= 1}.
 
     With A = U S V^T (SVD), the ellipsoid is the unit sphere scaled by S and turned by U; the
@@ -337,7 +337,7 @@ def _ellipsoid_frames(axes: Array) -> tuple[Array, Array]:
     return u, np.maximum(s, MIN_SEMI_AXIS)
 
 
-def _quaternions(rotation: Array) -> Array:
+def quaternions(rotation: Array) -> Array:
     """Unit quaternions (K, 4), in three.js order (x, y, z, w), of rotations (K, 3, 3).
 
     Shepperd's method: of the four ways to get the quaternion, each sample uses the one with
@@ -385,7 +385,7 @@ def _trajectory_arrays(trajectory: Trajectory) -> tuple[Array, Array]:
     return t, eta
 
 
-def _build_scene(
+def build_scene(
     trajectory: Trajectory,
     robot: Robot | Parameters | None,
     forces: Mapping[str, ArrayLike] | None,
@@ -396,7 +396,7 @@ def _build_scene(
     force_scale: float | None,
     ellipsoid_scale: float,
     reference: ArrayLike | None = None,
-) -> _Scene:
+) -> Scene:
     """Check every input and compute every pose the viewer will send. Starts no server.
 
     ``reference`` is an optional (M, 3) polyline (m), e.g. a reference tool path, drawn beside
@@ -469,7 +469,7 @@ def _build_scene(
             index=i,
         ) from singular
 
-    times, samples = _schedule(t, speed, fps)
+    times, samples = schedule(t, speed, fps)
     cl = robot.pinocchio
     model, visual_model = cl.model, cl.visual_model
     tracks, frames = _robot_poses(model, visual_model, np.asarray(cl.tree_configuration(eta[samples])))
@@ -493,18 +493,18 @@ def _build_scene(
         objects.append((f"{ROOT}/reference_path", Shape("line", REFERENCE_COLOR, points=ref_path.astype(np.float32))))
     tool_p, tool_r = frames[_TOOL_FRAME]
     objects.append((f"{ROOT}/tool_marker", Shape("sphere", PATH_COLOR, (TOOL_MARKER_RADIUS,))))
-    tracks.append(_Track(f"{ROOT}/tool_marker", tool_p, tool_r, ones))
+    tracks.append(Track(f"{ROOT}/tool_marker", tool_p, tool_r, ones))
 
     plat_p, plat_r = frames[_PLATFORM_FRAME]
     objects.append((f"{ROOT}/platform_frame", Shape("triad", size=(TRIAD_LENGTH,))))
-    tracks.append(_Track(f"{ROOT}/platform_frame", plat_p, plat_r, ones))
+    tracks.append(Track(f"{ROOT}/platform_frame", plat_p, plat_r, ones))
 
     if axes is not None:
-        rot, semi = _ellipsoid_frames(ellipsoid_scale * axes[samples])
+        rot, semi = ellipsoid_frames(ellipsoid_scale * axes[samples])
         objects.append((f"{ROOT}/ellipsoid", Shape("sphere", ELLIPSOID_COLOR, (1.0,), opacity=ELLIPSOID_OPACITY)))
-        tracks.append(_Track(f"{ROOT}/ellipsoid", plat_p, rot, semi))
+        tracks.append(Track(f"{ROOT}/ellipsoid", plat_p, rot, semi))
 
-    return _Scene(
+    return Scene(
         model=model,
         visual_model=visual_model,
         times=times,

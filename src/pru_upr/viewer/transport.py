@@ -38,11 +38,11 @@ from pru_upr.robot import Robot
 from pru_upr.viewer.scene import (
     DEFAULT_FPS,
     ROOT,
+    Scene,
     Shape,
-    _build_scene,
-    _quaternions,
-    _Scene,
+    build_scene,
     legend_html,
+    quaternions,
 )
 
 if TYPE_CHECKING:
@@ -148,7 +148,7 @@ def _set_view(vis: Any) -> None:
     vis["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
 
 
-def _load(vis: Any, scene: _Scene) -> None:
+def _load(vis: Any, scene: Scene) -> None:
     """Send the robot, the overlays, the camera and the first pose."""
     viz = MeshcatVisualizer(scene.model, None, scene.visual_model)
     viz.initViewer(viewer=vis)
@@ -168,18 +168,18 @@ def _load(vis: Any, scene: _Scene) -> None:
     _show(vis, scene, 0)
 
 
-def _show(vis: Any, scene: _Scene, k: int) -> None:
+def _show(vis: Any, scene: Scene, k: int) -> None:
     """Pose every node as in frame k."""
     for track in scene.tracks:
         vis[track.path].set_transform(track.matrices[k])
 
 
-def _animation(vis: Any, scene: _Scene, fps: float) -> Animation:
+def _animation(vis: Any, scene: Scene, fps: float) -> Animation:
     """The motion as a meshcat animation; scale is animated only where it changes."""
     anim = Animation(default_framerate=fps)
     frames = scene.times * fps
     for track in scene.tracks:
-        quat = _quaternions(track.rotation)
+        quat = quaternions(track.rotation)
         scaled = bool(np.ptp(track.scale, axis=0).max() > 0)
         for k, frame in enumerate(frames):
             with anim.at_frame(vis, float(frame)) as f:
@@ -201,7 +201,7 @@ def _wait_for_browser(vis: Any, server: MeshcatServer) -> None:
     sock.recv()
 
 
-def _play(vis: Any, scene: _Scene, loop: bool) -> None:
+def _play(vis: Any, scene: Scene, loop: bool) -> None:
     """Show the frames at their playback times, skipping frames when late; loop if asked."""
     k_last = scene.times.size - 1
     while True:
@@ -294,7 +294,7 @@ def serve(
         WorkspaceError: The trajectory leaves the workspace (raised before any server starts).
         ViewerError: The server could not start (port in use, ...) or stopped answering.
     """
-    scene = _build_scene(
+    scene = build_scene(
         trajectory, params, forces, ellipsoids, speed=speed, fps=fps, force_scale=force_scale,
         ellipsoid_scale=ellipsoid_scale,
     )
@@ -342,7 +342,7 @@ def scene_html(
         InputError, WorkspaceError, DescriptionError: As :func:`serve`, before any server starts.
         ViewerError: The server could not start.
     """
-    scene = _build_scene(
+    scene = build_scene(
         trajectory, params, forces, ellipsoids, speed=speed, fps=fps, force_scale=force_scale,
         ellipsoid_scale=ellipsoid_scale, reference=reference,
     )
