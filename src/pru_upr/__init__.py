@@ -1,7 +1,8 @@
 """pru-upr: kinematics, closed-loop dynamics and dynamic manipulability of the 2PRU-UPR robot.
 
 The entry points are :class:`Parameters` (a validated parameter set, ``Parameters.paper()``
-for the paper's), :class:`Robot` (everything computed for one parameter set) and
+for the paper's), :class:`Robot` (everything computed for one parameter set), its
+:class:`Mechanism` (the parameter set with both solvers, what the analysis modules take) and
 :func:`paper_helix` (the paper's reference trajectory, eq. 48).
 """
 
@@ -23,6 +24,7 @@ from pru_upr.errors import (
     WorkspaceError,
 )
 from pru_upr.kinematics import PoseReport
+from pru_upr.mechanism import Mechanism
 from pru_upr.mjcf import export_mjcf, load_mujoco
 from pru_upr.options import DEFAULT_SOLVER, Backend, Solver
 from pru_upr.parameters import Bodies, BodyInertia, Geometry, Limits, Parameters
@@ -73,6 +75,7 @@ __all__ = [
     "InverseDynamics",
     "LimitCheck",
     "Limits",
+    "Mechanism",
     "MissingDependencyError",
     "Mobility",
     "MotorLoads",
