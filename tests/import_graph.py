@@ -2,7 +2,8 @@
 
 Every ``import`` and ``from ... import`` under ``src/pru_upr`` counts: at module level, inside
 functions and methods, and under ``if TYPE_CHECKING:``. ``python tests/import_graph.py`` prints
-the module table of ``docs/architecture.md`` (layer, lines, the package modules each imports).
+the module table of ``docs/architecture.md`` (layer, the package modules each imports);
+``python tests/import_graph.py --write`` puts it there.
 """
 
 from __future__ import annotations
@@ -260,14 +261,27 @@ def table(graph: Graph) -> str:
     deps: dict[str, set[str]] = defaultdict(set)
     for e in graph.edges:
         deps[e.source].add(e.target)
-    lines = ["| layer | module | lines | imports (package modules; at call time included) |", "|---|---|---:|---|"]
+    lines = ["| layer | module | imports (package modules; at call time and for types included) |", "|---|---|---|"]
     for k, layer in enumerate(LAYER_NAMES):
         for name in sorted(m for m in graph.modules if layer_of(m) == k):
-            n = len(graph.modules[name].read_text(encoding="utf-8").splitlines())
             imported = ", ".join(f"`{d.removeprefix('pru_upr.')}`" for d in sorted(deps[name])) or "nothing"
-            lines.append(f"| {layer} | `{name}` | {n} | {imported} |")
+            lines.append(f"| {layer} | `{name}` | {imported} |")
     return "\n".join(lines)
 
 
+#: The document whose last section is the table.
+DOC = SRC.parent / "docs" / "architecture.md"
+TABLE_START = "| layer | module |"
+
+
+def write_doc() -> None:
+    """Replace the table at the end of ``docs/architecture.md`` with the current one."""
+    text = DOC.read_text(encoding="utf-8")
+    DOC.write_text(text[: text.index(TABLE_START)] + table(scan()) + "\n", encoding="utf-8")
+
+
 if __name__ == "__main__":
-    print(table(scan()))
+    if "--write" in sys.argv[1:]:
+        write_doc()
+    else:
+        print(table(scan()))

@@ -10,7 +10,7 @@ BAD_CALLS = {
     "tool point out of reach": (lambda r: r.tool_to_eta([0, 0, 5]), pru_upr.WorkspaceError, "limb 1"),
     "NaN collision margin": (lambda r: r.in_collision([0.13, 0, 0], margin=float("nan")), pru_upr.InputError, "margin"),
     "duration not a number": (lambda r: r.simulate([0.13, 0, 0], duration="x"), pru_upr.InputError, "duration"),
-    "forces not numbers": (lambda r: r.simulate([0.13, 0, 0], duration=0.01, tau="abc"), pru_upr.InputError, "forces"),
+    "forces not numbers": (lambda r: r.simulate([0.13, 0, 0], duration=0.01, tau="abc"), pru_upr.InputError, "tau"),
     "gains not numbers": (
         lambda r: r.simulate([0.13, 0, 0], duration=0.01, baumgarte="x", solver="pinocchio"), pru_upr.InputError, "Kp"
     ),

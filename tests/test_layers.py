@@ -242,7 +242,7 @@ def test_architecture_doc_names_every_module():
     doc = (Path(__file__).resolve().parents[1] / "docs" / "architecture.md").read_text(encoding="utf-8")
     missing = [m for m in _graph().modules if f"`{m}`" not in doc]
     assert missing == []
-    assert table(_graph()) in doc, "docs/architecture.md's module table is out of date: python tests/import_graph.py"
+    assert table(_graph()) in doc, "docs/architecture.md's table is out of date: python tests/import_graph.py --write"
 
 
 def test_the_assembly_check_is_the_closed_form_ik():
