@@ -148,14 +148,12 @@ KNOWN_VIOLATIONS = {
 }
 
 #: Underscore names still used across modules, by (user, owner) and count. They sit in code other
-#: developers rewrite in parallel (the screw solver and its kernels, the identification regressor,
-#: the description the MJCF export reads); the test fails on any new pair or a larger count.
+#: developers rewrite in parallel (the screw solver and its compiled kernels, the identification
+#: regressor); TEMPORARY: the test fails on any new pair or a larger count.
 KNOWN_PRIVATE = {
     ("pru_upr.identification.regressor", "pru_upr.screw.pru_upr"): 11,
     ("pru_upr.pinocchio.regressor", "pru_upr.identification.regressor"): 1,
-    ("pru_upr.mjcf", "pru_upr.description"): 11,
     ("pru_upr.screw.forward", "pru_upr.screw.pru_upr"): 6,
-    ("pru_upr._rk4", "pru_upr.screw._forward"): 4,
     ("pru_upr.screw._forward", "pru_upr.screw._kernel"): 4,
 }
 

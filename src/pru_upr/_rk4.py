@@ -18,7 +18,7 @@ from pru_upr import topology as _topology
 from pru_upr._jitcache import key_on_sources
 from pru_upr.screw import _forward as _forward_module
 from pru_upr.screw import _kernel as _kernel_module
-from pru_upr.screw._forward import _clip, _encoder, _pd_law, _sign
+from pru_upr.screw._forward import clip_force, pd_law, read_encoder, sign_of
 
 _JIT: dict[str, Any] = {"cache": True, "nogil": True, "error_model": "numpy"}
 
@@ -39,7 +39,7 @@ def drive_force(u, x, act, coulomb, viscous, tau):  # pragma: no cover - compile
     n = x.shape[0] // 2
     for i in range(act.shape[0]):
         qd = x[n + act[i]]
-        tau[act[i]] = u[i] - (coulomb[i] * _sign(qd) + viscous[i] * qd)
+        tau[act[i]] = u[i] - (coulomb[i] * sign_of(qd) + viscous[i] * qd)
 
 
 @njit(**_JIT)
@@ -60,13 +60,13 @@ def stage_force(x, v, a, h, out, u, act, coulomb, viscous, tau):  # pragma: no c
 def apply(k, u, x, act, lim, coulomb, viscous, UC, UA, SAT, tau):  # pragma: no cover - compiled
     """Sample k's command ``u``: into ``UC[k]``, saturated into ``UA[k]`` and ``SAT[k]``, and the first stage's force.
 
-    The saturation is the screw loop's (``_forward._clip``) at the true rates of ``x``; ``tau`` gets
+    The saturation is the screw loop's (``_forward.clip_force``) at the true rates of ``x``; ``tau`` gets
     :func:`drive_force` of the applied force at ``x``.
     """
     n = x.shape[0] // 2
     for i in range(u.shape[0]):
         UC[k, i] = u[i]
-        UA[k, i], SAT[k, i] = _clip(u[i], x[n + act[i]], lim[0, i], lim[1, i])
+        UA[k, i], SAT[k, i] = clip_force(u[i], x[n + act[i]], lim[0, i], lim[1, i])
     drive_force(UA[k], x, act, coulomb, viscous, tau)
 
 
@@ -74,7 +74,7 @@ def apply(k, u, x, act, lim, coulomb, viscous, UC, UA, SAT, tau):  # pragma: no 
 def measure(k, x, act, noise, quantum, differencing, rate, lo, hi, Q, V, QM):  # pragma: no cover - compiled
     """Sample k of a tree state ``x`` = (q; v): store it in ``Q[k]``, ``V[k]`` and what the encoders see in ``QM[k]``.
 
-    The encoders are the screw loop's (``_forward._encoder``). Returns 0, 1 when an actuated
+    The encoders are the screw loop's (``_forward.read_encoder``). Returns 0, 1 when an actuated
     coordinate is not finite, or 2 when one is at or beyond its limit ``lo``/``hi`` (3,).
     """
     n = Q.shape[1]
@@ -88,7 +88,7 @@ def measure(k, x, act, noise, quantum, differencing, rate, lo, hi, Q, V, QM):  #
             status = 1
         elif status == 0 and (qa <= lo[i] or qa >= hi[i]):
             status = 2
-        QM[k, i], QM[k, 3 + i] = _encoder(k, i, qa, qda, noise, quantum, differencing, rate, QM)
+        QM[k, i], QM[k, 3 + i] = read_encoder(k, i, qa, qda, noise, quantum, differencing, rate, QM)
     return status
 
 
@@ -96,9 +96,9 @@ def measure(k, x, act, noise, quantum, differencing, rate, lo, hi, Q, V, QM):  #
 def pd_command(k, QM, gains, qref, ff, u):  # pragma: no cover - compiled
     """``u = kp (q_ref - q_m) + kd (q_dot_ref - q_dot_m) + ff`` at sample k (PD: ``ff`` zero).
 
-    The PD part is the screw loop's ``_forward._pd_law``.
+    The PD part is the screw loop's ``_forward.pd_law``.
     """
-    p0, p1, p2 = _pd_law(k, QM, gains, qref)
+    p0, p1, p2 = pd_law(k, QM, gains, qref)
     u[0], u[1], u[2] = p0 + ff[k, 0], p1 + ff[k, 1], p2 + ff[k, 2]
 
 

@@ -87,7 +87,7 @@ def workspace():  # pragma: no cover - compiled
 
 
 @njit(inline="always", **_JIT)
-def _sign(x):  # pragma: no cover - compiled
+def sign_of(x):  # pragma: no cover - compiled
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
@@ -118,9 +118,9 @@ def _dynamics_at(z, zd, ad, bd, ca, sa, ta, P, W, mb):  # pragma: no cover - com
     )  # fmt: skip
     _inertia_sample(mass, moments, Pb, Rb, c, M, 0)
     # drives: f_i = friction + m_a J_d_dot eta_dot on actuator i; b = tau_eta + J_d^T f
-    f0 = drv[1, 0] * _sign(rates[0]) + drv[2, 0] * rates[0] + drv[0, 0] * accs[0]
-    f1 = drv[1, 1] * _sign(rates[4]) + drv[2, 1] * rates[4] + drv[0, 1] * accs[4]
-    f2 = drv[1, 2] * _sign(rates[10]) + drv[2, 2] * rates[10] + drv[0, 2] * accs[10]
+    f0 = drv[1, 0] * sign_of(rates[0]) + drv[2, 0] * rates[0] + drv[0, 0] * accs[0]
+    f1 = drv[1, 1] * sign_of(rates[4]) + drv[2, 1] * rates[4] + drv[0, 1] * accs[4]
+    f2 = drv[1, 2] * sign_of(rates[10]) + drv[2, 2] * rates[10] + drv[0, 2] * accs[10]
     mb[9] = te0 + H[0, 0] * f0 + H[4, 0] * f1 + H[10, 0] * f2
     mb[10] = te1 + H[0, 1] * f0 + H[4, 1] * f1 + H[10, 1] * f2
     mb[11] = te2 + H[0, 2] * f0 + H[4, 2] * f1 + H[10, 2] * f2
@@ -206,7 +206,7 @@ def _estimate(q0, q1, q2, qd0, qd1, qd2, e, Pm, W):  # pragma: no cover - compil
 
 
 @njit(inline="always", **_JIT)
-def _clip(u, qd, motoring, braking):  # pragma: no cover - compiled
+def clip_force(u, qd, motoring, braking):  # pragma: no cover - compiled
     """``u`` clipped to the force the drive delivers (motoring when u q_dot >= 0), and 1 if it was."""
     top = motoring if u * qd >= 0.0 else braking
     if u > top:
@@ -314,16 +314,16 @@ def run(k0, k1, sub, dt, x, head, est, P, Pm, C, Sm, O, bad):  # pragma: no cove
                 EST[kk, i] = est[i]
             _predict(est, v0, v1, v2, rate)  # the next sample's Newton start
         else:
-            u0, u1, u2 = _pd_law(kk, QM, gains, qref)
+            u0, u1, u2 = pd_law(kk, QM, gains, qref)
             if mode == FF_PD:
                 u0 += FF[kk, 0]
                 u1 += FF[kk, 1]
                 u2 += FF[kk, 2]
         UC[kk, 0], UC[kk, 1], UC[kk, 2] = u0, u1, u2
         # saturation: the force the drive delivers at the true rate (motoring or braking)
-        u0, s0 = _clip(u0, QQ[kk, 3], lim[0, 0], lim[1, 0])
-        u1, s1 = _clip(u1, QQ[kk, 4], lim[0, 1], lim[1, 1])
-        u2, s2 = _clip(u2, QQ[kk, 5], lim[0, 2], lim[1, 2])
+        u0, s0 = clip_force(u0, QQ[kk, 3], lim[0, 0], lim[1, 0])
+        u1, s1 = clip_force(u1, QQ[kk, 4], lim[0, 1], lim[1, 1])
+        u2, s2 = clip_force(u2, QQ[kk, 5], lim[0, 2], lim[1, 2])
         UA[kk, 0], UA[kk, 1], UA[kk, 2] = u0, u1, u2
         SAT[kk, 0], SAT[kk, 1], SAT[kk, 2] = s0, s1, s2
         # RK4, sub steps with the force held; stage 1 of the first step is ``head``
@@ -391,11 +391,11 @@ def _record(kk, x, W, quantum, noise, differencing, X, QQ, QM, EST, rate):  # pr
     for i in range(3):
         QQ[kk, i] = q[i]
         QQ[kk, 3 + i] = qd[i]
-        QM[kk, i], QM[kk, 3 + i] = _encoder(kk, i, q[i], qd[i], noise, quantum, differencing, rate, QM)
+        QM[kk, i], QM[kk, 3 + i] = read_encoder(kk, i, q[i], qd[i], noise, quantum, differencing, rate, QM)
 
 
 @njit(inline="always", **_JIT)
-def _encoder(kk, i, q, qd, noise, quantum, differencing, rate, QM):  # pragma: no cover - compiled
+def read_encoder(kk, i, q, qd, noise, quantum, differencing, rate, QM):  # pragma: no cover - compiled
     """What actuator i's encoder gives at sample kk for the true q, q_dot: ``(q_m, q_dot_m)``.
 
     ``q_m = q + noise[kk, i]``, rounded to whole ``quantum[i]`` (m per count) where that is
@@ -411,7 +411,7 @@ def _encoder(kk, i, q, qd, noise, quantum, differencing, rate, QM):  # pragma: n
 
 
 @njit(inline="always", **_JIT)
-def _pd_law(kk, QM, gains, qref):  # pragma: no cover - compiled
+def pd_law(kk, QM, gains, qref):  # pragma: no cover - compiled
     """``kp (q_ref - q_m) + kd (q_dot_ref - q_dot_m)`` at sample kk, per actuator (3-tuple)."""
     return (
         gains[0, 0] * (qref[kk, 0] - QM[kk, 0]) + gains[1, 0] * (qref[kk, 3] - QM[kk, 3]),
