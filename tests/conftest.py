@@ -42,7 +42,7 @@ FAST_FILES = frozenset({
     "test_topology.py", "test_parameters.py", "test_kinematics.py", "test_trajectory.py", "test_drives.py",
     "test_screw.py", "test_screw_reactions.py", "test_screw_serial.py", "test_input_refusal.py",
     "test_csv_reader.py", "test_standalone_description.py", "test_agreement.py", "test_singularities.py",
-    "test_tree_kernel.py", "test_readme.py", "test_layers.py", "test_extras.py",
+    "test_tree_kernel.py", "test_readme.py", "test_layers.py", "test_extras.py", "test_facade.py",
 })  # fmt: skip
 
 

@@ -19,7 +19,7 @@ from pru_upr.options import DEFAULT_SOLVER, Backend, Solver, check_solver
 from pru_upr.parameters import Parameters
 
 if TYPE_CHECKING:
-    from pru_upr.control import Sensors, TrackResult
+    from pru_upr.control import Controller, Sensors, TrackResult
     from pru_upr.manipulability import DmeMap, Manipulability
     from pru_upr.planning import TimeOptimal
     from pru_upr.results import Simulation
@@ -29,8 +29,12 @@ if TYPE_CHECKING:
 
 Array = NDArray[np.float64]
 
-#: Settings of the Pinocchio simulation's KKT solve and step budget, which the screw path does not take.
-PINOCCHIO_SIMULATION_SETTINGS = ("mu", "iterations", "baumgarte", "max_steps")
+#: Settings of the Pinocchio simulation's KKT solve, which the screw path does not take.
+PINOCCHIO_SIMULATION_SETTINGS = ("mu", "iterations", "baumgarte")
+
+#: Most RK4 steps :meth:`Analyses.simulate` accepts on the screw path unless ``max_steps`` says more
+#: (the Pinocchio path's own default budget is the same).
+MAX_SCREW_STEPS = 1_000_000
 
 
 class Analyses:
@@ -119,7 +123,8 @@ class Analyses:
             mu: Pinocchio path only: the KKT solve's proximal parameter (None: that path's default).
             iterations: Pinocchio path only: proximal iterations per solve.
             baumgarte: Pinocchio path only: (Kp, Kd) gains of the closure correction.
-            max_steps: Pinocchio path only: most RK4 steps accepted (refused up front beyond).
+            max_steps: Most RK4 steps accepted, refused up front beyond (default: 1,000,000 on
+                either path).
 
         Returns:
             A :class:`~pru_upr.screw.forward.ScrewSimulation` or a :class:`~pru_upr.results.Simulation`.
@@ -128,7 +133,7 @@ class Analyses:
             InputError: A setting of the other solver's path, or as the chosen path raises.
         """
         if check_solver(solver) == "screw":
-            given = {"mu": mu, "iterations": iterations, "baumgarte": baumgarte, "max_steps": max_steps}
+            given = {"mu": mu, "iterations": iterations, "baumgarte": baumgarte}
             other = sorted(k for k, v in given.items() if v is not None)
             if other:
                 raise InputError(
@@ -136,7 +141,19 @@ class Analyses:
                     "solver='screw' solves no constraint",
                     name=other[0],
                 )
-            from pru_upr.screw.forward import simulate
+            from pru_upr.screw.forward import check_step, simulate
+
+            budget = MAX_SCREW_STEPS if max_steps is None else max_steps
+            if isinstance(budget, bool) or not isinstance(budget, int | np.integer) or budget < 1:
+                raise InputError(f"max_steps must be a whole number >= 1, got {max_steps!r}", name="max_steps")
+            steps = check_step(duration, dt)
+            if steps > budget:
+                raise InputError(
+                    f"simulate(duration={duration:g} s, dt={dt:g} s) needs {steps:.3g} RK4 steps, above the budget "
+                    f"max_steps = {budget:,}; simulate a shorter span (open-loop runs diverge within ~0.5 s "
+                    "anyway), or raise max_steps",
+                    name="duration",
+                )
 
             return simulate(
                 self.params, eta0, eta_dot0, duration=duration, dt=dt, tau=tau, controller=controller,
@@ -163,7 +180,7 @@ class Analyses:
     def track(
         self,
         reference: Trajectory,
-        controller: Any,
+        controller: Controller | str,
         rate: float = 1000.0,
         *,
         model: Parameters | None = None,
