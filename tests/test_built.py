@@ -371,7 +371,7 @@ def test_viewer_scene_of_a_built_set() -> None:
     p = built(16)
     h = paper_helix(samples=31)
     tau = {"screw": np.zeros((31, 3))}
-    scene = viewer._build_scene(
+    scene = viewer.build_scene(
         h, p, tau, np.tile(np.diag([0.05, 0.03, 0.0]), (31, 1, 1)), speed=0.5, fps=30.0, force_scale=None,
         ellipsoid_scale=1.0,
     )  # fmt: skip

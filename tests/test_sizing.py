@@ -389,15 +389,15 @@ def test_cli_drives_wrench(tmp_path, capsys, robot):
 def test_jets_that_share_da_and_db_give_the_same_numbers(params, rng):
     """The jets skip db's arithmetic when db is da: bit for bit the result of separate copies."""
     from pru_upr import _jets as J
-    from pru_upr import kinematics as K
+    from pru_upr.kinematics import closed_form as CF
 
     traj = random_motion(rng, 30)
     e, ed, edd = traj.eta, traj.eta_dot, traj.eta_ddot
     shared = [J.Jet(e[:, k], v, v, edd[:, k]) for k, v in ((k, ed[:, k]) for k in range(3))]
     apart = [J.Jet(e[:, k], ed[:, k].copy(), ed[:, k].copy(), edd[:, k]) for k in range(3)]
     g = params.geometry
-    one = K._tree_from_terms(K._terms(g, *shared), shared[1], shared[2])
-    two = K._tree_from_terms(K._terms(g, *apart), apart[1], apart[2])
+    one = CF._tree_from_terms(CF._terms(g, *shared), shared[1], shared[2])
+    two = CF._tree_from_terms(CF._terms(g, *apart), apart[1], apart[2])
     for a, b in zip(one, two, strict=True):
         for part in ("x", "da", "db", "dab"):
             x, y = (np.broadcast_to(getattr(j, part), (30,)) for j in (a, b))

@@ -23,13 +23,15 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from pru_upr import _jets as J
 from pru_upr.build import piston_axis, slider_axis
-from pru_upr.parameters import Geometry
+
+if TYPE_CHECKING:  # parameters calls this module's closed form at call time (its assembly check)
+    from pru_upr.parameters import Geometry
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ The visual and collision meshes are the packaged canonical meshes of :mod:`pru_u
 stretched to the parameter set with ``<mesh scale>``, so a URDF written for any parameter set
 loads with :func:`package_dirs` and needs no files of its own.
 
-Run ``python -m pru_upr.description --write --top-level .`` from a source checkout to regenerate
+Run ``python -m pru_upr.cli.urdf --write --top-level .`` from a source checkout to regenerate
 the packaged files (under ``src/pru_upr/``) and their top-level copies (``urdf/``, ``meshes/``).
 """
 
@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import logging
 import math
-import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -97,7 +96,9 @@ class _Visual:
 
 
 @dataclass(frozen=True)
-class _Joint:
+class JointSpec:
+    """One URDF joint of the tree: name, kind, parent and child links, origin, axis and limits."""
+
     name: str
     kind: str  # "revolute", "prismatic" or "fixed"
     parent: str
@@ -110,7 +111,7 @@ class _Joint:
     velocity: float = PASSIVE_VELOCITY
 
 
-def _f(x: float) -> str:
+def number_text(x: float) -> str:
     """Shortest round-trip text of a float (deterministic; -0.0 written as 0.0)."""
     x = float(x)
     if x == 0.0:
@@ -119,17 +120,18 @@ def _f(x: float) -> str:
 
 
 def _v(values: tuple[float, ...]) -> str:
-    return " ".join(_f(x) for x in values)
+    return " ".join(number_text(x) for x in values)
 
 
-def _comment_safe(text: str) -> str:
+def comment_safe(text: str) -> str:
     """``text`` with no ``--`` (forbidden inside an XML comment)."""
     while "--" in text:
         text = text.replace("--", "-")
     return text
 
 
-def _check_params(params: Parameters) -> Parameters:
+def check_params(params: Parameters) -> Parameters:
+    """``params`` itself; DescriptionError-style ParameterError if it is not a parameter set."""
     if not isinstance(params, Parameters):
         raise ParameterError(
             f"expected a pru_upr.Parameters, got {type(params).__name__}; use Parameters.paper() "
@@ -139,13 +141,14 @@ def _check_params(params: Parameters) -> Parameters:
     return params
 
 
-def _joints(params: Parameters) -> list[_Joint]:
+def joint_specs(params: Parameters) -> list[JointSpec]:
+    """The 12 tree joints of a parameter set, in tree order (also what the MJCF export writes)."""
     g = params.geometry
     lo, hi = params.limits.actuator_lower, params.limits.actuator_upper
     passive = params.limits.passive
 
-    def rev(name: str, parent: str, child: str, axis: _Vec3, xyz: _Vec3 = (0.0, 0.0, 0.0)) -> _Joint:
-        return _Joint(name, "revolute", parent, child, xyz=xyz, axis=axis,
+    def rev(name: str, parent: str, child: str, axis: _Vec3, xyz: _Vec3 = (0.0, 0.0, 0.0)) -> JointSpec:
+        return JointSpec(name, "revolute", parent, child, xyz=xyz, axis=axis,
                       limit=passive.get(name, DEFAULT_PASSIVE_LIMIT))
 
     x, y, z = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
@@ -168,12 +171,12 @@ def _joints(params: Parameters) -> list[_Joint]:
         s1 = s2 = y
         d3 = z
     return [
-        _Joint("slider_1_joint", "prismatic", "base", "slider_1", xyz=add((0.0, 0.0, 0.0), e.slider_1), axis=s1,
+        JointSpec("slider_1_joint", "prismatic", "base", "slider_1", xyz=add((0.0, 0.0, 0.0), e.slider_1), axis=s1,
                limit=(lo[0], hi[0]), effort=ACTUATOR_EFFORT, velocity=ACTUATOR_VELOCITY),
         rev("link_1_joint", "slider_1", "link_1", x, xyz=add((0.0, 0.0, 0.0), e.revolute_1)),
         rev("u_1a_joint", "link_1", "cross_1", x, xyz=add((0.0, 0.0, g.l1), e.ujoint_1)),
         rev("u_1b_joint", "cross_1", "end_1", y),
-        _Joint("slider_2_joint", "prismatic", "base", "slider_2", xyz=add((0.0, 0.0, 0.0), e.slider_2),
+        JointSpec("slider_2_joint", "prismatic", "base", "slider_2", xyz=add((0.0, 0.0, 0.0), e.slider_2),
                rpy=(0.0, 0.0, _PI), axis=s2, limit=(lo[1], hi[1]), effort=ACTUATOR_EFFORT,
                velocity=ACTUATOR_VELOCITY),
         rev("link_2_joint", "slider_2", "link_2", x, xyz=add((0.0, 0.0, 0.0), e.revolute_2)),
@@ -181,14 +184,14 @@ def _joints(params: Parameters) -> list[_Joint]:
         rev("u_2b_joint", "cross_2", "end_2", y),
         rev("u_3a_joint", "base", "cross_3", x, xyz=add((g.b3, 0.0, 0.0), e.ujoint_3)),
         rev("u_3b_joint", "cross_3", "cylinder_3", y),
-        _Joint("piston_3_joint", "prismatic", "cylinder_3", "piston_3", xyz=add((0.0, 0.0, 0.0), e.piston_3),
+        JointSpec("piston_3_joint", "prismatic", "cylinder_3", "piston_3", xyz=add((0.0, 0.0, 0.0), e.piston_3),
                axis=d3, limit=(lo[2], hi[2]), effort=ACTUATOR_EFFORT, velocity=ACTUATOR_VELOCITY),
         rev("platform_joint", "piston_3", "platform_hinge", y),
-        _Joint("platform_fixed", "fixed", "platform_hinge", "platform", xyz=neg(add((g.a3, 0.0, 0.0), e.anchor_3))),
-        _Joint("platform_a1_joint", "fixed", "platform", "platform_a1", xyz=add((0.0, g.a1, 0.0), e.anchor_1)),
-        _Joint("platform_a2_joint", "fixed", "platform", "platform_a2", xyz=add((0.0, -g.a2, 0.0), e.anchor_2),
+        JointSpec("platform_fixed", "fixed", "platform_hinge", "platform", xyz=neg(add((g.a3, 0.0, 0.0), e.anchor_3))),
+        JointSpec("platform_a1_joint", "fixed", "platform", "platform_a1", xyz=add((0.0, g.a1, 0.0), e.anchor_1)),
+        JointSpec("platform_a2_joint", "fixed", "platform", "platform_a2", xyz=add((0.0, -g.a2, 0.0), e.anchor_2),
                rpy=(0.0, 0.0, _PI)),
-        _Joint("tool_joint", "fixed", "platform", "tool", xyz=add((0.0, 0.0, g.H), e.tool)),
+        JointSpec("tool_joint", "fixed", "platform", "tool", xyz=add((0.0, 0.0, g.H), e.tool)),
     ]
 
 
@@ -199,7 +202,8 @@ def _box(name: str, material: str, lo: _Vec3, hi: _Vec3, mesh: str) -> _Visual:
     return _Visual(mesh, material, xyz=(cx, cy, cz), scale=(sx, sy, sz), name=name)
 
 
-def _visuals(params: Parameters) -> dict[str, list[_Visual]]:
+def visual_specs(params: Parameters) -> dict[str, list[_Visual]]:
+    """The visual shapes of each link, by link name (also what the MJCF export writes)."""
     g = params.geometry
     lo, hi = params.limits.actuator_lower, params.limits.actuator_upper
     k = 0.5 * (g.l1 + g.l2) / _PAPER_LINK_LENGTH
@@ -260,13 +264,13 @@ def urdf_text(params: Parameters, *, standalone: bool = False) -> str:
     Raises:
         ParameterError: ``params`` is not a :class:`~pru_upr.parameters.Parameters`.
     """
-    params = _check_params(params)
+    params = check_params(params)
     bodies = dict(params.bodies.items())
-    visuals = _visuals(params)
+    visuals = visual_specs(params)
     lines = [
         '<?xml version="1.0"?>',
-        f"<!-- Generated by pru_upr.description from the parameter set {_comment_safe(params.name)!r}; do not edit.",
-        "     Regenerate with: python -m pru_upr.description (option write). SI units: m, kg, kg m^2, rad. -->",
+        f"<!-- Generated by pru_upr.description from the parameter set {comment_safe(params.name)!r}; do not edit.",
+        "     Regenerate with: python -m pru_upr.cli.urdf (option write). SI units: m, kg, kg m^2, rad. -->",
         f'<robot name="{ROBOT_NAME}">',
     ]
     for link in LINK_NAMES:
@@ -277,8 +281,9 @@ def urdf_text(params: Parameters, *, standalone: bool = False) -> str:
             lines += [
                 "    <inertial>",
                 f'      <origin xyz="{_v(body.com)}" rpy="0.0 0.0 0.0"/>',
-                f'      <mass value="{_f(body.mass)}"/>',
-                f'      <inertia ixx="{_f(ix)}" ixy="0.0" ixz="0.0" iyy="{_f(iy)}" iyz="0.0" izz="{_f(iz)}"/>',
+                f'      <mass value="{number_text(body.mass)}"/>',
+                f'      <inertia ixx="{number_text(ix)}" ixy="0.0" ixz="0.0" iyy="{number_text(iy)}" iyz="0.0" '
+                f'izz="{number_text(iz)}"/>',
                 "    </inertial>",
             ]
         for vis in visuals.get(link, []):
@@ -297,7 +302,7 @@ def urdf_text(params: Parameters, *, standalone: bool = False) -> str:
                 "    </collision>",
             ]
         lines.append("  </link>")
-    for j in _joints(params):
+    for j in joint_specs(params):
         lines += [
             f'  <joint name="{j.name}" type="{j.kind}">',
             f'    <parent link="{j.parent}"/>',
@@ -308,8 +313,8 @@ def urdf_text(params: Parameters, *, standalone: bool = False) -> str:
             lines.append(f'    <axis xyz="{_v(j.axis)}"/>')
         if j.limit is not None:
             lines.append(
-                f'    <limit lower="{_f(j.limit[0])}" upper="{_f(j.limit[1])}" '
-                f'effort="{_f(j.effort)}" velocity="{_f(j.velocity)}"/>'
+                f'    <limit lower="{number_text(j.limit[0])}" upper="{number_text(j.limit[1])}" '
+                f'effort="{number_text(j.effort)}" velocity="{number_text(j.velocity)}"/>'
             )
         lines.append("  </joint>")
     lines.append("</robot>")
@@ -329,7 +334,7 @@ def sidecar_text(params: Parameters) -> str:
     Returns:
         The YAML text.
     """
-    _check_params(params)
+    check_params(params)
     pairs = ", ".join(f"['{a}', '{b}']" for a, b in CLOSURE_FRAME_PAIRS)
     types = ", ".join("'6d'" for _ in CLOSURE_FRAME_PAIRS)
     mot = ", ".join(f"'{n}'" for n in ACTUATED_JOINT_NAMES)
@@ -425,7 +430,7 @@ def write_description(
     Returns:
         ``directory/pru_upr.urdf``, ``directory/pru_upr.yaml`` and, with ``meshes``, the mesh files.
     """
-    params = _check_params(params)
+    params = check_params(params)
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     urdf_path = directory / f"{ROBOT_NAME}.urdf"
@@ -442,52 +447,3 @@ def write_description(
             written.append(dst)
     logger.info("wrote %s and %s (%d meshes)", urdf_path, sidecar_path, len(written) - 2)
     return tuple(written)
-
-
-def write_packaged(top_level: str | Path | None = None) -> list[Path]:
-    """Regenerate the packaged paper-set URDF, sidecar, MJCF and meshes inside the package folder.
-
-    Args:
-        top_level: A source checkout's root: the same files are also written into its
-            top-level ``urdf/`` and ``meshes/`` folders (plain copies, no symlinks; a test
-            checks they equal the packaged ones).
-
-    Returns:
-        The paths written.
-    """
-    from pru_upr import _meshes, mjcf
-
-    urdf_path, sidecar_path = write_description(Parameters.paper(), packaged_urdf_path().parent)
-    mjcf_path = mjcf.packaged_mjcf_path()
-    mjcf_path.write_text(mjcf.packaged_mjcf_text(), encoding="utf-8")
-    written = [urdf_path, sidecar_path, mjcf_path, *_meshes.write_meshes(packaged_mesh_dir())]
-    if top_level is not None:
-        root = Path(top_level)
-        for folder in ("urdf", "meshes"):
-            target = root / folder
-            if target.is_symlink():
-                target.unlink()
-            target.mkdir(exist_ok=True)
-        for path in list(written):
-            copy = root / path.parent.name / path.name
-            copy.write_bytes(path.read_bytes())
-            written.append(copy)
-    return written
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Deprecated: the command line moved to :func:`pru_upr.cli.urdf.regenerate_main`."""
-    warnings.warn(
-        "pru_upr.description.main moved to pru_upr.cli.urdf.regenerate_main; the old name goes in the next release",
-        DeprecationWarning,
-        stacklevel=2,
-    )
-    from pru_upr.cli.urdf import regenerate_main
-
-    return regenerate_main(argv)
-
-
-if __name__ == "__main__":
-    from pru_upr.cli.urdf import regenerate_main
-
-    raise SystemExit(regenerate_main())

@@ -417,17 +417,32 @@ def _check_assembly(p: Parameters) -> None:
     """Refuse geometry for which no pose with alpha = beta = 0 is reachable inside the limits."""
     g = p.geometry
     lo, hi = p.limits.actuator_lower, p.limits.actuator_upper
-    from pru_upr import kinematics  # imports this module: at call time
-
     zmax = min(g.l1, g.l2)
     n = 400
     z = zmax * np.arange(1, n) / n
-    level = np.stack([z, np.zeros_like(z), np.zeros_like(z)], axis=-1)
-    r = kinematics.reach(g, level, tree=False)  # the closed-form IK (eq. 8) at alpha = beta = 0
-    q = r.q
-    inside = np.all((q >= np.asarray(lo)) & (q <= np.asarray(hi)), axis=1)
-    if not g.is_ideal:  # a built robot must also reach upward, with every anchor above the base
-        inside &= (r.radicands > 0).all(axis=1) & (r.anchor_heights > 0).all(axis=1) & (r.limb3_height > 0)
+    # The closed-form IK (eq. 8, kinematics.reach) at alpha = beta = 0, where it reduces to these three
+    # lines (parameters sits below kinematics, so it does not import it; test_parameters checks they agree).
+    # A built robot's closed form is pru_upr._built's, in the base layer beside this module.
+    if g.is_ideal:
+        with np.errstate(invalid="ignore"):
+            q = np.stack(
+                [g.a1 + np.sqrt(g.l1**2 - z**2), g.a2 + np.sqrt(g.l2**2 - z**2), np.hypot(g.a3 - g.b3, z)], axis=-1
+            )
+        inside = np.all((q >= np.asarray(lo)) & (q <= np.asarray(hi)), axis=1)
+    else:
+        from pru_upr import _built  # imports this module: at call time
+
+        zero = np.zeros_like(z)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            bt = _built.terms(g, z, zero, zero)
+        q = np.stack(np.broadcast_arrays(*bt["q"]), axis=-1)
+        inside = np.all((q >= np.asarray(lo)) & (q <= np.asarray(hi)), axis=1)
+        # a built robot must also reach upward, with every anchor above the base
+        inside &= (
+            (np.stack(np.broadcast_arrays(*bt["radicands"]), axis=-1) > 0).all(axis=1)
+            & (np.stack(np.broadcast_arrays(*bt["heights"]), axis=-1) > 0).all(axis=1)
+            & (np.broadcast_to(bt["limb3_height"], z.shape) > 0)
+        )
     if bool(inside.any()):
         return
     if not g.is_ideal:

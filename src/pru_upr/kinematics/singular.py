@@ -20,6 +20,7 @@ from pru_upr.kinematics.closed_form import (
     workspace_violations,
 )
 from pru_upr.parameters import ACTUATOR_CONDITION_LIMIT, Geometry, Limits
+from pru_upr.summary import summary_repr
 
 Array = NDArray[np.float64]
 
@@ -148,6 +149,8 @@ class PoseReport:
         paper_mode: The sign of the paper's assembly mode for this geometry.
         parallel_limit: The wrench-matrix condition number taken as singular.
     """
+
+    __repr__ = summary_repr
 
     reachable: NDArray[np.bool_]
     reason: NDArray[np.object_]
