@@ -66,6 +66,12 @@ CORE: dict[str, tuple[str, ...]] = {
     "pru_upr.identification": ("scipy.linalg", "scipy.optimize", "scipy.signal"),
     "pru_upr.identification._kernel": ("numba", "scipy.linalg", "scipy.optimize", "scipy.signal"),
     "pru_upr.pinocchio.track": ("pinocchio",),
+    "pru_upr.mechanism": (),
+    "pru_upr.robot_analyses": (),
+    "pru_upr.sampled": (),
+    "pru_upr.threads": (),
+    "pru_upr.summary": (),
+    "pru_upr.dme_indices": (),
 }
 #: Modules that sit above the Pinocchio subpackage and must not import pinocchio.
 NO_PINOCCHIO = (
@@ -87,6 +93,12 @@ NO_PINOCCHIO = (
     "pru_upr.identification",
     "pru_upr.screw.forward",
     "pru_upr.control",
+    "pru_upr.mechanism",
+    "pru_upr.robot_analyses",
+    "pru_upr.sampled",
+    "pru_upr.threads",
+    "pru_upr.summary",
+    "pru_upr.dme_indices",
 )
 
 _PROBE = """
