@@ -34,7 +34,7 @@ def test_one_default_solver():
 
 
 def test_simulate_names_what_is_missing_and_refuses_oversized_work_up_front(robot):
-    with pytest.raises(TypeError, match="duration"):
+    with pytest.raises(TypeError, match=r"Robot\.simulate\(\) missing .*duration"):
         robot.simulate([0.13, 0.0, 0.0])
     with pytest.raises(pru_upr.InputError, match=r"needs 1e\+12 RK4 steps.*max_steps = 1,000,000"):
         robot.simulate([0.13, 0.0, 0.0], duration=1e9)

@@ -300,3 +300,10 @@ class Robot(Analyses):
         from pru_upr.identification.estimate import identify
 
         return identify(self, t, q, tau, **kwargs)
+
+
+# The mixed-in analysis methods are Robot's own: errors and help() name them Robot.<method>
+# (a missing argument of robot.simulate reads "Robot.simulate() missing ...").
+for _name, _member in vars(Analyses).items():
+    if callable(_member) and not _name.startswith("_"):
+        _member.__qualname__ = f"Robot.{_name}"
