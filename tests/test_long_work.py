@@ -25,7 +25,7 @@ HELIX = pru_upr.paper_helix(samples=61)
     ("kwargs", "words"),
     [
         ({"duration": 1e9}, r"needs 1e\+12 RK4 steps.*max_steps = 1,000,000: about 700 TB of memory and 22\.2 years"),
-        ({"duration": 2.0, "max_steps": 1000}, r"needs 2e\+03 RK4 steps.*max_steps = 1,000"),
+        ({"duration": 2.0, "max_steps": 1000}, r"needs 2,000 RK4 steps.*max_steps = 1,000"),
         ({"duration": float("inf")}, "finite"),
         ({"duration": 0.1, "max_steps": 0}, "max_steps"),
         ({"duration": 0.1, "max_steps": True}, "max_steps"),
@@ -156,7 +156,7 @@ def test_cli_check_prints_the_mode_and_condition_number(capsys):
     out = capsys.readouterr().out
     assert "condition number of J_d (Frobenius): " in out and "(limit 500)" in out
     assert "assembly mode: the paper's (sign of det J_d -1, the paper's -1)" in out
-    assert main(["check", "0.13 0 1.2"]) == 0
+    assert main(["check", "0.13 0 1.2"]) == 1  # on the other mode: refused by the solvers
     assert "assembly mode: NOT the paper's" in capsys.readouterr().out
 
 

@@ -355,7 +355,7 @@ def test_cli_plan_paper_compares_with_the_paper_and_uniform_scaling(tmp_path, ca
     assert main(["plan", "--path", "paper", "--grid", "150", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "eq. 48 helix: paper 0.6 s; best uniform time scaling 0.2204 s" in out
-    assert "binding: speed[2]" in out and "torque[2]" in out
+    assert "binding: speed_q3" in out and "torque_q3" in out
     assert pru_upr.Trajectory.from_csv(tmp_path / "plan.csv").duration < 0.2204
 
 

@@ -10,6 +10,7 @@ from typing import Any
 from pru_upr.description import package_dirs, packaged_sidecar_path, packaged_urdf_path, write_description
 from pru_upr.drives import Drive
 from pru_upr.errors import (
+    BudgetError,
     ConvergenceError,
     DescriptionError,
     IdentificationError,
@@ -62,6 +63,7 @@ __all__ = [
     "Backend",
     "Bodies",
     "BodyInertia",
+    "BudgetError",
     "ClosedLoopModel",
     "ConvergenceError",
     "DescriptionError",

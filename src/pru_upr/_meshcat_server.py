@@ -120,13 +120,26 @@ def _bind_first_free(bind: Callable[[int], T], kind: str, first: int, fixed: boo
     raise _PortInUse(kind, first + attempts - 1)
 
 
-def _make_bridge(host: str, web_port: int, zmq_port: int, fixed_web_port: bool) -> Any:
-    """The ZMQWebSocketBridge of meshcat with both of its sockets bound to ``host``."""
+def _make_bridge(host: str, web_port: int, zmq_port: int, fixed_web_port: bool, banner: str = "") -> Any:
+    """The ZMQWebSocketBridge of meshcat with both of its sockets bound to ``host``.
+
+    ``banner`` (HTML) is put at the top of the viewer page's body (the scene's legend).
+    """
     import tornado.ioloop
+    import tornado.web
     import zmq
+    from meshcat.servers import zmqserver
     from meshcat.servers.tree import SceneTree
     from meshcat.servers.zmqserver import ZMQWebSocketBridge
+    from tornado.routing import PathMatches, Rule
     from zmq.eventloop.zmqstream import ZMQStream
+
+    class PageWithBanner(tornado.web.RequestHandler):  # type: ignore[misc]
+        # meshcat's index.html with the banner after <body>; the other files stay static
+        def get(self, *_: Any) -> None:
+            page = (Path(zmqserver.VIEWER_ROOT) / zmqserver.VIEWER_HTML).read_text(encoding="utf-8")
+            self.set_header("Cache-Control", "no-store, no-cache, must-revalidate, max-age=0")
+            self.write(page.replace("<body>", "<body>" + banner, 1))
 
     class LoopbackBridge(ZMQWebSocketBridge):  # type: ignore[misc]
         # ZMQWebSocketBridge.__init__ calls app.listen(port) with no address, which binds every
@@ -157,6 +170,12 @@ def _make_bridge(host: str, web_port: int, zmq_port: int, fixed_web_port: bool) 
                 lambda port: self.app.listen(port, address=host), "web", web_port, fixed=fixed_web_port
             )
             self.web_url = f"http://{host}:{self.fileserver_port}/static/"
+
+        def make_app(self) -> Any:
+            app = super().make_app()
+            if banner:  # the page itself, before meshcat's static route
+                app.wildcard_router.rules.insert(0, Rule(PathMatches(r"/static/(index\.html)?$"), PageWithBanner))
+            return app
 
         def wait_for_websockets(self) -> None:
             # meshcat answers "wait" from a timer with zmq_socket.send(), behind the back of the
@@ -196,12 +215,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--web-port", type=int, default=DEFAULT_WEB_PORT)
     parser.add_argument("--zmq-port", type=int, default=DEFAULT_ZMQ_PORT)
     parser.add_argument("--fixed-port", action="store_true", help="fail instead of trying the next port")
+    parser.add_argument("--banner-file", help="HTML file put at the top of the viewer page (the legend)")
     args = parser.parse_args(argv)
+    banner = Path(args.banner_file).read_text(encoding="utf-8") if args.banner_file else ""
 
     _die_with_parent(args.parent_pid)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:
-        bridge = _make_bridge(HOST, args.web_port, args.zmq_port, args.fixed_port)
+        bridge = _make_bridge(HOST, args.web_port, args.zmq_port, args.fixed_port, banner)
     except _PortInUse as exc:
         print(f"error=port_in_use kind={exc.kind} port={exc.port}", flush=True)
         return EXIT_PORT_IN_USE
@@ -262,6 +283,7 @@ class MeshcatServer:
             one is free; an explicit port is used as given or the start fails.
         zmq_port: First ZMQ port tried; the next free one is taken.
         first_port: First web port tried when ``port`` is ``None``.
+        banner: HTML put at the top of the viewer page's body (the scene's legend), or "".
 
     Attributes:
         zmq_url: ``tcp://127.0.0.1:PORT`` once started.
@@ -270,7 +292,12 @@ class MeshcatServer:
     """
 
     def __init__(
-        self, port: int | None = None, *, zmq_port: int = DEFAULT_ZMQ_PORT, first_port: int = DEFAULT_WEB_PORT
+        self,
+        port: int | None = None,
+        *,
+        zmq_port: int = DEFAULT_ZMQ_PORT,
+        first_port: int = DEFAULT_WEB_PORT,
+        banner: str = "",
     ) -> None:
         for name, value in (("port", port), ("zmq_port", zmq_port), ("first_port", first_port)):
             if value is not None and not (isinstance(value, int) and 1 <= value <= 65535):
@@ -278,6 +305,7 @@ class MeshcatServer:
         self.port = port
         self.zmq_port = zmq_port
         self.first_port = first_port
+        self.banner = banner
         self.zmq_url: str | None = None
         self.web_url: str | None = None
         self.web_port: int | None = None
@@ -320,6 +348,12 @@ class MeshcatServer:
         ]
         if self.port is not None:
             cmd.append("--fixed-port")
+        banner_dir = None
+        if self.banner:
+            banner_dir = tempfile.TemporaryDirectory(prefix="pru-upr-banner-")
+            banner_file = Path(banner_dir.name) / "banner.html"
+            banner_file.write_text(self.banner, encoding="utf-8")
+            cmd += ["--banner-file", str(banner_file)]
         env = dict(os.environ)
         src = str(Path(__file__).resolve().parent.parent)
         env["PYTHONPATH"] = os.pathsep.join(p for p in (src, env.get("PYTHONPATH", "")) if p)
@@ -341,6 +375,8 @@ class MeshcatServer:
         stdout = cast(IO[bytes], proc.stdout)  # stdout=PIPE above
         lines = _read_lines(stdout, 2, STARTUP_TIMEOUT)
         stdout.close()
+        if banner_dir is not None:  # the child has read it once it reports its URLs (or has failed)
+            banner_dir.cleanup()
         info: dict[str, str] = {}
         for line in lines:
             info.update(_fields(line))

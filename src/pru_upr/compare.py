@@ -10,6 +10,7 @@ table, ``compare.csv`` and ``forces.png`` (the CLI also writes ``compare.html`` 
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -17,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from pru_upr import budget
 from pru_upr._moved import moved_names
 from pru_upr.options import Solver
 from pru_upr.robot import Robot
@@ -25,6 +27,24 @@ from pru_upr.trajectory import Trajectory
 Array = NDArray[np.float64]
 
 SOLVERS: tuple[Solver, ...] = ("screw", "pinocchio")
+
+logger = logging.getLogger(__name__)
+
+#: Most samples one comparison accepts by default (``max_samples``, ``--max-samples`` raise it).
+MAX_SAMPLES = 1_000_000
+#: Cost of one sample of ``pru-upr compare`` end to end (both solvers timed three times, the
+#: CSV, the figure and the animation), an upper bound for :func:`compare` alone: measured with
+#: ``bench/budgets.py --job compare`` (between 10,000 and 60,000 samples: 60 us and 1.45 kB traced
+#: on a loaded machine; 1.8 kB of resident memory a sample at 1,000,000 samples), rounded up.
+SAMPLE_COST = budget.Cost("sample", bytes_per_item=2e3, seconds_per_item=60e-6)
+
+
+def check_samples(samples: int, max_samples: int = MAX_SAMPLES, option: str = "max_samples") -> budget.Estimate:
+    """The estimate of comparing ``samples`` samples, or BudgetError above ``max_samples`` (raised by ``option``)."""
+    return budget.check(
+        "compare", samples, SAMPLE_COST, max_samples, option,
+        "compare fewer samples (601 resolve eq. 48 to 1 ms)", name="samples",
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -79,19 +99,25 @@ def _timed(fn: Callable[[], Array], repeats: int) -> tuple[Array, float]:
     return out, best
 
 
-def compare(robot: Robot, trajectory: Trajectory, repeats: int = 3) -> Comparison:
+def compare(robot: Robot, trajectory: Trajectory, repeats: int = 3, *, max_samples: int = MAX_SAMPLES) -> Comparison:
     """Run both solvers on a trajectory (gravity on, no external load).
 
     Each solver is warmed up once (model building, first-call compilation) and then timed as
-    the best of ``repeats`` runs over the whole trajectory.
+    the best of ``repeats`` runs over the whole trajectory; each stage is logged at INFO.
+
+    Raises:
+        BudgetError: The trajectory has more than ``max_samples`` samples (with the estimate).
     """
+    check_samples(len(trajectory), max_samples)
     robot.check_trajectory(trajectory)
     q = robot.inverse_kinematics(trajectory.eta)
     args = (trajectory.eta, trajectory.eta_dot, trajectory.eta_ddot)
     first = (trajectory.eta[:1], trajectory.eta_dot[:1], trajectory.eta_ddot[:1])
     for solver in SOLVERS:  # warm-up outside the timing
         robot.inverse_dynamics(*first, solver=solver)
+    logger.info("screw solver: %d samples, best of %d runs", len(trajectory), max(1, repeats))
     tau_s, t_s = _timed(lambda: robot.inverse_dynamics(*args, solver="screw"), max(1, repeats))
+    logger.info("Pinocchio solver: %d samples, best of %d runs", len(trajectory), max(1, repeats))
     tau_p, t_p = _timed(lambda: robot.inverse_dynamics(*args, solver="pinocchio"), max(1, repeats))
     return Comparison(trajectory, q, tau_s, tau_p, t_s, t_p, max(1, repeats))
 

@@ -59,7 +59,7 @@ from numpy.typing import ArrayLike, NDArray
 from pru_upr import kinematics as K
 from pru_upr import topology
 from pru_upr.drives import Drive, DriveArrays, friction_force, motor_torque
-from pru_upr.errors import InputError, WorkspaceError, single_state_message
+from pru_upr.errors import InputError, SingularityError, WorkspaceError, single_state_message
 from pru_upr.parameters import Parameters
 from pru_upr.screw import forward as F
 from pru_upr.trajectory import Trajectory
@@ -298,7 +298,12 @@ class TrackResult:
     dt: float
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write one row per sample: t, eta, reference, q, tool error, force, motor torque, saturation."""
+        """Write one row per sample: t, eta, reference, q, tool error, force, motor torque, saturation.
+
+        The force, torque and saturation of a row are those held from its sample to the next;
+        the last sample ends the run and holds none: its nine fields are ``nan`` (every row
+        has every field, so ``np.loadtxt(path, delimiter=",", skiprows=1)`` reads the file).
+        """
         out = Path(path)
         head = ["t", "z", "alpha", "beta", "z_ref", "alpha_ref", "beta_ref", "q1", "q2", "q3", "tool_error"]
         head += ["u1", "u2", "u3", "torque1", "torque2", "torque3", "sat1", "sat2", "sat3"]
@@ -309,9 +314,9 @@ class TrackResult:
             for i in range(k):
                 hold = i < k - 1
                 row = [self.t[i], *self.eta[i], *self.eta_reference[i], *self.q[i], self.tool_error[i]]
-                row += list(self.force[i]) if hold else [""] * 3
-                row += list(self.motor_torque[i]) if hold else [""] * 3
-                row += [int(x) for x in self.saturated[i]] if hold else [""] * 3
+                row += list(self.force[i]) if hold else ["nan"] * 3
+                row += list(self.motor_torque[i]) if hold else ["nan"] * 3
+                row += [int(x) for x in self.saturated[i]] if hold else ["nan"] * 3
                 w.writerow([f"{x:.12g}" if isinstance(x, float) else x for x in row])
         return out
 
@@ -487,10 +492,15 @@ def _setup(
     sensors = Sensors() if sensors is None else sensors
     if not isinstance(sensors, Sensors):
         raise InputError(f"sensors must be a pru_upr.control.Sensors, got {type(sensors).__name__}", name="sensors")
-    if isinstance(reference, Trajectory):  # its own samples first, by their own index
-        err = K.first_violation(plant.geometry, np.asarray(reference.eta), plant.limits)
+    if isinstance(reference, Trajectory):  # its own samples first, by their own index (as every command)
+        own_eta = np.asarray(reference.eta)
+        err = K.first_violation(plant.geometry, own_eta, plant.limits)
         if err is not None:
             raise err.restated(f"the reference's {err}")
+        sing = K.first_singularity(plant.geometry, own_eta, plant.limits.actuator_condition)
+        if sing is not None:
+            sing.args = (f"the reference's {sing}",)
+            raise sing
     ref = sample_reference(reference, rate)
     own = ref.t.size == reference.t.size and np.array_equal(ref.t, reference.t)  # its own samples, checked
     err = None if own else K.first_violation(plant.geometry, np.asarray(ref.eta), plant.limits)
@@ -500,6 +510,14 @@ def _setup(
             f"the reference interpolated at t = {ref.t[k]:.6g} s (control sample {k} at {rate:g} Hz): "
             f"{single_state_message(err)}",
             limb=err.limb, condition=err.condition, value=err.value, limit=err.limit,
+        )  # fmt: skip
+    sing = None if own else K.first_singularity(plant.geometry, np.asarray(ref.eta), plant.limits.actuator_condition)
+    if sing is not None:  # the same, for a singularity between the reference's samples
+        k = sing.index if sing.index is not None else 0
+        raise SingularityError(
+            f"the reference interpolated at t = {ref.t[k]:.6g} s (control sample {k} at {rate:g} Hz): "
+            f"{single_state_message(sing)}",
+            kind=sing.kind, condition_number=sing.condition_number, limit=sing.limit,
         )  # fmt: skip
     n = ref.t.size - 1
     x0 = np.concatenate([ref.eta[0], ref.eta_dot[0]])

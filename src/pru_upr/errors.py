@@ -42,6 +42,36 @@ class InputError(PruUprError, ValueError):
         self.shape = shape
 
 
+class BudgetError(InputError):
+    """A job is larger than its budget; refused before anything was allocated (:mod:`pru_upr.budget`).
+
+    Attributes:
+        items: Number of items the job needs (grid points, RK4 steps, samples).
+        limit: The budget: most items accepted.
+        bytes: Estimated peak memory of the job (bytes).
+        seconds: Estimated wall time of the job (s).
+        option: The argument or command-line option that raises the budget.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        name: str = "",
+        items: float = 0.0,
+        limit: int = 0,
+        bytes: float = 0.0,
+        seconds: float = 0.0,
+        option: str = "",
+    ) -> None:
+        super().__init__(message, name=name)
+        self.items = items
+        self.limit = limit
+        self.bytes = bytes
+        self.seconds = seconds
+        self.option = option
+
+
 class WorkspaceError(PruUprError, ValueError):
     """A pose or an actuator vector lies outside the reachable workspace.
 

@@ -106,7 +106,22 @@ def real_array(x: ArrayLike, name: str) -> Array:
             name=name,
             shape=tuple(raw.shape),
         )
+    if not isinstance(x, np.ndarray) and _holds_bool(x):  # numpy makes [0.13, False] floats
+        raise InputError(
+            f"{name} must hold real numbers (int or float), got a boolean in {x!r:.80}",
+            name=name,
+            shape=tuple(raw.shape),
+        )
     return np.array(raw, dtype=np.float64, copy=True)
+
+
+def _holds_bool(x: object) -> bool:
+    """Whether a (nested) list or tuple holds a Python or numpy boolean."""
+    if isinstance(x, bool | np.bool_):
+        return True
+    if isinstance(x, list | tuple):
+        return any(map(_holds_bool, x))
+    return False
 
 
 def require_finite(result: Array, what: str, inputs: dict[str, Array]) -> None:

@@ -420,6 +420,13 @@ def export_mjcf(params: Parameters, path: str | Path, *, copy_meshes: bool = Tru
     params = _check_params(params)
     path = Path(path)
     mesh_src = description.packaged_mesh_dir()
+    blocker = _file_in_the_way(path.parent)
+    if blocker is not None:
+        raise DescriptionError(
+            f"cannot write the MJCF to {path}: {blocker} is a file, not a folder; choose a path under a folder",
+            path=str(path),
+            element="file",
+        )
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         if copy_meshes:
@@ -435,6 +442,14 @@ def export_mjcf(params: Parameters, path: str | Path, *, copy_meshes: bool = Tru
         raise DescriptionError(f"cannot write the MJCF to {path}: {exc}", path=str(path), element="file") from exc
     logger.info("wrote %s", path)
     return path
+
+
+def _file_in_the_way(folder: Path) -> Path | None:
+    """The nearest existing ancestor of ``folder`` (itself included) when it is not a folder, else None."""
+    for p in (folder, *folder.parents):
+        if p.exists():
+            return None if p.is_dir() else p
+    return None
 
 
 # MuJoCo --------------------------------------------------------------------------------------

@@ -53,8 +53,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import _jets as J
+from pru_upr import budget, options
 from pru_upr import kinematics as kin
-from pru_upr import options
 from pru_upr.drives import DriveArrays, motor_speed, motor_torque
 from pru_upr.errors import ConvergenceError, InputError, SingularityError, WorkspaceError
 from pru_upr.trajectory import Trajectory
@@ -83,6 +83,12 @@ MIN_CHORD = 1e-9
 #: Default number of grid points and the factor of the denser check grid.
 DEFAULT_GRID = 1000
 CHECK_FACTOR = 10
+#: Most planning grid points one call accepts by default (``max_grid`` raises it).
+MAX_GRID = 100_000
+#: Cost of one planning grid point (its ten check samples included), curves on: measured with
+#: ``bench/budgets.py --job plan`` (marginal cost between 1,000 and 5,000 points: 183 us and
+#: 13.3 kB on a loaded machine), rounded up.
+GRID_COST = budget.Cost("grid point", bytes_per_item=14e3, seconds_per_item=200e-6)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -383,7 +389,7 @@ class PlanLimits:
 
     def names(self) -> list[str]:
         """Names of the limits, as in :attr:`TimeOptimal.max_use`."""
-        out = [f"torque[{i}]" for i in range(3)] + [f"speed[{i}]" for i in range(3)]
+        out = [f"torque_q{i + 1}" for i in range(3)] + [f"speed_q{i + 1}" for i in range(3)]
         if self.tool_speed is not None:
             out.append("tool_speed")
         if self.tool_acceleration is not None:
@@ -653,7 +659,7 @@ class TimeOptimal(Trajectory):
         tool: (N, 3) tool point o' (m).
         motor_torque: (N, 3) motor torques (N m), from the package's inverse dynamics and motor formula.
         motor_speed: (N, 3) motor speeds (rad/s).
-        use: Per limit name (``"torque[i]"``, ``"speed[i]"``, ``"tool_speed"``,
+        use: Per limit name (``"torque_q1"`` .. ``"torque_q3"``, ``"speed_q1"`` .. ``"speed_q3"``, ``"tool_speed"``,
             ``"tool_acceleration"``), the (N,) use at each sample: 1.0 is at the limit.
         limits: The limits respected.
         grid: (n,) the planning grid (path positions).
@@ -760,6 +766,7 @@ def time_optimal(
     check_solver: options.Solver = "screw",
     backend: options.Backend = "auto",
     curves: bool = True,
+    max_grid: int = MAX_GRID,
 ) -> TimeOptimal:
     """The fastest rest-to-rest motion along a path through waypoints, within the drives' limits.
 
@@ -783,6 +790,8 @@ def time_optimal(
         check_solver: Inverse dynamics of the check, ``"screw"`` or ``"pinocchio"``.
         backend: Screw solver backend (``"auto"``, ``"compiled"``, ``"numpy"``).
         curves: Also compute the limit curves of :attr:`TimeOptimal.limit_curves`.
+        max_grid: The budget: most grid points accepted (:data:`MAX_GRID` by default); a larger
+            grid is refused before anything is computed, with its estimate of memory and time.
 
     Returns:
         The :class:`TimeOptimal` trajectory (a :class:`Trajectory`).
@@ -790,6 +799,7 @@ def time_optimal(
     Raises:
         InputError: Bad waypoints (see :func:`fit_path`), limits zero, negative or not finite,
             bad grid, solver or tolerance.
+        BudgetError: ``grid > max_grid`` (the message holds the estimate).
         WorkspaceError: The path leaves the workspace or the actuator limits (first bad point named).
         SingularityError: The path crosses an actuator singularity.
         ConvergenceError: The drives cannot hold the path at rest (gravity alone over a peak
@@ -803,6 +813,12 @@ def time_optimal(
     backend = options.check_backend(backend)
     if isinstance(grid, bool) or not isinstance(grid, int | np.integer) or grid < 10:
         raise InputError(f"grid must be a whole number of grid points >= 10, got {grid!r}", name="grid")
+    job = budget.check(
+        f"time_optimal(grid={grid})", int(grid), GRID_COST, max_grid, "max_grid",
+        "plan on a coarser grid (1,000 points check 9,991 samples)", name="grid",
+    )  # fmt: skip
+    if job.seconds > 5.0:
+        logger.info("planning on %d grid points: %s", grid, job)
     if not (isinstance(tolerance, int | float) and 0 < tolerance < 1):
         raise InputError(f"tolerance must be in (0, 1), got {tolerance!r}", name="tolerance")
     if isinstance(max_rounds, bool) or not isinstance(max_rounds, int) or max_rounds < 1:
@@ -842,7 +858,10 @@ def time_optimal(
         traj = Trajectory(t, pd.eta, eta_dot, eta_ddot)
         use, T, w = limit_use(robot, traj, lim, solver=check_solver)
         worst = {k: float(np.max(v)) for k, v in use.items()}
-        logger.debug("round %d: duration %.6f s, max use %s", rnd, t[-1], worst)
+        logger.info(
+            "planning round %d of at most %d: duration %.6f s, largest limit use %.4f",
+            rnd, max_rounds, t[-1], max(worst.values()),
+        )  # fmt: skip
         if max(worst.values()) <= 1.0 + tolerance:
             break
         if rnd == max_rounds:

@@ -189,17 +189,17 @@ def plan_figure(result: TimeOptimal, title: str | None = None) -> Figure:
     ax1.set_ylim(0.0, max(1.3 * peak_sd, min(1.1 * highest, 4.0 * peak_sd)))
     ax1.set_xlabel("s (path length of the waypoints)")
     ax1.set_ylabel("s_dot (per s)")
-    ax1.legend(loc="upper right", fontsize=8)
+    ax1.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)  # beside the axes: no trace hidden
     ax1.set_title(title or f"time-optimal plan: {result.duration:.4f} s")
     assert result.limits is not None
     for i in range(3):
-        ax2.plot(result.t, result.motor_torque[:, i], color=f"C{i}", lw=1.2, label=f"motor {i + 1}")
+        ax2.plot(result.t, result.motor_torque[:, i], color=f"C{i}", lw=1.2, label=f"q{i + 1} motor")
         peak = float(result.limits.peak_torque[i])
         ax2.axhline(peak, color=f"C{i}", lw=0.8, ls=":")
         ax2.axhline(-peak, color=f"C{i}", lw=0.8, ls=":")
     ax2.set_xlabel("t (s)")
     ax2.set_ylabel("motor torque (N m); dotted: peaks")
-    ax2.legend(loc="upper right", fontsize=8)
+    ax2.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     return fig
 
 

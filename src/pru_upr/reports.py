@@ -48,8 +48,10 @@ __all__ = [
 # --------------------------------------------------------------------------------------------
 # Kinematics and actuator forces along a trajectory
 # --------------------------------------------------------------------------------------------
-def kinematics_table(t: ArrayLike, eta: ArrayLike, q: ArrayLike, condition: ArrayLike, every: int = 1) -> str:
-    """Every ``every``-th sample as a row: t, eta, q and the condition number of J_d.
+def kinematics_table(
+    t: ArrayLike, eta: ArrayLike, q: ArrayLike, condition: ArrayLike, every: int = 1, *, rows: int | None = None
+) -> str:
+    """Every ``every``-th sample (or ``rows`` samples) as a row: t, eta, q and the condition number of J_d.
 
     Args:
         t: (N,) times (s).
@@ -57,14 +59,22 @@ def kinematics_table(t: ArrayLike, eta: ArrayLike, q: ArrayLike, condition: Arra
         q: (N, 3) actuated coordinates (m).
         condition: (N,) condition number of J_d.
         every: Row stride (>= 1).
+        rows: Instead of ``every``: this many rows (>= 1; fewer when there are fewer samples),
+            evenly spaced from the first sample to the last (one row: the first sample).
 
     Returns:
         The table, one line per row, a header line first, ending in a newline.
     """
     t, eta, q, cond = (np.asarray(x, dtype=np.float64) for x in (t, eta, q, condition))
+    n = t.shape[0]
+    if rows is None:
+        picked = range(0, n, max(1, int(every)))
+    else:
+        count = max(1, min(int(rows), n))
+        picked = range(n)[:1] if count == 1 else np.unique(np.round(np.linspace(0, n - 1, count)).astype(int)).tolist()
     head = ("t [s]", "z [m]", "alpha", "beta", "q1 [m]", "q2 [m]", "q3 [m]")
     lines = [f"{head[0]:>7} " + " ".join(f"{h:>10}" for h in head[1:]) + f" {'cond J_d':>9}"]
-    for i in range(0, t.shape[0], max(1, int(every))):
+    for i in picked:
         z, a, b = eta[i]
         lines.append(
             f"{t[i]:7.3f} {z:10.6f} {a:10.6f} {b:10.6f} {q[i, 0]:10.6f} {q[i, 1]:10.6f} {q[i, 2]:10.6f} "

@@ -463,7 +463,8 @@ class Robot:
             grid: Planning grid points; the check runs on a grid ten times denser.
             solver: toppra's solver wrapper (``"seidel"``, ``"cvxpy"``, ...).
             tolerance: Largest overshoot of any limit accepted on the dense check (0.005 = 0.5 %).
-            **options: ``max_rounds``, ``check_solver``, ``backend``, ``curves``.
+            **options: ``max_rounds``, ``check_solver``, ``backend``, ``curves``, ``max_grid`` (the
+                budget: most grid points, 100,000 by default; above it the call is refused with its estimate).
         """
         from pru_upr.planning import time_optimal
 

@@ -31,6 +31,7 @@ import importlib
 import logging
 from collections.abc import Sequence
 
+from pru_upr import __version__
 from pru_upr.cli._common import run_reporting_errors
 
 __all__ = ["COMMANDS", "build_parser", "main"]
@@ -57,6 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``pru-upr``: every module of :data:`COMMANDS` adds its subcommands."""
     p = argparse.ArgumentParser(prog="pru-upr", description=(__doc__ or "").splitlines()[0])
     p.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    p.add_argument("--version", action="version", version=f"pru-upr {__version__}")
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--params", metavar="FILE", help="parameter set (TOML); the paper's by default")
     sub = p.add_subparsers(dest="command", required=True)

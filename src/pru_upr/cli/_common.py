@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import logging
 import sys
 from collections.abc import Callable, Iterator
 
 import numpy as np
 
+from pru_upr.budget import Estimate
 from pru_upr.errors import PruUprError, SingularityError, WorkspaceError
 from pru_upr.parameters import Parameters
 from pru_upr.robot import Robot
@@ -18,6 +20,21 @@ from pru_upr.trajectory import Trajectory, paper_helix, read_csv
 EXIT_ERROR = 2
 #: Exit status of a command ended by Ctrl-C (128 + SIGINT, as the shell reports it).
 EXIT_INTERRUPTED = 130
+#: A job estimated to take longer than this (s) is announced on stderr, and its progress shown.
+LONG_JOB_SECONDS = 5.0
+
+
+def announce(command: str, what: str, estimate: Estimate) -> None:
+    """Say on stderr what a long job will cost, and show the package's progress lines (INFO) while it runs.
+
+    Jobs estimated under :data:`LONG_JOB_SECONDS` are not announced.
+    """
+    if estimate.seconds < LONG_JOB_SECONDS:
+        return
+    print(f"pru-upr {command}: {what}: {estimate}; progress follows", file=sys.stderr, flush=True)
+    log = logging.getLogger("pru_upr")
+    if log.getEffectiveLevel() > logging.INFO:
+        log.setLevel(logging.INFO)
 
 
 def load_params(args: argparse.Namespace) -> Parameters:
@@ -85,6 +102,27 @@ def floats(text: str, n: int, name: str) -> np.ndarray:
     return np.array(values)
 
 
+#: Largest load entry the command line accepts (N, N m): a 100-tonne weight. Larger values are
+#: typos (``1e300``), whose forces would print as 300-digit numbers.
+MAX_WRENCH = 1e6
+
+
+def wrench(text: str) -> np.ndarray:
+    """The load ``"fx fy fz mx my mz"`` (N, N m), each entry at most :data:`MAX_WRENCH` in size.
+
+    Raises:
+        argparse.ArgumentTypeError: Not 6 numbers, or an entry above the limit (named with its value).
+    """
+    w = floats(text, 6, "wrench")
+    big = np.flatnonzero(~(np.abs(w) <= MAX_WRENCH))
+    if big.size:
+        j = int(big[0])
+        raise argparse.ArgumentTypeError(
+            f"wrench[{j}] = {w[j]:g} is above the limit of {MAX_WRENCH:g} (N or N m); give the load in N and N m"
+        )
+    return w
+
+
 def refuse_singular(robot: Robot, eta: np.ndarray) -> None:
     """Raise SingularityError as the solvers would at one pose (3,): cond(J_d) above the limit, or the other mode."""
     from pru_upr import kinematics as kin
@@ -116,5 +154,19 @@ def run_reporting_errors(command: str, func: Callable[[argparse.Namespace], int]
         sys.stderr.close()
         return 0
     except OSError as exc:  # an output folder or file that cannot be written
-        print(f"pru-upr {command}: error: {exc.strerror or exc}: {exc.filename or ''}", file=sys.stderr)
+        print(f"pru-upr {command}: error: {_os_error_text(exc)}", file=sys.stderr)
         return EXIT_ERROR
+
+
+def _os_error_text(exc: OSError) -> str:
+    """One line for a file-system error; a file where a folder of the path should be is named as such."""
+    name = exc.filename
+    if isinstance(exc, FileExistsError | NotADirectoryError) and name:
+        from pathlib import Path
+
+        for p in (Path(name), *Path(name).parents):
+            if p.exists():
+                if not p.is_dir():
+                    return f"cannot write under {name}: {p} is a file, not a folder"
+                break
+    return f"{exc.strerror or exc}: {name or ''}"

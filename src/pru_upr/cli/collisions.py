@@ -6,7 +6,7 @@ import argparse
 from collections.abc import Sequence
 from typing import Any
 
-from pru_upr.cli._common import add_trajectory_arguments, load_robot, load_trajectory
+from pru_upr.cli._common import add_trajectory_arguments, at_file_line, load_robot, load_trajectory_with_lines
 
 
 def add_parser(subparsers: Any, parents: Sequence[argparse.ArgumentParser]) -> None:
@@ -19,8 +19,9 @@ def add_parser(subparsers: Any, parents: Sequence[argparse.ArgumentParser]) -> N
 def run(args: argparse.Namespace) -> int:
     """Print the clearance report; exit status 1 when two bodies touch."""
     robot = load_robot(args)
-    traj = load_trajectory(args.trajectory, args.samples, robot)
-    robot.check_trajectory(traj)
+    traj, lines = load_trajectory_with_lines(args.trajectory, args.samples, robot)
+    with at_file_line(args.trajectory, lines):  # a refused sample by its file line
+        robot.check_trajectory(traj)
     c = robot.min_distance(traj)
     print(c)
     return 0 if c.collision_free else 1

@@ -8,6 +8,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from pru_upr.cli._common import load_robot
+from pru_upr.errors import WorkspaceError
 
 
 def add_parser(subparsers: Any, parents: Sequence[argparse.ArgumentParser]) -> None:
@@ -47,6 +48,25 @@ def add_dme_subcommand(
     return s
 
 
+def _nothing_reachable(robot: Any, m: Any) -> WorkspaceError:
+    """The error of a map with no valid pose: the reasons counted, and the centre pose's own error."""
+    import numpy as np
+
+    from pru_upr import kinematics as kin
+    from pru_upr.manipulability import PAPER_HEIGHTS
+
+    reasons, counts = np.unique(np.asarray(m.reason), return_counts=True)
+    told = ", ".join(f"{c:,} {r or 'valid'}" for r, c in sorted(zip(reasons, counts, strict=True), key=lambda x: -x[1]))
+    err = kin.first_violation(robot.geometry, np.array([[m.z, 0.0, 0.0]]), robot.params.limits)
+    centre = f"; at alpha = beta = 0: {str(err).removeprefix('sample 0 ')}" if err is not None else ""
+    return WorkspaceError(
+        f"no pose of the map at z = {m.z:g} m is reachable ({m.alpha.size} x {m.beta.size} poses: {told}){centre}; "
+        f"map a height inside the workspace (the paper's maps: z = {min(PAPER_HEIGHTS):g} to {max(PAPER_HEIGHTS):g} m)",
+        condition="reach",
+        value=m.z,
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     """Maps at the requested heights; figure, CSV and statistics written to ``--out``, the table printed."""
     from pru_upr import manipulability as dme
@@ -58,6 +78,9 @@ def run(args: argparse.Namespace) -> int:
     maps = dme.dme_maps(
         robot.params, args.z, ang, ang, args.solver, progress=False if args.no_progress else None, model=model
     )
+    for m in maps:
+        if m.valid_fraction == 0.0:
+            raise _nothing_reachable(robot, m)
     paths = reports.write_dme_outputs(maps, args.out)
     sys.stdout.write(reports.statistics_table([dme.dme_statistics(m) for m in maps]))
     for p in paths:

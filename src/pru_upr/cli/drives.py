@@ -7,7 +7,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from pru_upr.cli._common import at_file_line, floats, load_robot, load_trajectory_with_lines
+from pru_upr.cli._common import at_file_line, load_robot, load_trajectory_with_lines
+from pru_upr.cli._common import wrench as wrench_arg
 from pru_upr.options import DEFAULT_SOLVER, SOLVERS
 
 
@@ -34,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
 
     robot = load_robot(args)
     traj, lines = load_trajectory_with_lines(args.trajectory, args.samples, robot)
-    wrench = floats(args.wrench, 6, "wrench") if args.wrench else None
+    wrench = wrench_arg(args.wrench) if args.wrench else None
     with at_file_line(args.trajectory, lines):
         report = robot.size_drives(traj, solver=args.solver, wrench=wrench, inertia_ratio_limit=args.inertia_ratio)
     print(report.table())

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from pru_upr.cli._common import at_file_line, floats, load_robot, load_trajectory_with_lines
+from pru_upr.cli._common import wrench as wrench_arg
 from pru_upr.errors import PruUprError
 from pru_upr.options import DEFAULT_SOLVER, SOLVERS, Solver
 from pru_upr.reports import forces_table, write_forces_csv
@@ -67,7 +68,7 @@ def run_inverse_dynamics(args: argparse.Namespace) -> int:
     """Actuator forces of a user's trajectory (CSV) or of eq. (48), with either solver."""
     robot = load_robot(args)
     traj, lines = load_trajectory_with_lines(args.input, args.samples, robot)
-    wrench = floats(args.wrench, 6, "wrench") if args.wrench else None
+    wrench = wrench_arg(args.wrench) if args.wrench else None
     with at_file_line(args.input, lines):
         robot.check_trajectory(traj)
         tau = forces_with_progress(robot, traj, args.solver, wrench)

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from pru_upr.cli._common import helix, load_robot
+from pru_upr.cli._common import announce, helix, load_robot
 
 
 def add_parser(subparsers: Any, parents: Sequence[argparse.ArgumentParser]) -> None:
@@ -26,22 +26,30 @@ def add_parser(subparsers: Any, parents: Sequence[argparse.ArgumentParser]) -> N
     s.add_argument("--feed", type=float, metavar="M_PER_S", help="tool-point speed limit (m/s)")
     s.add_argument("--acceleration", type=float, metavar="M_PER_S2", help="tool-point acceleration limit (m/s^2)")
     s.add_argument("--grid", type=int, default=1000, help="planning grid points (default 1000)")
+    s.add_argument(
+        "--max-grid", type=int, default=100_000, metavar="N",
+        help="budget: most grid points accepted (default 100,000); larger grids are refused with their estimate",
+    )  # fmt: skip
     s.add_argument("--out", default="out/plan", help="output folder (default out/plan)")
     s.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Plan, print the duration and the binding limits, write plan.csv and plan.png."""
-    from pru_upr import planning, plots, reports
+    from pru_upr import budget, planning, plots, reports
 
+    job = f"time_optimal(grid={args.grid})"
+    est = budget.check(job, args.grid, planning.GRID_COST, args.max_grid, "--max-grid", "plan on a coarser grid")
     robot = load_robot(args)
     if args.path == "paper":
         waypoints, kind = planning.paper_waypoints(robot), "tool"
     else:
         waypoints, kind = planning.read_waypoints(args.path), args.kind
+    announce("plan", f"{args.grid:,} grid points", est)
     result = robot.time_optimal(
-        waypoints, kind, tool_speed=args.feed, tool_acceleration=args.acceleration, grid=args.grid
-    )
+        waypoints, kind, tool_speed=args.feed, tool_acceleration=args.acceleration, grid=args.grid,
+        max_grid=args.max_grid,
+    )  # fmt: skip
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     print(reports.plan_table(result))

@@ -44,7 +44,12 @@ def run_fk(args: argparse.Namespace) -> int:
 
 
 def run_check(args: argparse.Namespace) -> int:
-    """Workspace and singularity report of one pose; exit status 1 when it is out of reach."""
+    """Workspace and singularity report of one pose.
+
+    One rule for the exit status: 0 when the solvers accept the pose (reachable, within the
+    limits, regular and on the paper's assembly mode), 1 when they refuse it (the last line says
+    why), 2 on bad input.
+    """
     robot = load_robot(args)
     rep = robot.check(floats(args.eta, 3, "eta"))
     print(f"reachable: {bool(rep.reachable)}" + (f" ({rep.reason})" if not rep.reachable else ""))
@@ -58,4 +63,12 @@ def run_check(args: argparse.Namespace) -> int:
         print(f"singular: {bool(rep.singular)}")
         mode = "the paper's" if rep.assembly_mode == rep.paper_mode else "NOT the paper's (the solvers refuse it)"
         print(f"assembly mode: {mode} (sign of det J_d {rep.assembly_mode:+.0f}, the paper's {rep.paper_mode:+.0f})")
-    return 0 if rep.reachable else 1
+    if rep.ok:
+        print("usable: yes (the solvers accept this pose)")
+        return 0
+    why = (
+        "out of reach" if not rep.reachable
+        else "singular" if rep.singular else "on the other assembly mode"
+    )  # fmt: skip
+    print(f"usable: no ({why}; the solvers refuse this pose)")
+    return 1

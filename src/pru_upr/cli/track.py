@@ -1,8 +1,10 @@
 """``pru-upr track``: closed-loop tracking of a trajectory with sampled controllers (:mod:`pru_upr.control`).
 
 Prints one summary row per controller and writes ``track_<controller>.csv``, ``tool_error.png``
-and (unless ``--no-html``) the viewer page ``track.html`` of the last controller's run, with the
-reference tool path beside the actual one.
+and (unless ``--no-html``) the viewer page ``track.html`` of the last controller's run (its title
+and the output line name that controller), with the reference tool path beside the actual one.
+"torque use" is the largest |motor torque| / peak torque over the run: the torque for the force
+applied, the armature's acceleration and friction included, through the drive's efficiency.
 """
 
 from __future__ import annotations
@@ -87,14 +89,23 @@ def run(args: argparse.Namespace) -> int:
               f"{s.saturated_samples:10d}")  # fmt: skip
         if r.stop_reason:
             print(f"  {name}: {r.stop_reason}")
+    if any(r.summary.max_torque_use > 1.0 and r.summary.saturated_samples for r in results):
+        print("  torque use: largest |motor torque| / peak torque, for the force applied with the armature and "
+              "friction; above 100 % only where the force was clipped at saturation (the clip holds the force, "
+              "the torque adds the efficiency loss on the armature's share)")  # fmt: skip
     written = [r.to_csv(out / f"track_{r.controller}.csv") for r in results]
     written.append(plots.plot_tool_error(results, out / "tool_error.png"))
     if not args.no_html:
         from pru_upr import viewer
 
         last = results[-1]
+        names = [r.controller for r in results]
+        title = f"pru-upr track: the {last.controller} run" + (
+            f" (the last of {', '.join(names)}; --controller picks one)" if len(names) > 1 else ""
+        )
         motion = Trajectory(last.t, last.eta, last.eta_dot, np.zeros_like(last.eta))
-        written.append(viewer.export_html(motion, out / "track.html", plant, reference=last.tool_reference))
+        page = viewer.export_html(motion, out / "track.html", plant, reference=last.tool_reference, title=title)
+        written.append(page)
     for path in written:
-        print(f"wrote {path}")
+        print(f"wrote {path}" + (f" (the {results[-1].controller} run)" if path.name == "track.html" else ""))
     return 0

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from pru_upr.cli._common import add_trajectory_arguments, load_robot, load_trajectory
+from pru_upr.cli._common import add_trajectory_arguments, at_file_line, load_robot, load_trajectory_with_lines
 from pru_upr.errors import InputError
 
 log = logging.getLogger("pru_upr")
@@ -45,8 +45,9 @@ def run(args: argparse.Namespace) -> int:
     if not lo < args.speed < hi:  # refused before any trajectory is solved
         raise InputError(f"--speed must lie in ({lo:g}, {hi:g}) times real time, got {args.speed:g}", name="speed")
     robot = load_robot(args)
-    traj = load_trajectory(args.trajectory, args.samples, robot)
-    robot.check_trajectory(traj)  # refuse a bad trajectory before any server starts
+    traj, lines = load_trajectory_with_lines(args.trajectory, args.samples, robot)
+    with at_file_line(args.trajectory, lines):  # a refused sample by its file line
+        robot.check_trajectory(traj)  # refuse a bad trajectory before any server starts
     forces = None
     if not args.no_forces:
         log.info("solving the inverse dynamics with both solvers")

@@ -26,8 +26,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from pru_upr import budget, topology
 from pru_upr import kinematics as kin
-from pru_upr import topology
 from pru_upr.errors import InputError, ParameterError
 from pru_upr.pinocchio import closures
 from pru_upr.results import Simulation
@@ -51,44 +51,20 @@ def _readonly(*arrays: NDArray[Any]) -> None:
 
 #: Most RK4 steps one ``simulate`` call accepts by default (1000 s at 1 ms).
 MAX_SIMULATION_STEPS = 1_000_000
-#: Bytes kept per RK4 step (tree state, forces, residuals and the derived arrays; measured
-#: with tracemalloc: about 660), and seconds per step on the README's machine (about 0.7 ms:
-#: four constrained-dynamics solves): the estimate a refused simulation reports.
-_BYTES_PER_STEP = 700.0
-_SECONDS_PER_STEP = 7e-4
+#: Cost of one RK4 step (tree state, forces, residuals and the derived arrays; measured with
+#: tracemalloc: about 660 bytes; about 0.7 ms a step on the README's machine: four
+#: constrained-dynamics solves): the estimate a refused simulation reports.
+STEP_COST = budget.Cost("RK4 step", bytes_per_item=700.0, seconds_per_item=7e-4)
 
 
 def check_budget(duration: float, dt: float, max_steps: int) -> int:
-    """Number of RK4 steps, or InputError (with the estimate) when above ``max_steps``."""
-    if isinstance(max_steps, bool) or not isinstance(max_steps, int | np.integer) or max_steps < 1:
-        raise InputError(f"max_steps must be a whole number >= 1, got {max_steps!r}", name="max_steps")
+    """Number of RK4 steps, or BudgetError (with the estimate) when above ``max_steps``."""
     steps = duration / dt
-    if steps > max_steps:
-        mem = steps * _BYTES_PER_STEP
-        secs = steps * _SECONDS_PER_STEP
-        raise InputError(
-            f"simulate(duration={duration:g} s, dt={dt:g} s) needs {steps:.3g} RK4 steps, above the budget "
-            f"max_steps = {max_steps:,}: about {_human_bytes(mem)} of memory and {_human_seconds(secs)} "
-            "at ~0.7 ms a step; simulate a shorter span (open-loop runs diverge within ~0.5 s anyway), "
-            "or raise max_steps",
-            name="duration",
-        )
+    budget.check(
+        f"simulate(duration={duration:g} s, dt={dt:g} s)", steps, STEP_COST, max_steps, "max_steps",
+        "simulate a shorter span (open-loop runs diverge within ~0.5 s anyway)", name="duration",
+    )  # fmt: skip
     return math.ceil(steps - 1e-9)
-
-
-def _human_bytes(x: float) -> str:
-    for unit in ("B", "kB", "MB", "GB", "TB"):
-        if x < 1000:
-            return f"{x:.3g} {unit}"
-        x /= 1000
-    return f"{x:.3g} PB"
-
-
-def _human_seconds(x: float) -> str:
-    for unit, size in (("years", 3.15576e7), ("days", 86400.0), ("hours", 3600.0), ("min", 60.0)):
-        if x >= size:
-            return f"{x / size:.3g} {unit}"
-    return f"{x:.3g} s"
 
 
 def simulation_model(owner: ClosedLoopModel) -> pin.Model:

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pru_upr import budget
 from pru_upr import kinematics as K
 from pru_upr.drives import DriveArrays, friction_force
 from pru_upr.errors import InputError, PruUprError, single_state_message
@@ -234,8 +235,26 @@ def _checked_force(value: ArrayLike, t: float, name: str) -> Array:
     return out
 
 
-def check_step(duration: float, dt: float) -> int:
-    """Number of RK4 steps of ``duration``; raises InputError for a bad duration or step."""
+#: Most RK4 steps one ``simulate`` call accepts by default (1000 s at 1 ms), as the Pinocchio path.
+MAX_SIMULATION_STEPS = 1_000_000
+#: Cost of one RK4 step of the compiled path (the arrays it allocates up front and the loop):
+#: measured with ``bench/budgets.py --job simulate`` (between 20,000 and 200,000 steps: 4.8 us and
+#: 1.04 kB on a loaded machine), rounded up.
+STEP_COST = budget.Cost("RK4 step", bytes_per_item=1.1e3, seconds_per_item=6e-6)
+#: Cost of one RK4 step with a Python force or controller (four calls a step): about 110 us on a
+#: loaded machine (``bench/budgets.py --job simulate``, the callable line), rounded up.
+PYTHON_STEP_COST = budget.Cost("RK4 step", bytes_per_item=1.1e3, seconds_per_item=130e-6)
+
+
+def check_step(
+    duration: float, dt: float, max_steps: int = MAX_SIMULATION_STEPS, cost: budget.Cost = STEP_COST
+) -> int:
+    """Number of RK4 steps of ``duration``; raises InputError for a bad duration or step.
+
+    Raises:
+        InputError: A bad duration or step.
+        BudgetError: More than ``max_steps`` steps (refused before any allocation, with the estimate).
+    """
     for name, value in (("duration", duration), ("dt", dt)):
         if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
             raise InputError(f"{name} must be a number, got {value!r}", name=name)
@@ -243,7 +262,12 @@ def check_step(duration: float, dt: float) -> int:
         raise InputError(f"duration must be > 0 s, got {duration}", name="duration")
     if not (0 < dt <= 1e-3):
         raise InputError(f"dt must be in (0, 1e-3] s, got {dt}", name="dt")
-    return math.ceil(duration / dt - 1e-9)
+    steps = duration / dt
+    budget.check(
+        f"simulate(duration={duration:g} s, dt={dt:g} s, solver='screw')", steps, cost, max_steps, "max_steps",
+        "simulate a shorter span (open-loop runs diverge within ~0.5 s anyway)", name="duration",
+    )  # fmt: skip
+    return math.ceil(steps - 1e-9)
 
 
 def simulate(
@@ -259,6 +283,7 @@ def simulate(
     drives: bool = False,
     stop_at_limits: bool = True,
     backend: str = "auto",
+    max_steps: int = MAX_SIMULATION_STEPS,
 ) -> ScrewSimulation:
     """Forward dynamics in eta (module docstring) with RK4 at the step ``dt``.
 
@@ -278,6 +303,8 @@ def simulate(
         drives: Include the drives (armature, friction); ``tau`` is then what they deliver.
         stop_at_limits: Stop when a state leaves the limits (the geometric workspace always stops it).
         backend: "auto", "compiled" or "numpy".
+        max_steps: Most RK4 steps (``duration / dt``) accepted; more are refused up front with
+            an estimate of their memory and time (:class:`~pru_upr.errors.BudgetError`).
 
     Returns:
         A :class:`ScrewSimulation`; a constant force runs entirely in the compiled loop.
@@ -285,11 +312,13 @@ def simulate(
     Raises:
         InputError: Bad shapes or settings, both ``tau`` and ``controller``, a force that is
             not 3 finite numbers.
+        BudgetError: More than ``max_steps`` RK4 steps.
         WorkspaceError: The initial pose is out of reach or outside the limits.
         SingularityError: J_d is singular at the initial pose.
     """
     e0, ed0 = K.initial_state(eta0, eta_dot0)
-    steps = check_step(duration, dt)
+    python_loop = controller is not None or callable(tau)
+    steps = check_step(duration, dt, max_steps, PYTHON_STEP_COST if python_loop else STEP_COST)
     if tau is not None and controller is not None:
         raise InputError("give either tau or controller, not both", name="controller")
     if controller is not None and not callable(controller):

@@ -9,6 +9,7 @@ Pinocchio's :class:`~pinocchio.visualize.MeshcatVisualizer`, the overlays as mes
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import html
 import logging
 import math
@@ -114,9 +115,9 @@ class _Window(ViewerWindow):  # type: ignore[misc]
 
 
 @contextlib.contextmanager
-def _session(port: int | None) -> Iterator[tuple[MeshcatServer, Any]]:
-    """A running loopback server and a meshcat Visualizer connected to it; both closed on exit."""
-    server = MeshcatServer(port).start()
+def _session(port: int | None, banner: str = "") -> Iterator[tuple[MeshcatServer, Any]]:
+    """A running loopback server (its page topped by ``banner``) and a Visualizer on it; both closed on exit."""
+    server = MeshcatServer(port, banner=banner).start()
     window = None
     try:
         window = _Window(str(server.zmq_url), str(server.web_url))
@@ -298,7 +299,8 @@ def serve(
         trajectory, params, forces, ellipsoids, speed=speed, fps=fps, force_scale=force_scale,
         ellipsoid_scale=ellipsoid_scale,
     )
-    with _exit_on_termination(), _session(port) as (server, vis):
+    banner = legend_html(scene.legend, scene.title)  # the key of the live page, as of the exported one
+    with _exit_on_termination(), _session(port, banner) as (server, vis):
         try:
             _load(vis, scene)
             url = str(server.web_url)
@@ -327,13 +329,15 @@ def scene_html(
     force_scale: float | None = None,
     ellipsoid_scale: float = 1.0,
     reference: ArrayLike | None = None,
+    title: str | None = None,
 ) -> str:
     """The animated scene as one self-contained HTML page (no network needed to view it).
 
     Arguments as for :func:`serve`; ``loop`` repeats the animation forever, otherwise it plays
     once and holds the last pose. ``reference`` (M, 3) is a path (m) drawn beside the tool
-    path, e.g. the reference of a tracking run. A short-lived loopback server is used to
-    assemble the page.
+    path, e.g. the reference of a tracking run. ``title`` replaces the page's title (its tab and
+    the head of its legend; by default the samples and the span). A short-lived loopback server
+    is used to assemble the page.
 
     Returns:
         The HTML text.
@@ -346,6 +350,8 @@ def scene_html(
         trajectory, params, forces, ellipsoids, speed=speed, fps=fps, force_scale=force_scale,
         ellipsoid_scale=ellipsoid_scale, reference=reference,
     )
+    if title is not None:
+        scene = dataclasses.replace(scene, title=str(title))
     with _session(None) as (_server, vis):
         _load(vis, scene)
         if scene.times.size > 1:
@@ -373,7 +379,7 @@ def export_html(
         forces: Actuator forces per solver, name -> (N, 3) (N).
         ellipsoids: (N, 3, 3) ellipsoid semi-axes at the platform centre.
         **options: ``loop``, ``speed``, ``fps``, ``force_scale``, ``ellipsoid_scale``,
-            ``reference`` as in :func:`scene_html`.
+            ``reference``, ``title`` as in :func:`scene_html`.
 
     Returns:
         The path written.
