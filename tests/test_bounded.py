@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import time
 
 import numpy as np
@@ -225,3 +226,64 @@ def test_version(capsys):
     with pytest.raises(SystemExit) as info:
         main(["--version"])
     assert info.value.code == 0 and capsys.readouterr().out == f"pru-upr {pru_upr.__version__}\n"
+
+
+# --- first run: the one-time compile message ----------------------------------------------------------
+def test_announce_compile_speaks_once_and_only_without_cached_code(tmp_path):
+    import subprocess
+    import sys
+
+    mod = tmp_path / "tiny_jit.py"
+    mod.write_text("from numba import njit\n\n@njit(cache=True)\ndef f(x):\n    return x + 1\n")
+    code = (
+        "import logging, sys; sys.path.insert(0, sys.argv[1])\n"
+        "logging.basicConfig(level=logging.WARNING, format='%(message)s')\n"
+        "import tiny_jit\nfrom pru_upr._jitcache import announce_compile, is_cached\n"
+        "print('cached', is_cached(tiny_jit.f))\n"
+        "announce_compile('the tiny loop', 3.0, tiny_jit.f)\n"
+        "tiny_jit.f(1)\n"
+        "announce_compile('the tiny loop', 3.0, tiny_jit.f)\n"
+        "print('cached', is_cached(tiny_jit.f))\n"
+    )
+    env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    first = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, env=env)
+    assert first.returncode == 0, first.stderr
+    assert first.stdout.split("\n")[:2] == ["cached False", "cached True"]
+    assert first.stderr.count("compiling the tiny loop, once per install, about 3 s") == 1
+    again = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, env=env)
+    assert again.stdout.startswith("cached True") and "compiling" not in again.stderr  # loaded from the cache
+
+
+@pytest.mark.parametrize(
+    ("call", "words"),
+    [
+        (lambda r: r.forward_dynamics(HELIX.eta[0], HELIX.eta_dot[0], np.zeros(3)), "the forward dynamics"),
+        (lambda r: r.simulate(HELIX.eta[0], solver="screw", duration=0.002), "the control loop"),
+        (lambda r: r.track(pru_upr.paper_helix(np.arange(21) / 1000.0), "pd"), "the control loop"),
+        (lambda r: r.inverse_dynamics(HELIX.eta, HELIX.eta_dot, HELIX.eta_ddot), "the screw solver's kernel"),
+    ],
+)
+def test_first_calls_say_what_they_compile(robot, monkeypatch, caplog, call, words):
+    from pru_upr import _jitcache
+
+    monkeypatch.setattr(_jitcache, "is_cached", lambda d: False)  # as on a fresh install
+    monkeypatch.setattr(_jitcache, "_ANNOUNCED", set())
+    with caplog.at_level(logging.WARNING, logger="pru_upr"):
+        call(robot)
+        call(robot)
+    said = [r.getMessage() for r in caplog.records if r.getMessage().startswith(f"compiling {words}, ")]
+    assert len(said) == 1 and "once per install, about " in said[0], said
+
+
+def test_one_maps_title_fits_its_figure(params):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from pru_upr import manipulability as mm
+    from pru_upr import plots
+
+    ang = mm.default_angles(11, 40.0)
+    fig = plots.plot_dme_maps([mm.dme_map(params, 0.14, ang, ang)])
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    box = fig._suptitle.get_window_extent(canvas.get_renderer())
+    assert box.x0 >= 0 and box.x1 <= fig.bbox.width, (box, fig.bbox.width)

@@ -55,3 +55,39 @@ def key_on_sources(namespace: dict[str, Any], *modules: ModuleType) -> int:
         logger.info("numba's cache internals not found: the cache of %s is keyed on its own file only",
                     namespace.get("__name__"))  # fmt: skip
     return keyed
+
+
+def is_cached(dispatcher: Any) -> bool | None:
+    """Whether numba holds compiled code of ``dispatcher`` (in memory, or on disk for its current sources).
+
+    Returns None when numba's cache internals are not where this module expects them.
+    """
+    if getattr(dispatcher, "overloads", None):
+        return True
+    cache_file: Any = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    load = getattr(cache_file, "_load_index", None)
+    if load is None:
+        return None
+    try:
+        return bool(load())  # {} when nothing is cached, or only code of other sources
+    except Exception:
+        return None
+
+
+_ANNOUNCED: set[str] = set()
+
+
+def announce_compile(what: str, seconds: float, *dispatchers: Any) -> bool:
+    """Log once (WARNING) that ``what`` is being compiled, when some of ``dispatchers`` has no cached code.
+
+    Call it just before the first call of the dispatchers. ``seconds`` is the measured compile
+    time on the README's machine (``bench/first_run.py``). Returns whether it logged.
+    """
+    if what in _ANNOUNCED:
+        return False
+    if all(is_cached(d) is not False for d in dispatchers):
+        return False
+    _ANNOUNCED.add(what)
+    logger.warning("compiling %s, once per install, about %.0f s (numba; later runs load it from the cache)",
+                   what, seconds)  # fmt: skip
+    return True

@@ -58,6 +58,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as K
 from pru_upr import topology
+from pru_upr._jitcache import announce_compile
 from pru_upr.drives import Drive, DriveArrays, friction_force, motor_torque
 from pru_upr.errors import InputError, SingularityError, WorkspaceError, single_state_message
 from pru_upr.parameters import Parameters
@@ -73,6 +74,10 @@ BANDWIDTH_FRACTION = 1.0 / 20.0
 GAIN_POSES = 25
 #: Lowest sample rate accepted (Hz).
 MIN_RATE = 50.0
+#: Seconds of a first ``track`` call after an install (numba compiling the loop and the set-up's
+#: kernels: the tree kinematics and the reduced inertia), as ``bench/first_run.py`` printed them
+#: on a loaded 2-core machine (simulate 21.8 s + track pd 21.1 s): what its one-time message says.
+TRACK_COMPILE_SECONDS = 43.0
 #: Most control samples of one run (its arrays take about 0.5 kB a sample).
 MAX_SAMPLES = 1_000_000
 #: Names of the built-in controllers (CLI and :func:`controller_from_name`).
@@ -641,6 +646,9 @@ def track(
     """
     if solver not in SOLVERS:
         raise InputError(f"solver must be 'screw' or 'pinocchio', got {solver!r}", name="solver")
+    mod = F.compiled_module(backend) if solver == "screw" else None
+    if mod is not None:  # the set-up's kernels (gains, reference) and the loop compile on a first call
+        announce_compile("the control loop", TRACK_COMPILE_SECONDS, mod.run)
     s = _setup(plant, reference, controller, rate, model, dt, sensors, saturation, eta0, eta_dot0)
     model = plant if model is None else model
     if solver == "pinocchio":

@@ -420,9 +420,9 @@ def limit_use(
     w = motor_speed(drives, qd)
     use: dict[str, Array] = {}
     for i in range(3):
-        use[f"torque[{i}]"] = np.abs(T[:, i]) / limits.peak_torque[i]
+        use[f"torque_q{i + 1}"] = np.abs(T[:, i]) / limits.peak_torque[i]
     for i in range(3):
-        use[f"speed[{i}]"] = np.abs(w[:, i]) / limits.max_speed[i]
+        use[f"speed_q{i + 1}"] = np.abs(w[:, i]) / limits.max_speed[i]
     if limits.tool_speed is not None or limits.tool_acceleration is not None:
         _, pd, pdd = _tool_motion(trajectory.eta, trajectory.eta_dot, trajectory.eta_ddot, robot.geometry.H)
         if limits.tool_speed is not None:

@@ -15,6 +15,7 @@ A bare ``Figure`` saves to PNG/PDF/SVG on its own and shows itself as a notebook
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -94,11 +95,11 @@ def plot_dme_maps(maps: Sequence[DmeMap], title: str | None = None) -> Figure:
             cb.set_label(f"{sym}: {what}")
             cb.set_ticks(np.round(np.arange(0.0, vmax + 1e-9, 0.1), 10).tolist())
     first = maps[0]
-    fig.suptitle(
-        title
-        or f"Dynamic manipulability indices, parameter set '{first.params_name}', M_eta from the {first.solver} solver",
-        fontsize=11,
+    text = title or (
+        f"Dynamic manipulability indices, parameter set '{first.params_name}', M_eta from the {first.solver} solver"
     )
+    # wrapped to the figure's width (about 11 characters an inch at 11 pt), so that one map's is not clipped
+    fig.suptitle(textwrap.fill(text, width=max(30, int(11 * fig.get_figwidth()))), fontsize=11)
     fig.legend(
         handles=[Patch(label="masked: out of reach, outside the actuator limits, or singular", **hatch)],
         loc="outside lower center",

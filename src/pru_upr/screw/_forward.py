@@ -27,8 +27,12 @@ Nothing is raised here: a flag from the kernel (a workspace margin, cond(J_d) ne
 a non-finite value) stops the loop, and the caller reports why from the numpy path, at the
 state that was being evaluated (``bad``).
 
-Tuples (numba passes them as structs; the per-stage code is inlined, so no array is reference
-counted per stage):
+Tuples (numba passes them as structs; the small per-stage routines are inlined, and the model's
+acceleration level, :func:`_dynamics_at`, is one compiled function that every caller calls:
+numba compiles it once instead of once per call site, which cut the loop's first compile from
+182 s to 22 s on a loaded machine (``bench/first_run.py``) for about 4 % of the loop's speed
+(``bench/control.py``, CPU time, two interleaved runs each), with the same numbers to the last
+bit):
 
 - plant ``P`` and model ``Pm``: ``(k, mass, com, moments, nb, lo, hi, has_passive, wr,
   has_wrench, drv)``, the kernel's arguments plus ``wr`` (1, 6) a constant load at o' and
@@ -107,9 +111,13 @@ def _dynamics(z, al, be, zd, ad, bd, P, W, mb):  # pragma: no cover - compiled
     return _dynamics_at(z, zd, ad, bd, ca, sa, ta, P, W, mb)
 
 
-@njit(inline="always", **_JIT)
+@njit(**_JIT)
 def _dynamics_at(z, zd, ad, bd, ca, sa, ta, P, W, mb):  # pragma: no cover - compiled
-    """:func:`_dynamics` after the velocity level of the pose (in ``W``, with its ``ca, sa, ta``)."""
+    """:func:`_dynamics` after the velocity level of the pose (in ``W``, with its ``ca, sa, ta``).
+
+    Not inlined: compiled once (with the kernel's inlined ``_tau_eta``) and called by :func:`run`
+    (three sites), :func:`accelerations` and :func:`ct_force`.
+    """
     k, mass, com, moments, nb, wr, has_wrench, drv = P[0], P[1], P[2], P[3], P[4], P[8], P[9], P[10]
     geo, S, L, H, Pb, Rb, c, rates, accs, work, M = W[0], W[1], W[2], W[4], W[6], W[7], W[8], W[9], W[10], W[11], W[12]
     te0, te1, te2 = _tau_eta(
@@ -278,8 +286,9 @@ def run(k0, k1, sub, dt, x, head, est, P, Pm, C, Sm, O, bad):  # pragma: no cove
     kernel's flag, with the state that failed in ``bad`` (6,).
 
     Each RK4 step evaluates the plant four times, at the stages x2, x3, x4 and at the new state
-    (which is the first stage of the next step): one inlined evaluation site in the loop, so
-    that the compiled code holds one copy of the model for the plant and one for the controller.
+    (which is the first stage of the next step): one evaluation site in the loop; the model's
+    acceleration level there, at the first sample and in the computed-torque law is the one
+    compiled :func:`_dynamics_at`.
     """
     mode, gains, ref, qref, FF, U, lim = C
     quantum, noise, differencing, rate = Sm

@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import budget
 from pru_upr import kinematics as K
+from pru_upr._jitcache import announce_compile
 from pru_upr.drives import DriveArrays, friction_force
 from pru_upr.errors import InputError, PruUprError, single_state_message
 from pru_upr.parameters import Parameters
@@ -196,6 +197,7 @@ def forward_dynamics(
     mod = compiled_module(backend)
     if mod is not None and (wrench is None or np.shape(wrench) == (6,)):
         P = plant_tuple(params, drives=drives, wrench=wrench, enforce_limits=enforce_limits)
+        announce_compile("the forward dynamics", COMPILE_SECONDS["forward dynamics"], mod.accelerations)
         out = np.empty((n, 3))
         flags = np.empty(n, dtype=np.uint8)
         mod.accelerations(np.ascontiguousarray(np.hstack([e, ed])), np.ascontiguousarray(u), P, out, flags)
@@ -234,6 +236,11 @@ def _checked_force(value: ArrayLike, t: float, name: str) -> Array:
         )
     return out
 
+
+#: Seconds numba takes to compile each compiled path on its first call after an install (a cold
+#: cache), as ``bench/first_run.py`` printed them on a loaded 2-core machine: what the one-time
+#: message of a first call says.
+COMPILE_SECONDS = {"forward dynamics": 40.0, "control loop": 22.0}
 
 #: Most RK4 steps one ``simulate`` call accepts by default (1000 s at 1 ms), as the Pinocchio path.
 MAX_SIMULATION_STEPS = 1_000_000
@@ -377,6 +384,7 @@ def _simulate_compiled(
     enforce_limits: bool,
 ) -> ScrewSimulation:
     P = plant_tuple(params, drives=drives, wrench=wrench, enforce_limits=enforce_limits)
+    announce_compile("the control loop", COMPILE_SECONDS["control loop"], mod.run)
     n = steps
     U = np.tile(const, (n, 1))
     gains = np.zeros((2, 3))
@@ -416,6 +424,8 @@ def _simulate_python(
 ) -> ScrewSimulation:
     """RK4 in Python with a force evaluated at every stage; the model compiled when it can be."""
     P = plant_tuple(params, drives=drives, wrench=wrench, enforce_limits=enforce_limits) if mod is not None else None
+    if mod is not None:
+        announce_compile("the forward dynamics", COMPILE_SECONDS["forward dynamics"], mod.accelerations)
     xs, us = np.zeros((1, 6)), np.zeros((1, 3))
     out, flags = np.zeros((1, 3)), np.zeros(1, dtype=np.uint8)
 

@@ -90,6 +90,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as K
 from pru_upr import topology as T
+from pru_upr._jitcache import announce_compile
 from pru_upr.errors import InputError
 from pru_upr.options import BACKENDS as OPTION_BACKENDS
 from pru_upr.options import Backend, check_backend
@@ -447,6 +448,11 @@ def _load_kernel() -> tuple[ModuleType | None, str]:
     return _kernel, ""
 
 
+#: Seconds numba takes to compile the kernel's entry points on their first call after an install,
+#: as ``bench/first_run.py`` printed them on a loaded 2-core machine: what the one-time message says.
+KERNEL_COMPILE_SECONDS = {"inverse dynamics": 32.0, "inertia": 15.0}
+
+
 def _kernel_for(backend: Backend | str) -> ModuleType | None:
     """The kernel module for ``backend``, or None for the numpy path.
 
@@ -548,6 +554,7 @@ def _compiled_tau(
         except InputError:
             return None  # the numpy path raises it, after the checks that come first there
     mass, com, moments, nb, lo, hi, has_passive, k = _kernel_tables(params, enforce_limits)
+    announce_compile("the screw solver's kernel", KERNEL_COMPILE_SECONDS["inverse dynamics"], kernel.tau_range)
     tau, flags = kernel.tau_batch(e, ed, edd, wr, k, mass, com, moments, nb, lo, hi, has_passive, motion)
     if (flags[0] != 0) if n == 1 else flags.any():
         logger.debug("compiled screw backend flagged %d of %d samples; numpy decides", np.count_nonzero(flags), n)
@@ -823,6 +830,7 @@ def reduced_inertia(
         mass, com, moments, _ = _inertia_table(params)
         lo, hi, has_passive = _kernel_limits(params.limits if enforce_limits else None)
         k = _kernel_constants(params)
+        announce_compile("the screw solver's inertia kernel", KERNEL_COMPILE_SECONDS["inertia"], kernel.inertia_range)
         M, flags = kernel.inertia_batch(e, k, mass, com, moments, lo, hi, has_passive)
         if not flags.any():
             return M[0] if single else M
