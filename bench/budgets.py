@@ -70,6 +70,20 @@ def simulate_callable(robot: pru_upr.Robot) -> tuple[float, float]:
     return _cost(run, 2_000, 10_000)
 
 
+def track(robot: pru_upr.Robot) -> tuple[float, float]:
+    """``Robot.track`` with the built-in PD on the screw path, the helix stretched over the run."""
+
+    def run(n: int) -> object:
+        t = np.arange(n + 1) / 1000.0
+        ref = pru_upr.paper_helix(t * (0.6 / t[-1]))
+        ref = pru_upr.Trajectory(t, ref.eta, ref.eta_dot * (0.6 / t[-1]), ref.eta_ddot * (0.6 / t[-1]) ** 2)
+        res = robot.track(ref, "pd")
+        assert len(res.t) == n + 1, res.stop_reason
+        return res
+
+    return _cost(run, 20_000, 100_000)
+
+
 def compare(robot: pru_upr.Robot) -> tuple[float, float]:
     """``pru-upr compare --samples N`` end to end: both solvers, compare.csv, forces.png, compare.html."""
     from pru_upr.cli import main
@@ -88,6 +102,7 @@ JOBS = {
     "plan": (plan, "grid point"),
     "simulate": (simulate, "RK4 step"),
     "simulate-callable": (simulate_callable, "RK4 step"),
+    "track": (track, "control sample"),
     "compare": (compare, "sample"),
 }
 

@@ -61,6 +61,8 @@ def test_screw_simulation_over_budget_is_refused_like_the_pinocchio_one(robot):
     [
         (["plan", "--grid", "10000000"], r"needs 1e\+07 grid points, above the budget --max-grid = 100,000: about 140"),
         (["plan", "--grid", "2000", "--max-grid", "1000"], r"needs 2,000 grid points.*--max-grid = 1,000"),
+        (["track", "--rate", "2e6"], r"track\(rate=2e\+06 Hz\) of the 0\.6 s helix needs 1,200,000 control samples, "
+         r"above the budget --max-samples = 1,000,000: about 1\.2 GB of memory and 36 s"),
         (["compare", "--samples", "10000000"], r"needs 1e\+07 samples, above the budget --max-samples = 1,000,000: "
          r"about 20 GB of memory and 10 min"),
     ],

@@ -139,7 +139,7 @@ def test_leaving_the_workspace_stops_and_keeps_the_samples(robot, helix):
         ({"controller": lambda t, q, qd: [0.0, math.nan, 0.0]}, "nan"),
         ({"controller": lambda t, q, qd: np.array([1j, 0.0, 0.0])}, "real forces"),
         ({"controller": lambda t, q, qd: [True, False, True]}, r"\[True, False, True\]"),
-        ({"rate": 2e6}, "1.2e\\+06 control samples, more than the 1000000"),
+        ({"rate": 2e6}, "needs 1,200,000 control samples, above the budget max_samples = 1,000,000: about"),
         ({"controller": "lqr"}, "'lqr'"),
         ({"sensors": "encoder"}, "Sensors"),
     ],

@@ -56,8 +56,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pru_upr import budget, topology
 from pru_upr import kinematics as K
-from pru_upr import topology
 from pru_upr._jitcache import announce_compile
 from pru_upr.drives import Drive, DriveArrays, friction_force, motor_torque
 from pru_upr.errors import InputError, SingularityError, WorkspaceError, single_state_message
@@ -78,8 +78,13 @@ MIN_RATE = 50.0
 #: kernels: the tree kinematics and the reduced inertia), as ``bench/first_run.py`` printed them
 #: on a loaded 2-core machine (simulate 21.8 s + track pd 21.1 s): what its one-time message says.
 TRACK_COMPILE_SECONDS = 43.0
-#: Most control samples of one run (its arrays take about 0.5 kB a sample).
+#: Most control samples of one run by default (``max_samples`` raises it).
 MAX_SAMPLES = 1_000_000
+#: Cost of one control sample of a whole screw-path ``track`` call with a built-in controller
+#: (set-up, loop and result): measured with ``bench/budgets.py --job track`` (between 20,000 and
+#: 100,000 samples: 26.9 us and 0.92 kB on a loaded machine), rounded up. A Python controller
+#: costs about 2.5x the loop's time, the Pinocchio plant about 7x (``bench/control.py``).
+SAMPLE_COST = budget.Cost("control sample", bytes_per_item=1e3, seconds_per_item=30e-6)
 #: Names of the built-in controllers (CLI and :func:`controller_from_name`).
 CONTROLLER_NAMES: tuple[str, ...] = ("pd", "ff-pd", "computed-torque")
 #: Solvers of :func:`track`.
@@ -356,11 +361,14 @@ def check_rate(rate: float, dt: float | None) -> tuple[float, float, int]:
     return rate, float(dt), int(sub)
 
 
-def sample_reference(reference: Trajectory, rate: float) -> Trajectory:
+def sample_reference(reference: Trajectory, rate: float, max_samples: int = MAX_SAMPLES) -> Trajectory:
     """The reference at the sample times k / rate over its span (its own samples when they match).
 
     Between samples, eta and eta_dot are cubic Hermite interpolants (scipy) of the samples and
     their derivatives, eta_ddot the derivative of the eta_dot interpolant.
+
+    Raises:
+        BudgetError: More than ``max_samples`` control samples (with the estimate of the run).
     """
     if not isinstance(reference, Trajectory):
         raise InputError(f"reference must be a pru_upr.Trajectory, got {type(reference).__name__}", name="reference")
@@ -369,12 +377,10 @@ def sample_reference(reference: Trajectory, rate: float) -> Trajectory:
     if n < 1:
         raise InputError(f"the reference lasts {reference.duration:.6g} s, less than one sample at {rate:g} Hz",
                          name="reference")  # fmt: skip
-    if n > MAX_SAMPLES:
-        raise InputError(
-            f"the reference lasts {reference.duration:.6g} s: at {rate:g} Hz that is {float(n):.6g} control samples, "
-            f"more than the {MAX_SAMPLES} of one run (a lower rate or a shorter reference)",
-            name="rate",
-        )
+    budget.check(
+        f"track(rate={rate:g} Hz) of a {reference.duration:.6g} s reference", n, SAMPLE_COST, max_samples,
+        "max_samples", "track at a lower rate or a shorter reference", name="rate",
+    )  # fmt: skip
     t = t0 + np.arange(n + 1) / rate
     if reference.t.size >= n + 1:
         idx = np.searchsorted(reference.t, t - 1e-12)
@@ -485,6 +491,7 @@ def _setup(
     saturation: bool,
     eta0: ArrayLike | None,
     eta_dot0: ArrayLike | None,
+    max_samples: int = MAX_SAMPLES,
 ) -> _Setup:
     from pru_upr.screw import _forward as FW  # the mode numbers; numba compiles nothing on import
 
@@ -506,7 +513,7 @@ def _setup(
         if sing is not None:
             sing.args = (f"the reference's {sing}",)
             raise sing
-    ref = sample_reference(reference, rate)
+    ref = sample_reference(reference, rate, max_samples)
     own = ref.t.size == reference.t.size and np.array_equal(ref.t, reference.t)  # its own samples, checked
     err = None if own else K.first_violation(plant.geometry, np.asarray(ref.eta), plant.limits)
     if err is not None:  # between the reference's samples, where it is interpolated: no index of its own
@@ -613,6 +620,7 @@ def track(
     solver: str = "screw",
     backend: str = "auto",
     pinocchio_model: Any = None,
+    max_samples: int = MAX_SAMPLES,
 ) -> TrackResult:
     """Track a reference with a sampled controller on the plant (module docstring).
 
@@ -634,6 +642,8 @@ def track(
         backend: For the screw path: "auto" or "compiled" (the loop needs numba).
         pinocchio_model: For ``solver="pinocchio"``, the plant's
             :class:`~pru_upr.pinocchio.ClosedLoopModel` if built already (``Robot.pinocchio``).
+        max_samples: The budget: most control samples of the run (:data:`MAX_SAMPLES`); more
+            are refused before anything is allocated, with the estimate of memory and time.
 
     Returns:
         A :class:`TrackResult`. A run that leaves the workspace stops there: ``stop_reason``
@@ -642,14 +652,17 @@ def track(
     Raises:
         InputError: Bad gains, rate, step, sensors, controller, or a controller output that is
             not 3 finite numbers.
+        BudgetError: More than ``max_samples`` control samples.
         WorkspaceError: The reference (or the initial pose) leaves the plant's workspace.
+        SingularityError: A sample of the reference (its own, by its index, or one interpolated
+            between them) has cond(J_d) above the limit or is on the other assembly mode.
     """
     if solver not in SOLVERS:
         raise InputError(f"solver must be 'screw' or 'pinocchio', got {solver!r}", name="solver")
     mod = F.compiled_module(backend) if solver == "screw" else None
     if mod is not None:  # the set-up's kernels (gains, reference) and the loop compile on a first call
         announce_compile("the control loop", TRACK_COMPILE_SECONDS, mod.run)
-    s = _setup(plant, reference, controller, rate, model, dt, sensors, saturation, eta0, eta_dot0)
+    s = _setup(plant, reference, controller, rate, model, dt, sensors, saturation, eta0, eta_dot0, max_samples)
     model = plant if model is None else model
     if solver == "pinocchio":
         from pru_upr.pinocchio.track import track_pinocchio

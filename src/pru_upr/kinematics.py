@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import _jets as J
 from pru_upr import topology as T
+from pru_upr._jitcache import announce_compile
 from pru_upr.errors import ConvergenceError, InputError, SingularityError, WorkspaceError
 from pru_upr.parameters import ACTUATOR_CONDITION_LIMIT, Geometry, Limits
 from pru_upr.topology import ACTUATED_INDICES, JOINT_LIMB, TREE_JOINT_NAMES
@@ -1121,6 +1122,8 @@ def compiled_tree_motion(
     if kernel is None:
         return None
     k, lo, hi, has_passive = _tree_tables(geometry, limits)
+    # the first call after an install compiles the kernel: 28 s on a loaded 2-core machine (bench/first_run.py)
+    announce_compile("the compiled tree kinematics", 28.0, kernel.motion_range)
     q, v, a, G, Jinv, flags = kernel.motion_batch(rows[0], rows[1], rows[2], k, lo, hi, has_passive)
     if flags.any():
         return None

@@ -46,6 +46,10 @@ def add_parser(subparsers: Any, parents: Sequence[argparse.ArgumentParser]) -> N
         help="scale the plant's principal moments (Table 1) by this factor, not the model's (default 1)",
     )  # fmt: skip
     s.add_argument("--solver", choices=("screw", "pinocchio"), default="screw")
+    s.add_argument(
+        "--max-samples", type=int, default=1_000_000, metavar="N",
+        help="budget: most control samples of a run (default 1,000,000); more are refused with their estimate",
+    )  # fmt: skip
     s.add_argument("--out", default="out/track", help="output folder (default out/track)")
     s.add_argument("--no-html", action="store_true", help="skip the viewer page (track.html)")
     s.set_defaults(func=run)
@@ -53,8 +57,8 @@ def add_parser(subparsers: Any, parents: Sequence[argparse.ArgumentParser]) -> N
 
 def run(args: argparse.Namespace) -> int:
     """Track a trajectory with each controller: summaries, one CSV each, tool_error.png, track.html."""
-    from pru_upr import plots
-    from pru_upr.control import MAX_SAMPLES, check_rate, scale_inertias
+    from pru_upr import budget, plots
+    from pru_upr.control import SAMPLE_COST, check_rate, scale_inertias
     from pru_upr.parameters import Parameters
     from pru_upr.robot import Robot
     from pru_upr.trajectory import Trajectory, paper_helix
@@ -67,9 +71,11 @@ def run(args: argparse.Namespace) -> int:
     rate, dt, _ = check_rate(args.rate, args.dt)  # before any output: a bad rate is one line and exit 2
     if args.trajectory == "paper":
         n = math.floor(0.6 * rate + 1e-9)  # the helix's samples at the rate, within its 0.6 s
-        # too many samples: the helix's own, and track refuses the rate with the numbers
-        t = np.arange(n + 1) / rate if n <= MAX_SAMPLES else None
-        ref = paper_helix(t, H=plant.geometry.H)
+        budget.check(
+            f"track(rate={rate:g} Hz) of the 0.6 s helix", n, SAMPLE_COST, args.max_samples, "--max-samples",
+            "track at a lower rate", name="rate",
+        )  # fmt: skip
+        ref = paper_helix(np.arange(n + 1) / rate, H=plant.geometry.H)
         lines = np.arange(2, len(ref) + 2)
     else:
         ref, lines = load_trajectory_with_lines(args.trajectory, 0, robot)
@@ -79,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     for name in dict.fromkeys(args.controller or CONTROLLERS):  # each once, in the order given
         log.info("tracking with %s", name)
         with at_file_line(args.trajectory, lines):  # a refused reference sample by its file line
-            r = robot.track(ref, name, rate=rate, dt=dt, model=model, solver=args.solver)
+            r = robot.track(ref, name, rate=rate, dt=dt, model=model, solver=args.solver, max_samples=args.max_samples)
         if not results:  # the header once the first run is in (an error above prints nothing else)
             print(f"{'controller':<16} {'max error [m]':>14} {'RMS error [m]':>14} {'torque use':>11} "
                   f"{'saturated':>10}")  # fmt: skip

@@ -240,7 +240,7 @@ def _checked_force(value: ArrayLike, t: float, name: str) -> Array:
 #: Seconds numba takes to compile each compiled path on its first call after an install (a cold
 #: cache), as ``bench/first_run.py`` printed them on a loaded 2-core machine: what the one-time
 #: message of a first call says.
-COMPILE_SECONDS = {"forward dynamics": 40.0, "control loop": 22.0}
+COMPILE_SECONDS = {"forward dynamics": 42.0, "control loop": 22.0}
 
 #: Most RK4 steps one ``simulate`` call accepts by default (1000 s at 1 ms), as the Pinocchio path.
 MAX_SIMULATION_STEPS = 1_000_000

@@ -450,7 +450,7 @@ def _load_kernel() -> tuple[ModuleType | None, str]:
 
 #: Seconds numba takes to compile the kernel's entry points on their first call after an install,
 #: as ``bench/first_run.py`` printed them on a loaded 2-core machine: what the one-time message says.
-KERNEL_COMPILE_SECONDS = {"inverse dynamics": 32.0, "inertia": 15.0}
+KERNEL_COMPILE_SECONDS = {"inverse dynamics": 32.0, "inertia": 12.0}
 
 
 def _kernel_for(backend: Backend | str) -> ModuleType | None:
