@@ -6,7 +6,8 @@ call of each compiled path: the inverse dynamics (the screw kernel), the reduced
 kernel's inertia entry), the compiled tree kinematics, ``Robot.forward_dynamics``,
 a screw-path simulation, and ``Robot.track`` with each built-in controller on 0.05 s of the helix.
 With ``--warm`` the child reuses the folder of a previous cold run (what every later run sees).
-Timings on a shared machine are noisy; the target of issue 24 is 20 s or less for any first call.
+Numba compiles on one thread, so the CPU time is what the call takes on an idle machine (the wall
+time on a shared one is longer); the target of issue 24 is 20 s or less for any first call.
 """
 
 from __future__ import annotations
@@ -25,9 +26,9 @@ r = pru_upr.Robot()
 h = pru_upr.paper_helix(samples=61)
 print(f"import                         {time.perf_counter() - t0:7.2f} s", flush=True)
 def timed(label, fn):
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     fn()
-    print(f"{label:<30} {time.perf_counter() - t:7.2f} s", flush=True)
+    print(f"{label:<30} {time.perf_counter() - t:7.2f} s wall {time.process_time() - c:7.2f} s CPU", flush=True)
 timed("inverse_dynamics (kernel)", lambda: r.inverse_dynamics(h.eta, h.eta_dot, h.eta_ddot))
 from pru_upr import kinematics as kin
 from pru_upr.screw import reduced_inertia

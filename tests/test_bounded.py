@@ -289,3 +289,21 @@ def test_one_maps_title_fits_its_figure(params):
     canvas.draw()
     box = fig._suptitle.get_window_extent(canvas.get_renderer())
     assert box.x0 >= 0 and box.x1 <= fig.bbox.width, (box, fig.bbox.width)
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda r: r.simulate(HELIX.eta[0], solver="screw", tau=[100.0, True, 0.0], duration=0.002),
+        lambda r: r.simulate(HELIX.eta[0], tau=[100.0, True, 0.0], duration=0.002),
+        lambda r: r.simulate(HELIX.eta[0], solver="screw", duration=0.002,
+                             controller=lambda t, e, ed: np.array([True, False, True])),
+        lambda r: r.time_optimal([[0.0, 0.0, 0.15], [0.01, False, 0.15]], grid=20),
+        lambda r: r.time_optimal(planning.paper_waypoints(r), grid=20, peak_torque=[1.0, True, 1.0]),
+        lambda r: pru_upr.quintic([0.14, 0.0, 0.0], [0.14, False, 0.1], 0.5),
+        lambda r: pru_upr.Trajectory([0, 1], [[0.14, 0, 0], [0.14, 0, True]], [[0, 0, 0]] * 2, [[0, 0, 0]] * 2),
+    ],
+)
+def test_booleans_are_refused_everywhere_the_readme_says(robot, call):
+    with pytest.raises(pru_upr.PruUprError, match="boolean"):
+        call(robot)

@@ -74,10 +74,6 @@ BANDWIDTH_FRACTION = 1.0 / 20.0
 GAIN_POSES = 25
 #: Lowest sample rate accepted (Hz).
 MIN_RATE = 50.0
-#: Seconds of a first ``track`` call after an install (numba compiling the loop and the set-up's
-#: kernels: the tree kinematics and the reduced inertia), as ``bench/first_run.py`` printed them
-#: on a loaded 2-core machine (simulate 21.8 s + track pd 21.1 s): what its one-time message says.
-TRACK_COMPILE_SECONDS = 43.0
 #: Most control samples of one run by default (``max_samples`` raises it).
 MAX_SAMPLES = 1_000_000
 #: Cost of one control sample of a whole screw-path ``track`` call with a built-in controller
@@ -660,8 +656,8 @@ def track(
     if solver not in SOLVERS:
         raise InputError(f"solver must be 'screw' or 'pinocchio', got {solver!r}", name="solver")
     mod = F.compiled_module(backend) if solver == "screw" else None
-    if mod is not None:  # the set-up's kernels (gains, reference) and the loop compile on a first call
-        announce_compile("the control loop", TRACK_COMPILE_SECONDS, mod.run)
+    if mod is not None:  # the set-up's kernels (gains, reference) announce themselves when they compile
+        announce_compile("the control loop", F.COMPILE_SECONDS["control loop"], mod.run)
     s = _setup(plant, reference, controller, rate, model, dt, sensors, saturation, eta0, eta_dot0, max_samples)
     model = plant if model is None else model
     if solver == "pinocchio":

@@ -107,7 +107,7 @@ def real_array(x: ArrayLike, name: str) -> Array:
             name=name,
             shape=tuple(raw.shape),
         )
-    if not isinstance(x, np.ndarray) and _holds_bool(x):  # numpy makes [0.13, False] floats
+    if not isinstance(x, np.ndarray) and holds_bool(x):  # numpy makes [0.13, False] floats
         raise InputError(
             f"{name} must hold real numbers (int or float), got a boolean in {x!r:.80}",
             name=name,
@@ -116,12 +116,12 @@ def real_array(x: ArrayLike, name: str) -> Array:
     return np.array(raw, dtype=np.float64, copy=True)
 
 
-def _holds_bool(x: object) -> bool:
+def holds_bool(x: object) -> bool:
     """Whether a (nested) list or tuple holds a Python or numpy boolean."""
     if isinstance(x, bool | np.bool_):
         return True
     if isinstance(x, list | tuple):
-        return any(map(_holds_bool, x))
+        return any(map(holds_bool, x))
     return False
 
 
@@ -1122,8 +1122,8 @@ def compiled_tree_motion(
     if kernel is None:
         return None
     k, lo, hi, has_passive = _tree_tables(geometry, limits)
-    # the first call after an install compiles the kernel: 28 s on a loaded 2-core machine (bench/first_run.py)
-    announce_compile("the compiled tree kinematics", 28.0, kernel.motion_range)
+    # the first call after an install compiles the kernel: 4.4 s of CPU (bench/first_run.py)
+    announce_compile("the tree kinematics kernel", 4.0, kernel.motion_range)
     q, v, a, G, Jinv, flags = kernel.motion_batch(rows[0], rows[1], rows[2], k, lo, hi, has_passive)
     if flags.any():
         return None

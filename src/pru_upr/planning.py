@@ -219,12 +219,7 @@ def fit_path(robot: Robot, waypoints: ArrayLike, kind: str = "tool", check_sampl
 
     if kind not in KINDS:
         raise InputError(f"kind must be 'tool' or 'eta', got {kind!r}", name="kind")
-    try:
-        W = np.array(waypoints, dtype=np.float64, copy=True)
-    except (TypeError, ValueError) as exc:
-        raise InputError(
-            f"waypoints must be an (N, 3) array of numbers, got {waypoints!r:.80}", name="waypoints"
-        ) from exc
+    W = kin.real_array(waypoints, "waypoints")  # booleans, complex numbers, strings refused
     if W.ndim != 2 or W.shape[1] != 3:
         raise InputError(f"waypoints must have shape (N, 3), got {W.shape}", name="waypoints", shape=W.shape)
     if W.shape[0] < 2:
@@ -357,12 +352,7 @@ class PlanLimits:
             ("peak_torque", peak_torque, drives.peak_torque),
             ("max_speed", max_speed, drives.max_speed),
         ):
-            try:
-                a = np.array(default if value is None else value, dtype=float)
-            except (TypeError, ValueError) as exc:
-                raise InputError(
-                    f"{name} must be a number or 3 numbers (one per drive), got {value!r}", name=name
-                ) from exc
+            a = kin.real_array(default if value is None else value, name)  # a boolean is not a limit
             a = np.broadcast_to(a, (3,)).copy() if a.ndim == 0 else a
             if a.shape != (3,):
                 raise InputError(

@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import _jets as J
 from pru_upr.errors import TrajectoryError
+from pru_upr.kinematics import holds_bool
 from pru_upr.parameters import Geometry
 
 Array = NDArray[np.float64]
@@ -293,6 +294,8 @@ def _float_array(x: ArrayLike, name: str) -> Array:
         raise TrajectoryError(f"{name} must be numeric with a regular shape, got {x!r:.80}") from exc
     if raw.dtype.kind not in "iuf":
         raise TrajectoryError(f"{name} must hold real numbers (int or float), got dtype {raw.dtype}: {x!r:.80}")
+    if not isinstance(x, np.ndarray) and holds_bool(x):  # numpy makes [0.13, False] floats
+        raise TrajectoryError(f"{name} must hold real numbers (int or float), got a boolean in {x!r:.80}")
     return np.array(raw, dtype=np.float64, copy=True)
 
 

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from pru_upr.cli._common import at_file_line, load_params, load_trajectory_with_lines
+from pru_upr.cli._common import announce, at_file_line, load_params, load_trajectory_with_lines
 from pru_upr.control import CONTROLLER_NAMES as CONTROLLERS
 
 log = logging.getLogger("pru_upr")
@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
     rate, dt, _ = check_rate(args.rate, args.dt)  # before any output: a bad rate is one line and exit 2
     if args.trajectory == "paper":
         n = math.floor(0.6 * rate + 1e-9)  # the helix's samples at the rate, within its 0.6 s
-        budget.check(
+        est = budget.check(
             f"track(rate={rate:g} Hz) of the 0.6 s helix", n, SAMPLE_COST, args.max_samples, "--max-samples",
             "track at a lower rate", name="rate",
         )  # fmt: skip
@@ -79,10 +79,14 @@ def run(args: argparse.Namespace) -> int:
         lines = np.arange(2, len(ref) + 2)
     else:
         ref, lines = load_trajectory_with_lines(args.trajectory, 0, robot)
+        est = budget.estimate(max(1.0, ref.duration * rate), SAMPLE_COST)
+    names = list(dict.fromkeys(args.controller or CONTROLLERS))
+    total = budget.estimate(est.items * len(names), SAMPLE_COST)
+    announce("track", f"{len(names)} run(s) of {est.items:,.0f} control samples", total)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results: list[Any] = []
-    for name in dict.fromkeys(args.controller or CONTROLLERS):  # each once, in the order given
+    for name in names:  # each once, in the order given
         log.info("tracking with %s", name)
         with at_file_line(args.trajectory, lines):  # a refused reference sample by its file line
             r = robot.track(ref, name, rate=rate, dt=dt, model=model, solver=args.solver, max_samples=args.max_samples)

@@ -140,10 +140,10 @@ def forcing(
 
     def checked(value: ArrayLike, t: float) -> Array:
         try:
-            out = np.asarray(value, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
+            out = kin.real_array(value, "tau")  # booleans, complex numbers, strings refused
+        except InputError as exc:
             raise InputError(
-                f"actuator forces at t = {t:.6g} s must be 3 finite numbers, got {value!r:.80}", name="tau"
+                f"actuator forces at t = {t:.6g} s must be 3 finite numbers: {exc}", name="tau"
             ) from exc
         if out.shape != (3,) or not np.isfinite(out).all():
             raise InputError(

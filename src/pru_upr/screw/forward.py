@@ -227,9 +227,9 @@ def why_not(params: Parameters, x: Array, enforce_limits: bool) -> str:
 # ---------------------------------------------------------------------------------------------
 def _checked_force(value: ArrayLike, t: float, name: str) -> Array:
     try:
-        out = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} at t = {t:.6g} s must be 3 finite numbers, got {value!r:.80}", name=name) from exc
+        out = K.real_array(value, name)  # booleans, complex numbers, strings refused
+    except InputError as exc:
+        raise InputError(f"{name} at t = {t:.6g} s must be 3 finite numbers: {exc}", name=name) from exc
     if out.shape != (3,) or not np.isfinite(out).all():
         raise InputError(
             f"{name} at t = {t:.6g} s must be 3 finite numbers (N), got {value!r}", name=name, shape=out.shape
@@ -238,9 +238,9 @@ def _checked_force(value: ArrayLike, t: float, name: str) -> Array:
 
 
 #: Seconds numba takes to compile each compiled path on its first call after an install (a cold
-#: cache), as ``bench/first_run.py`` printed them on a loaded 2-core machine: what the one-time
-#: message of a first call says.
-COMPILE_SECONDS = {"forward dynamics": 42.0, "control loop": 22.0}
+#: cache): the CPU time ``bench/first_run.py`` printed (19.1 s, 9.3 s), what the call takes on an
+#: idle machine; the one-time message of a first call says it.
+COMPILE_SECONDS = {"forward dynamics": 19.0, "control loop": 9.0}
 
 #: Most RK4 steps one ``simulate`` call accepts by default (1000 s at 1 ms), as the Pinocchio path.
 MAX_SIMULATION_STEPS = 1_000_000

@@ -448,9 +448,10 @@ def _load_kernel() -> tuple[ModuleType | None, str]:
     return _kernel, ""
 
 
-#: Seconds numba takes to compile the kernel's entry points on their first call after an install,
-#: as ``bench/first_run.py`` printed them on a loaded 2-core machine: what the one-time message says.
-KERNEL_COMPILE_SECONDS = {"inverse dynamics": 32.0, "inertia": 12.0}
+#: Seconds numba takes to compile the kernel's entry points on their first call after an install:
+#: the CPU time ``bench/first_run.py`` printed (13.4 s, 3.7 s), what the call takes on an idle
+#: machine; the one-time message says it.
+KERNEL_COMPILE_SECONDS = {"inverse dynamics": 13.0, "inertia": 4.0}
 
 
 def _kernel_for(backend: Backend | str) -> ModuleType | None:
