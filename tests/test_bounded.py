@@ -76,13 +76,32 @@ def test_long_commands_over_budget_exit_2_with_the_estimate(tmp_path, capsys, ar
     assert not (tmp_path / "out").exists()  # refused before any output
 
 
-def test_a_long_accepted_job_is_announced_with_its_estimate(tmp_path, capsys, monkeypatch):
+def test_a_long_accepted_job_is_announced_with_its_estimate(tmp_path, capsys, monkeypatch, package_log_level):
     from pru_upr.cli import _common
 
     monkeypatch.setattr(_common, "LONG_JOB_SECONDS", 0.0)  # every job counts as long
     assert main(["compare", "--samples", "61", "--no-html", "--out", str(tmp_path)]) == 0
     err = capsys.readouterr().err
     assert "pru-upr compare: 61 samples: about 122 kB of memory and 3.66 ms; progress follows" in err
+
+
+@pytest.fixture
+def package_log_level():
+    """Restore the level of the package's logger, which a long job's announcement raises to INFO."""
+    log = logging.getLogger("pru_upr")
+    level = log.level
+    yield
+    log.setLevel(level)
+
+
+def test_a_long_accepted_plan_shows_its_rounds(tmp_path, capsys, caplog, monkeypatch, package_log_level):
+    from pru_upr.cli import _common
+
+    monkeypatch.setattr(_common, "LONG_JOB_SECONDS", 0.0)
+    assert main(["plan", "--grid", "150", "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err
+    assert "pru-upr plan: 150 grid points: about 2.1 MB of memory and 30 ms; progress follows" in err
+    assert any(r.getMessage().startswith("planning round 1 of at most 8: duration ") for r in caplog.records)
 
 
 # --- arguments -------------------------------------------------------------------------------------
