@@ -208,9 +208,9 @@ def test_cli_near_singular_pose(params, capsys):
     pose = f"0.13 0 {b - 1e-3}"
     assert main(["ik", pose]) == 2
     assert "condition number" in capsys.readouterr().err
-    assert main(["check", pose]) == 0
+    assert main(["check", pose]) == 1  # one rule: the solvers refuse it
     out = capsys.readouterr().out
-    assert "singular" in out and "assembly mode: the paper's" in out
+    assert "singular: True" in out and "assembly mode: the paper's" in out and "usable: no (singular;" in out
 
 
 def test_crossing_found_across_chunks(robot, monkeypatch):

@@ -248,8 +248,9 @@ MAX_SIMULATION_STEPS = 1_000_000
 #: measured with ``bench/budgets.py --job simulate`` (between 20,000 and 200,000 steps: 4.8 us and
 #: 1.04 kB on a loaded machine), rounded up.
 STEP_COST = budget.Cost("RK4 step", bytes_per_item=1.1e3, seconds_per_item=6e-6)
-#: Cost of one RK4 step with a Python force or controller (four calls a step): about 110 us on a
-#: loaded machine (``bench/budgets.py --job simulate``, the callable line), rounded up.
+#: Cost of one RK4 step with a Python force or controller (four calls a step): 107 to 123 us on the
+#: loaded machine (``bench/budgets.py --job simulate-callable``; 392 us while the test suite ran
+#: beside it), rounded up.
 PYTHON_STEP_COST = budget.Cost("RK4 step", bytes_per_item=1.1e3, seconds_per_item=130e-6)
 
 
