@@ -56,10 +56,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pru_upr import budget, topology
 from pru_upr import kinematics as K
-from pru_upr import topology
+from pru_upr._jitcache import announce_compile
 from pru_upr.drives import Drive, DriveArrays, friction_force, motor_torque
-from pru_upr.errors import InputError, WorkspaceError, single_state_message
+from pru_upr.errors import InputError, SingularityError, WorkspaceError, single_state_message
 from pru_upr.mechanism import Mechanism
 from pru_upr.parameters import Parameters
 from pru_upr.sampled import LoopSetup
@@ -76,8 +77,13 @@ BANDWIDTH_FRACTION = 1.0 / 20.0
 GAIN_POSES = 25
 #: Lowest sample rate accepted (Hz).
 MIN_RATE = 50.0
-#: Most control samples of one run (its arrays take about 0.5 kB a sample).
+#: Most control samples of one run by default (``max_samples`` raises it).
 MAX_SAMPLES = 1_000_000
+#: Cost of one control sample of a whole screw-path ``track`` call with a built-in controller
+#: (set-up, loop and result): measured with ``bench/budgets.py --job track`` (between 20,000 and
+#: 100,000 samples: 26.9 us and 0.92 kB on a loaded machine), rounded up. A Python controller
+#: costs about 2.5x the loop's time, the Pinocchio plant about 7x (``bench/control.py``).
+SAMPLE_COST = budget.Cost("control sample", bytes_per_item=1e3, seconds_per_item=30e-6)
 #: Names of the built-in controllers (CLI and :func:`controller_from_name`).
 CONTROLLER_NAMES: tuple[str, ...] = ("pd", "ff-pd", "computed-torque")
 #: Solvers of :func:`track`.
@@ -303,7 +309,12 @@ class TrackResult:
     dt: float
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write one row per sample: t, eta, reference, q, tool error, force, motor torque, saturation."""
+        """Write one row per sample: t, eta, reference, q, tool error, force, motor torque, saturation.
+
+        The force, torque and saturation of a row are those held from its sample to the next;
+        the last sample ends the run and holds none: its nine fields are ``nan`` (every row
+        has every field, so ``np.loadtxt(path, delimiter=",", skiprows=1)`` reads the file).
+        """
         out = Path(path)
         head = ["t", "z", "alpha", "beta", "z_ref", "alpha_ref", "beta_ref", "q1", "q2", "q3", "tool_error"]
         head += ["u1", "u2", "u3", "torque1", "torque2", "torque3", "sat1", "sat2", "sat3"]
@@ -314,9 +325,9 @@ class TrackResult:
             for i in range(k):
                 hold = i < k - 1
                 row = [self.t[i], *self.eta[i], *self.eta_reference[i], *self.q[i], self.tool_error[i]]
-                row += list(self.force[i]) if hold else [""] * 3
-                row += list(self.motor_torque[i]) if hold else [""] * 3
-                row += [int(x) for x in self.saturated[i]] if hold else [""] * 3
+                row += list(self.force[i]) if hold else ["nan"] * 3
+                row += list(self.motor_torque[i]) if hold else ["nan"] * 3
+                row += [int(x) for x in self.saturated[i]] if hold else ["nan"] * 3
                 w.writerow([f"{x:.12g}" if isinstance(x, float) else x for x in row])
         return out
 
@@ -351,11 +362,14 @@ def check_rate(rate: float, dt: float | None) -> tuple[float, float, int]:
     return rate, float(dt), int(sub)
 
 
-def sample_reference(reference: Trajectory, rate: float) -> Trajectory:
+def sample_reference(reference: Trajectory, rate: float, max_samples: int = MAX_SAMPLES) -> Trajectory:
     """The reference at the sample times k / rate over its span (its own samples when they match).
 
     Between samples, eta and eta_dot are cubic Hermite interpolants (scipy) of the samples and
     their derivatives, eta_ddot the derivative of the eta_dot interpolant.
+
+    Raises:
+        BudgetError: More than ``max_samples`` control samples (with the estimate of the run).
     """
     if not isinstance(reference, Trajectory):
         raise InputError(f"reference must be a pru_upr.Trajectory, got {type(reference).__name__}", name="reference")
@@ -364,12 +378,10 @@ def sample_reference(reference: Trajectory, rate: float) -> Trajectory:
     if n < 1:
         raise InputError(f"the reference lasts {reference.duration:.6g} s, less than one sample at {rate:g} Hz",
                          name="reference")  # fmt: skip
-    if n > MAX_SAMPLES:
-        raise InputError(
-            f"the reference lasts {reference.duration:.6g} s: at {rate:g} Hz that is {float(n):.6g} control samples, "
-            f"more than the {MAX_SAMPLES} of one run (a lower rate or a shorter reference)",
-            name="rate",
-        )
+    budget.check(
+        f"track(rate={rate:g} Hz) of a {reference.duration:.6g} s reference", n, SAMPLE_COST, max_samples,
+        "max_samples", "track at a lower rate or a shorter reference", name="rate",
+    )  # fmt: skip
     t = t0 + np.arange(n + 1) / rate
     if reference.t.size >= n + 1:
         idx = np.searchsorted(reference.t, t - 1e-12)
@@ -459,6 +471,7 @@ def _setup(
     saturation: bool,
     eta0: ArrayLike | None,
     eta_dot0: ArrayLike | None,
+    max_samples: int = MAX_SAMPLES,
 ) -> LoopSetup:
     from pru_upr.screw import _forward as FW  # the mode numbers; numba compiles nothing on import
 
@@ -471,11 +484,16 @@ def _setup(
     sensors = Sensors() if sensors is None else sensors
     if not isinstance(sensors, Sensors):
         raise InputError(f"sensors must be a pru_upr.control.Sensors, got {type(sensors).__name__}", name="sensors")
-    if isinstance(reference, Trajectory):  # its own samples first, by their own index
-        err = K.first_violation(plant.geometry, np.asarray(reference.eta), plant.limits)
+    if isinstance(reference, Trajectory):  # its own samples first, by their own index (as every command)
+        own_eta = np.asarray(reference.eta)
+        err = K.first_violation(plant.geometry, own_eta, plant.limits)
         if err is not None:
             raise err.restated(f"the reference's {err}")
-    ref = sample_reference(reference, rate)
+        sing = K.first_singularity(plant.geometry, own_eta, plant.limits.actuator_condition)
+        if sing is not None:
+            sing.args = (f"the reference's {sing}",)
+            raise sing
+    ref = sample_reference(reference, rate, max_samples)
     own = ref.t.size == reference.t.size and np.array_equal(ref.t, reference.t)  # its own samples, checked
     err = None if own else K.first_violation(plant.geometry, np.asarray(ref.eta), plant.limits)
     if err is not None:  # between the reference's samples, where it is interpolated: no index of its own
@@ -484,6 +502,14 @@ def _setup(
             f"the reference interpolated at t = {ref.t[k]:.6g} s (control sample {k} at {rate:g} Hz): "
             f"{single_state_message(err)}",
             limb=err.limb, condition=err.condition, value=err.value, limit=err.limit,
+        )  # fmt: skip
+    sing = None if own else K.first_singularity(plant.geometry, np.asarray(ref.eta), plant.limits.actuator_condition)
+    if sing is not None:  # the same, for a singularity between the reference's samples
+        k = sing.index if sing.index is not None else 0
+        raise SingularityError(
+            f"the reference interpolated at t = {ref.t[k]:.6g} s (control sample {k} at {rate:g} Hz): "
+            f"{single_state_message(sing)}",
+            kind=sing.kind, condition_number=sing.condition_number, limit=sing.limit,
         )  # fmt: skip
     n = ref.t.size - 1
     x0 = np.concatenate([ref.eta[0], ref.eta_dot[0]])
@@ -572,6 +598,7 @@ def track(
     solver: str = "screw",
     backend: str = "auto",
     pinocchio_model: Any = None,
+    max_samples: int = MAX_SAMPLES,
 ) -> TrackResult:
     """Track a reference with a sampled controller on the plant (module docstring).
 
@@ -593,6 +620,8 @@ def track(
         backend: For the screw path: "auto" or "compiled" (the loop needs numba).
         pinocchio_model: For ``solver="pinocchio"``, the plant's
             :class:`~pru_upr.pinocchio.ClosedLoopModel` if built already (``Robot.pinocchio``).
+        max_samples: The budget: most control samples of the run (:data:`MAX_SAMPLES`); more
+            are refused before anything is allocated, with the estimate of memory and time.
 
     Returns:
         A :class:`TrackResult`. A run that leaves the workspace stops there: ``stop_reason``
@@ -601,11 +630,17 @@ def track(
     Raises:
         InputError: Bad gains, rate, step, sensors, controller, or a controller output that is
             not 3 finite numbers.
+        BudgetError: More than ``max_samples`` control samples.
         WorkspaceError: The reference (or the initial pose) leaves the plant's workspace.
+        SingularityError: A sample of the reference (its own, by its index, or one interpolated
+            between them) has cond(J_d) above the limit or is on the other assembly mode.
     """
     if solver not in SOLVERS:
         raise InputError(f"solver must be 'screw' or 'pinocchio', got {solver!r}", name="solver")
-    s = _setup(plant, reference, controller, rate, model, dt, sensors, saturation, eta0, eta_dot0)
+    mod = F.compiled_module(backend) if solver == "screw" else None
+    if mod is not None:  # the set-up's kernels (gains, reference) announce themselves when they compile
+        announce_compile("the control loop", F.COMPILE_SECONDS["control loop"], mod.run)
+    s = _setup(plant, reference, controller, rate, model, dt, sensors, saturation, eta0, eta_dot0, max_samples)
     model = plant if model is None else model
     if solver == "pinocchio":
         from pru_upr.pinocchio.track import track_pinocchio

@@ -32,10 +32,6 @@ Array = NDArray[np.float64]
 #: Settings of the Pinocchio simulation's KKT solve, which the screw path does not take.
 PINOCCHIO_SIMULATION_SETTINGS = ("mu", "iterations", "baumgarte")
 
-#: Most RK4 steps :meth:`Analyses.simulate` accepts on the screw path unless ``max_steps`` says more
-#: (the Pinocchio path's own default budget is the same).
-MAX_SCREW_STEPS = 1_000_000
-
 
 class Analyses:
     """The analysis methods of :class:`~pru_upr.robot.Robot` (a mix-in: it needs ``params`` and ``mechanism``)."""
@@ -131,6 +127,8 @@ class Analyses:
 
         Raises:
             InputError: A setting of the other solver's path, or as the chosen path raises.
+            BudgetError: More than ``max_steps`` steps, refused before anything is allocated (the
+                message holds the estimate of memory and time).
         """
         if check_solver(solver) == "screw":
             given = {"mu": mu, "iterations": iterations, "baumgarte": baumgarte}
@@ -141,23 +139,12 @@ class Analyses:
                     "solver='screw' solves no constraint",
                     name=other[0],
                 )
-            from pru_upr.screw.forward import check_step, simulate
-
-            budget = MAX_SCREW_STEPS if max_steps is None else max_steps
-            if isinstance(budget, bool) or not isinstance(budget, int | np.integer) or budget < 1:
-                raise InputError(f"max_steps must be a whole number >= 1, got {max_steps!r}", name="max_steps")
-            steps = check_step(duration, dt)
-            if steps > budget:
-                raise InputError(
-                    f"simulate(duration={duration:g} s, dt={dt:g} s) needs {steps:.3g} RK4 steps, above the budget "
-                    f"max_steps = {budget:,}; simulate a shorter span (open-loop runs diverge within ~0.5 s "
-                    "anyway), or raise max_steps",
-                    name="duration",
-                )
+            from pru_upr.screw.forward import MAX_SIMULATION_STEPS, simulate
 
             return simulate(
                 self.params, eta0, eta_dot0, duration=duration, dt=dt, tau=tau, controller=controller,
                 wrench=wrench, drives=drives, stop_at_limits=stop_at_limits, backend=backend,
+                max_steps=MAX_SIMULATION_STEPS if max_steps is None else max_steps,
             )  # fmt: skip
         screw_only = [k for k, v in (("wrench", wrench), ("drives", drives or None)) if v is not None]
         if backend != "auto":
@@ -191,6 +178,7 @@ class Analyses:
         eta_dot0: ArrayLike | None = None,
         solver: Solver = DEFAULT_SOLVER,
         backend: Backend = "auto",
+        max_samples: int = 1_000_000,
     ) -> TrackResult:
         """Track a reference with a sampled controller on this robot and its drives (:func:`pru_upr.control.track`).
 
@@ -207,12 +195,14 @@ class Analyses:
             eta_dot0: Initial rates (the reference's first ones by default).
             solver: ``"screw"`` (compiled loop) or ``"pinocchio"`` (this robot's Pinocchio model).
             backend: For the screw path: ``"auto"`` or ``"compiled"``.
+            max_samples: The budget: most control samples of the run; more are refused before
+                anything is allocated, with the estimate of memory and time.
         """
         from pru_upr.control import track
 
         return track(
             self.params, reference, controller, rate, model=model, dt=dt, sensors=sensors, saturation=saturation,
-            eta0=eta0, eta_dot0=eta_dot0, solver=solver, backend=backend,
+            eta0=eta0, eta_dot0=eta_dot0, solver=solver, backend=backend, max_samples=max_samples,
             pinocchio_model=self.mechanism.pinocchio if solver == "pinocchio" else None,
         )  # fmt: skip
 
@@ -253,6 +243,7 @@ class Analyses:
         check_solver: Solver = "screw",
         backend: Backend = "auto",
         curves: bool = True,
+        max_grid: int = 100_000,
     ) -> TimeOptimal:
         """The fastest rest-to-rest motion along a C2 path through waypoints, within the drives' limits.
 
@@ -276,6 +267,8 @@ class Analyses:
             check_solver: Inverse dynamics of the dense check, ``"screw"`` or ``"pinocchio"``.
             backend: Screw solver backend.
             curves: Also compute the limit curves.
+            max_grid: The budget: most grid points accepted; a larger grid is refused before
+                anything is computed, with its estimate of memory and time.
         """
         from pru_upr.planning import time_optimal
 
@@ -283,4 +276,5 @@ class Analyses:
             self.mechanism, waypoints, kind, tool_speed=tool_speed, tool_acceleration=tool_acceleration,
             peak_torque=peak_torque, max_speed=max_speed, grid=grid, solver=solver, tolerance=tolerance,
             max_rounds=max_rounds, check_solver=check_solver, backend=backend, curves=curves,
+            max_grid=max_grid,
         )  # fmt: skip

@@ -26,6 +26,7 @@ from pru_upr.kinematics.checks import (  # noqa: F401
     Array,
     WorkspaceCheck,
     as_batch,
+    holds_bool,
     initial_state,
     matching,
     real_array,

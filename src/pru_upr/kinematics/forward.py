@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import topology as T
+from pru_upr._jitcache import announce_compile
 from pru_upr.errors import ConvergenceError, InputError, WorkspaceError
 from pru_upr.kinematics.checks import as_batch, matching, squeeze
 from pru_upr.kinematics.closed_form import actuator_jacobian, built_constants, reach
@@ -98,6 +99,8 @@ def compiled_tree_motion(
     if kernel is None:
         return None
     k, lo, hi, has_passive = _tree_tables(geometry, limits)
+    # the first call after an install compiles the kernel: 4.4 s of CPU (bench/first_run.py)
+    announce_compile("the tree kinematics kernel", 4.0, kernel.motion_range)
     q, v, a, G, Jinv, flags = kernel.motion_batch(rows[0], rows[1], rows[2], k, lo, hi, has_passive)
     if flags.any():
         return None

@@ -40,7 +40,7 @@ the limits of the neighbouring grid points are tightened and the problem solved 
 """
 
 from pru_upr.planning.limits import PlanLimits, UniformScaling, limit_use, uniform_time_scaling
-from pru_upr.planning.optimal import CHECK_FACTOR, DEFAULT_GRID, TimeOptimal, time_optimal
+from pru_upr.planning.optimal import CHECK_FACTOR, DEFAULT_GRID, GRID_COST, MAX_GRID, TimeOptimal, time_optimal
 from pru_upr.planning.path import KINDS, MIN_CHORD, PathSample, SplinePath, fit_path, paper_waypoints, read_waypoints
 from pru_upr.planning.rows import ACCEL_SIDES, TOPPRA_SOLVERS, feasible_speed
 
@@ -48,7 +48,9 @@ __all__ = [
     "ACCEL_SIDES",
     "CHECK_FACTOR",
     "DEFAULT_GRID",
+    "GRID_COST",
     "KINDS",
+    "MAX_GRID",
     "MIN_CHORD",
     "TOPPRA_SOLVERS",
     "PathSample",

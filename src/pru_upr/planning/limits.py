@@ -60,12 +60,7 @@ class PlanLimits:
             ("peak_torque", peak_torque, drives.peak_torque),
             ("max_speed", max_speed, drives.max_speed),
         ):
-            try:
-                a = np.array(default if value is None else value, dtype=float)
-            except (TypeError, ValueError) as exc:
-                raise InputError(
-                    f"{name} must be a number or 3 numbers (one per drive), got {value!r}", name=name
-                ) from exc
+            a = kin.real_array(default if value is None else value, name)  # a boolean is not a limit
             a = np.broadcast_to(a, (3,)).copy() if a.ndim == 0 else a
             if a.shape != (3,):
                 raise InputError(
@@ -92,7 +87,7 @@ class PlanLimits:
 
     def names(self) -> list[str]:
         """Names of the limits, as in :attr:`TimeOptimal.max_use`."""
-        out = [f"torque[{i}]" for i in range(3)] + [f"speed[{i}]" for i in range(3)]
+        out = [f"torque_q{i + 1}" for i in range(3)] + [f"speed_q{i + 1}" for i in range(3)]
         if self.tool_speed is not None:
             out.append("tool_speed")
         if self.tool_acceleration is not None:
@@ -125,9 +120,9 @@ def limit_use(
     w = motor_speed(drives, qd)
     use: dict[str, Array] = {}
     for i in range(3):
-        use[f"torque[{i}]"] = np.abs(T[:, i]) / limits.peak_torque[i]
+        use[f"torque_q{i + 1}"] = np.abs(T[:, i]) / limits.peak_torque[i]
     for i in range(3):
-        use[f"speed[{i}]"] = np.abs(w[:, i]) / limits.max_speed[i]
+        use[f"speed_q{i + 1}"] = np.abs(w[:, i]) / limits.max_speed[i]
     if limits.tool_speed is not None or limits.tool_acceleration is not None:
         _, pd, pdd = tool_motion(trajectory.eta, trajectory.eta_dot, trajectory.eta_ddot, mech.geometry)
         if limits.tool_speed is not None:

@@ -170,12 +170,7 @@ def fit_path(
 
     if kind not in KINDS:
         raise InputError(f"kind must be 'tool' or 'eta', got {kind!r}", name="kind")
-    try:
-        W = np.array(waypoints, dtype=np.float64, copy=True)
-    except (TypeError, ValueError) as exc:
-        raise InputError(
-            f"waypoints must be an (N, 3) array of numbers, got {waypoints!r:.80}", name="waypoints"
-        ) from exc
+    W = kin.real_array(waypoints, "waypoints")  # booleans, complex numbers, strings refused
     if W.ndim != 2 or W.shape[1] != 3:
         raise InputError(f"waypoints must have shape (N, 3), got {W.shape}", name="waypoints", shape=W.shape)
     if W.shape[0] < 2:

@@ -33,7 +33,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pru_upr import budget
 from pru_upr import kinematics as K
+from pru_upr._jitcache import announce_compile
 from pru_upr.drives import DriveArrays, friction_force
 from pru_upr.errors import InputError, PruUprError, single_state_message
 from pru_upr.parameters import Parameters
@@ -202,6 +204,7 @@ def forward_dynamics(
     mod = compiled_module(backend, params)
     if mod is not None and (wrench is None or np.shape(wrench) == (6,)):
         P = plant_tuple(params, drives=drives, wrench=wrench, enforce_limits=enforce_limits)
+        announce_compile("the forward dynamics", COMPILE_SECONDS["forward dynamics"], mod.accelerations)
         out = np.empty((n, 3))
         flags = np.empty(n, dtype=np.uint8)
         mod.accelerations(np.ascontiguousarray(np.hstack([e, ed])), np.ascontiguousarray(u), P, out, flags)
@@ -231,9 +234,9 @@ def why_not(params: Parameters, x: Array, enforce_limits: bool) -> str:
 # ---------------------------------------------------------------------------------------------
 def _checked_force(value: ArrayLike, t: float, name: str) -> Array:
     try:
-        out = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} at t = {t:.6g} s must be 3 finite numbers, got {value!r:.80}", name=name) from exc
+        out = K.real_array(value, name)  # booleans, complex numbers, strings refused
+    except InputError as exc:
+        raise InputError(f"{name} at t = {t:.6g} s must be 3 finite numbers: {exc}", name=name) from exc
     if out.shape != (3,) or not np.isfinite(out).all():
         raise InputError(
             f"{name} at t = {t:.6g} s must be 3 finite numbers (N), got {value!r}", name=name, shape=out.shape
@@ -241,8 +244,32 @@ def _checked_force(value: ArrayLike, t: float, name: str) -> Array:
     return out
 
 
-def check_step(duration: float, dt: float) -> int:
-    """Number of RK4 steps of ``duration``; raises InputError for a bad duration or step."""
+#: Seconds numba takes to compile each compiled path on its first call after an install (a cold
+#: cache): the CPU time ``bench/first_run.py`` printed (19.1 s, 9.3 s), what the call takes on an
+#: idle machine; the one-time message of a first call says it.
+COMPILE_SECONDS = {"forward dynamics": 19.0, "control loop": 9.0}
+
+#: Most RK4 steps one ``simulate`` call accepts by default (1000 s at 1 ms), as the Pinocchio path.
+MAX_SIMULATION_STEPS = 1_000_000
+#: Cost of one RK4 step of the compiled path (the arrays it allocates up front and the loop):
+#: measured with ``bench/budgets.py --job simulate`` (between 20,000 and 200,000 steps: 4.8 us and
+#: 1.04 kB on a loaded machine), rounded up.
+STEP_COST = budget.Cost("RK4 step", bytes_per_item=1.1e3, seconds_per_item=6e-6)
+#: Cost of one RK4 step with a Python force or controller (four calls a step): 107 to 123 us on the
+#: loaded machine (``bench/budgets.py --job simulate-callable``; 392 us while the test suite ran
+#: beside it), rounded up.
+PYTHON_STEP_COST = budget.Cost("RK4 step", bytes_per_item=1.1e3, seconds_per_item=130e-6)
+
+
+def check_step(
+    duration: float, dt: float, max_steps: int = MAX_SIMULATION_STEPS, cost: budget.Cost = STEP_COST
+) -> int:
+    """Number of RK4 steps of ``duration``; raises InputError for a bad duration or step.
+
+    Raises:
+        InputError: A bad duration or step.
+        BudgetError: More than ``max_steps`` steps (refused before any allocation, with the estimate).
+    """
     for name, value in (("duration", duration), ("dt", dt)):
         if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
             raise InputError(f"{name} must be a number, got {value!r}", name=name)
@@ -250,7 +277,12 @@ def check_step(duration: float, dt: float) -> int:
         raise InputError(f"duration must be > 0 s, got {duration}", name="duration")
     if not (0 < dt <= 1e-3):
         raise InputError(f"dt must be in (0, 1e-3] s, got {dt}", name="dt")
-    return math.ceil(duration / dt - 1e-9)
+    steps = duration / dt
+    budget.check(
+        f"simulate(duration={duration:g} s, dt={dt:g} s, solver='screw')", steps, cost, max_steps, "max_steps",
+        "simulate a shorter span (open-loop runs diverge within ~0.5 s anyway)", name="duration",
+    )  # fmt: skip
+    return math.ceil(steps - 1e-9)
 
 
 def simulate(
@@ -266,6 +298,7 @@ def simulate(
     drives: bool = False,
     stop_at_limits: bool = True,
     backend: str = "auto",
+    max_steps: int = MAX_SIMULATION_STEPS,
 ) -> ScrewSimulation:
     """Forward dynamics in eta (module docstring) with RK4 at the step ``dt``.
 
@@ -285,6 +318,8 @@ def simulate(
         drives: Include the drives (armature, friction); ``tau`` is then what they deliver.
         stop_at_limits: Stop when a state leaves the limits (the geometric workspace always stops it).
         backend: "auto", "compiled" or "numpy".
+        max_steps: Most RK4 steps (``duration / dt``) accepted; more are refused up front with
+            an estimate of their memory and time (:class:`~pru_upr.errors.BudgetError`).
 
     Returns:
         A :class:`ScrewSimulation`; a constant force runs entirely in the compiled loop.
@@ -292,11 +327,13 @@ def simulate(
     Raises:
         InputError: Bad shapes or settings, both ``tau`` and ``controller``, a force that is
             not 3 finite numbers.
+        BudgetError: More than ``max_steps`` RK4 steps.
         WorkspaceError: The initial pose is out of reach or outside the limits.
         SingularityError: J_d is singular at the initial pose.
     """
     e0, ed0 = K.initial_state(eta0, eta_dot0)
-    steps = check_step(duration, dt)
+    python_loop = controller is not None or callable(tau)
+    steps = check_step(duration, dt, max_steps, PYTHON_STEP_COST if python_loop else STEP_COST)
     if tau is not None and controller is not None:
         raise InputError("give either tau or controller, not both", name="controller")
     if controller is not None and not callable(controller):
@@ -355,6 +392,7 @@ def _simulate_compiled(
     enforce_limits: bool,
 ) -> ScrewSimulation:
     P = plant_tuple(params, drives=drives, wrench=wrench, enforce_limits=enforce_limits)
+    announce_compile("the control loop", COMPILE_SECONDS["control loop"], mod.run)
     n = steps
     U = np.tile(const, (n, 1))
     gains = np.zeros((2, 3))
@@ -394,6 +432,8 @@ def _simulate_python(
 ) -> ScrewSimulation:
     """RK4 in Python with a force evaluated at every stage; the model compiled when it can be."""
     P = plant_tuple(params, drives=drives, wrench=wrench, enforce_limits=enforce_limits) if mod is not None else None
+    if mod is not None:
+        announce_compile("the forward dynamics", COMPILE_SECONDS["forward dynamics"], mod.accelerations)
     xs, us = np.zeros((1, 6)), np.zeros((1, 3))
     out, flags = np.zeros((1, 3)), np.zeros(1, dtype=np.uint8)
 
