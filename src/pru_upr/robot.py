@@ -11,6 +11,7 @@ never import Pinocchio.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
@@ -27,7 +28,9 @@ from pru_upr.results import Mobility, Reactions, Simulation
 if TYPE_CHECKING:
     # Types only: importing these modules at run time would import Pinocchio.
     from pru_upr.control import TrackResult
-    from pru_upr.identification.estimate import Identification
+    from pru_upr.identification.base import BaseParameters
+    from pru_upr.identification.estimate import PayloadRun
+    from pru_upr.identification.result import Identification
     from pru_upr.manipulability import DmeMap, Manipulability
     from pru_upr.pinocchio import ClosedLoopModel
     from pru_upr.pinocchio.collision import Clearance, SelfCollision
@@ -410,25 +413,57 @@ class Robot:
 
         return pinocchio_regressor(self.pinocchio, eta, eta_dot, eta_ddot)
 
-    def excitation(self, duration: float = 10.0, harmonics: int = 5, **kwargs: Any) -> Trajectory:
+    def excitation(
+        self,
+        duration: float = 10.0,
+        harmonics: int = 5,
+        *,
+        periods: int = 10,
+        rate: float = 1000.0,
+        centre: ArrayLike = (0.15, 0.0, 0.0),
+        seed: int = 0,
+        starts: int = 8,
+        iterations: int = 60,
+    ) -> Trajectory:
         """A rest-to-rest Fourier excitation minimising the condition number of the base regressor.
 
-        See :func:`pru_upr.identification.excitation.excitation` for the keywords and the
+        See :func:`pru_upr.identification.excitation.excitation` for the arguments and the
         constraints (workspace box, limits, cond(J_d), motor torque and speed).
         """
         from pru_upr.identification.excitation import excitation
 
-        return excitation(self.params, duration, harmonics, **kwargs).trajectory
+        ex = excitation(
+            self.params, duration, harmonics, periods=periods, rate=rate, centre=centre, seed=seed, starts=starts,
+            iterations=iterations,
+        )  # fmt: skip
+        return ex.trajectory
 
-    def identify(self, t: ArrayLike, q: ArrayLike, tau: ArrayLike, **kwargs: Any) -> Identification:
-        """Identify the dynamic parameters from times t (N,), q (N, 3) and motor-side forces tau (N, 3).
+    def identify(
+        self,
+        t: ArrayLike,
+        q: ArrayLike,
+        tau: ArrayLike,
+        *,
+        payload: PayloadRun | None = None,
+        known: Mapping[str, float] | None = None,
+        cutoff: float | None = None,
+        trim: float | None = None,
+        filter_forces: bool = False,
+        min_speed: float = 0.005,
+        base: BaseParameters | None = None,
+    ) -> Identification:
+        """Identify the dynamic parameters and the drives' efficiencies from t (N,), q (N, 3), tau (N, 3).
 
         See :func:`pru_upr.identification.estimate.identify`; this robot's parameter set is
-        the nominal one (geometry, limits, drive efficiencies, and the prior).
+        the nominal one (geometry, limits, drive ratios, the prior, and the scale unless
+        ``payload`` or ``known`` fixes it).
         """
         from pru_upr.identification.estimate import identify
 
-        return identify(self, t, q, tau, **kwargs)
+        return identify(
+            self.params, t, q, tau, payload=payload, known=known, cutoff=cutoff, trim=trim,
+            filter_forces=filter_forces, min_speed=min_speed, base=base,
+        )  # fmt: skip
 
     # Planning ---------------------------------------------------------------------------------
     def time_optimal(

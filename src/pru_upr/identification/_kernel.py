@@ -13,7 +13,7 @@ import numpy as np
 
 @nb.njit(cache=True, fastmath=False, nogil=True)
 def body_columns(Rb, origin, TA, Pb, Jd_inv, g, public, out):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Fill out (N, 3, 70) with the body columns; arrays samples-last as in ``screw.pru_upr``."""
+    """Fill out (N, 3, 70) with the body columns; arrays samples-last, bodies in BODIES order."""
     n_samples = Rb.shape[3]
     n_bodies = Rb.shape[2]
     row = np.empty(10)

@@ -17,10 +17,12 @@ Each base parameter is named by its independent column and lists the dependent c
 absorbs (:attr:`BaseParameters.expressions`).
 
 The motor-side force the data hold carries the drives' efficiency on every column but the
-armature's (:func:`~pru_upr.identification.regressor.motor_side_regressor`). With an efficiency
-below 1 that separates a slider's armature from the masses moving with it, which efficiency 1
-merges: :func:`base_parameters` therefore stacks the motor-side regressor, with both branches
-(motoring and braking) drawn at random, unless told ``efficiency=False``.
+armature's (:func:`~pru_upr.identification.regressor.motor_side_regressor`). A gain that differs
+between rows (forward and back efficiencies differ for a lossy drive) separates a slider's
+armature from the masses moving with it, which a constant gain merges: :func:`base_parameters`
+therefore stacks the motor-side regressor with a gain drawn at random per row in
+:data:`GAIN_RANGE` (the efficiencies are unknowns of the fit, :mod:`.efficiency`, so the
+structure must not depend on the nominal set's figures), unless told ``efficiency=False``.
 """
 
 from __future__ import annotations
@@ -32,9 +34,8 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as kin
-from pru_upr.drives import DriveArrays
 from pru_upr.errors import InputError
-from pru_upr.identification.layout import N_PARAMETERS, PARAMETER_NAMES
+from pru_upr.inertial_parameters import N_PARAMETERS, PARAMETER_NAMES
 from pru_upr.identification.regressor import motor_side_regressor, regressor
 from pru_upr.parameters import Parameters
 
@@ -53,6 +54,8 @@ STATE_BOX = ((0.10, 0.20), (-0.45, 0.45), (-0.4, 0.3))
 #: Spread of the random rates (m/s, rad/s, rad/s) and accelerations (m/s^2, rad/s^2, rad/s^2).
 RATE_SCALE = (0.1, 1.0, 1.0)
 ACCELERATION_SCALE = (1.0, 10.0, 10.0)
+#: Range of the random per-row gains of the motor-side structure (efficiencies 0.7 to 1 / 0.7).
+GAIN_RANGE = (0.7, 1.0 / 0.7)
 
 
 def random_states(params: Parameters, n: int, seed: int = 0, max_condition: float = 1e3) -> tuple[Array, Array, Array]:
@@ -205,16 +208,15 @@ def base_parameters(
 ) -> BaseParameters:
     """The base parameters of this robot, from ``samples`` random states (module docstring).
 
-    The result depends on the geometry, gravity, limits and drive efficiencies only, and is
-    cached on them.
+    The result depends on the geometry, gravity and limits only, and is cached on them.
 
     Args:
-        params: The parameter set (geometry, gravity, limits, drive efficiencies).
+        params: The parameter set (geometry, gravity, limits).
         samples: Random states stacked (3 rows each).
         seed: Seed of the random states.
         tolerance: Rank tolerance (:data:`RANK_TOLERANCE`).
-        efficiency: Stack the motor-side regressor with the drives' efficiencies (both branches
-            at random); False stacks the linear-side one, ``inverse_dynamics(drives=True)``.
+        efficiency: Stack the motor-side regressor with random per-row gains (module
+            docstring); False stacks the linear-side one, ``inverse_dynamics(drives=True)``.
     """
     lim = params.limits
     key = (
@@ -223,7 +225,6 @@ def base_parameters(
         lim.actuator_lower,
         lim.actuator_upper,
         tuple(sorted(lim.passive.items())),
-        tuple((d.efficiency, d.back_efficiency) for d in params.drives) if efficiency else None,
     )
     full_key = (key, samples, seed, tolerance, efficiency)
     if full_key not in _CACHE:
@@ -240,9 +241,6 @@ def _base_parameters(params: Parameters, samples: int, seed: int, tolerance: flo
     eta, ed, edd = random_states(params, samples, seed)
     Y = regressor(params, eta, ed, edd, enforce_limits=True)
     if efficiency:
-        d = DriveArrays.of(params.drives)
-        rng = np.random.default_rng(seed + 1)
-        motoring = rng.random((samples, 3)) < 0.5
-        gain = np.where(motoring, 1.0 / d.efficiency, d.back_efficiency)
+        gain = np.random.default_rng(seed + 1).uniform(*GAIN_RANGE, size=(samples, 3))
         Y = motor_side_regressor(Y, gain)
     return find_base(Y.reshape(-1, N_PARAMETERS), tolerance)

@@ -5,8 +5,8 @@ lead, which hold the armature, the friction and the drives' efficiency losses. T
 
 1. **Checks**: enough samples, t strictly increasing and evenly spaced (the filter needs one
    sample rate, ``fs = 1 / median(dt)``), finite values; every failure names the sample.
-2. **Poses**: eta from q by forward kinematics (:meth:`pru_upr.Robot.forward_kinematics`, the
-   whole batch at once).
+2. **Poses**: eta from q by forward kinematics (:func:`pru_upr.kinematics.forward_kinematics`,
+   the whole batch at once).
 3. **Filtering and differentiation**: eta goes through a zero-phase Butterworth low-pass
    (``scipy.signal.butter`` order 4, ``filtfilt``: no delay, so the motion stays aligned with
    the forces). The cut-off defaults to ``fs / 20`` (50 Hz at 1 kHz), well above the few hertz
@@ -18,64 +18,59 @@ lead, which hold the armature, the friction and the drives' efficiency losses. T
    while low-passing them would smear the steps that Coulomb friction and the efficiency
    branch put in them at every reversal (the model has those steps sharp);
    ``filter_forces=True`` runs them through the same filter.
-4. **Efficiency**: the drives' efficiencies are taken as known (``Parameters.drives`` of the
-   robot): the motor side supplies ``g (tau_rigid + friction) + m_a q_ddot`` with
-   ``g = 1 / efficiency`` while motoring and ``back_efficiency`` while braking
-   (:func:`pru_upr.drives.motor_torque`). The branch of each sample is decided from the
-   force the model predicts and re-decided after each fit until no sample changes (at most
-   :data:`BRANCH_ITERATIONS` fits; the first from the measured force). Efficiency 1 (set it in
-   the parameter set) gives the plain linear model.
+4. **Efficiencies** (:mod:`pru_upr.identification.efficiency`): unknowns of the fit, forward
+   and back per actuator. The motor side supplies ``g (tau_rigid + friction) + m_a q_ddot``
+   with ``g = 1 / efficiency`` while motoring and ``back_efficiency`` while braking
+   (:func:`pru_upr.drives.motor_torque`). The data determine the scaled parameters (each over
+   kappa, the geometric mean of the forward efficiencies), the ratios of the forward
+   efficiencies between actuators and forward times back efficiency per actuator; kappa itself
+   comes from a payload run, known values (:func:`determined_alone`) or the nominal set. The
+   branch of each sample is decided from the measured force first, then from the fitted
+   linear-side force, and the fit repeated until no sample changes (at most
+   :data:`~pru_upr.identification.efficiency.BRANCH_FITS` fits).
 5. **Weighted least squares** on the base parameters (:mod:`pru_upr.identification.base`).
    The rows of an actuator moving slower than ``min_speed`` (:data:`MIN_SPEED`, 5 mm/s) are
    left out: near a reversal, friction is not ``coulomb sign(q_dot)`` (stiction, Stribeck
    effect) and the efficiency branch flips, so a sample there carries a force step of tens of
-   newtons that the estimated rate places a millisecond early or late (on simulated data those
-   few rows were the whole misfit). The fits:
-   ordinary least squares first, then each axis weighted by 1 / sigma_i, sigma_i the rms of
-   its residual (Gautier's two-step WLS). Standard deviations from the covariance
-   ``(Phi_w^T Phi_w)^-1``, in % of each value. A stacked base regressor of rank below the
-   number of base parameters (relative tolerance :data:`DATA_RANK_TOLERANCE` on its
-   column-normalised pivoted QR) raises :class:`~pru_upr.errors.IdentificationError` naming
-   the rank and the base parameters the motion leaves undetermined, instead of returning noise.
-6. **Physically consistent estimate** (cvxpy, Clarabel): the 79 standard parameters that fit
-   the same weighted data, with every body's 4x4 pseudo-inertia positive semidefinite (the
-   exact condition for a rigid body to exist: Wensing, Kim and Slotine 2017), masses >= 0
-   (>= :data:`MIN_MASS` for the bodies that have mass in the nominal set), friction and
-   armature >= 0. Least squares alone can return negative masses or inertias that no body
-   has, which break simulation and the dynamic manipulability; the constraints cost little fit
-   when the data are good. The standard parameters the data do not determine are pulled
-   towards the nominal set by a small regulariser (weight :data:`PRIOR_WEIGHT` on unit-norm
-   columns), so that they take plausible values rather than whatever the solver lands on.
-7. **A full Parameters**: a :class:`~pru_upr.parameters.BodyInertia` holds principal moments
-   along the body axes, so the consistent estimate is mapped onto that form by a bounded
-   nonlinear least squares (``scipy.optimize.least_squares``) on (mass, centroid, second
-   moments s >= 0) per body, started from the SDP solution and fitting the same objective.
-   Any s >= 0 is a rigid body, so the result is consistent too.
+   newtons that the estimated rate places a millisecond early or late. Each axis is weighted by
+   1 / sigma_i, sigma_i the rms of its residual in the previous fit (Gautier's two-step WLS,
+   iterated with the branches). Standard deviations from the Gauss-Newton covariance. A
+   stacked base regressor of rank below the number of base parameters (relative tolerance
+   :data:`DATA_RANK_TOLERANCE` on its column-normalised pivoted QR, with a lossy drive's
+   branch gains) raises :class:`~pru_upr.errors.IdentificationError` naming the rank and the
+   base parameters the motion leaves undetermined, instead of returning noise.
+6-7. The physically consistent estimate (SDP) at the chosen scale and the nearest valid
+   ``Parameters``: :mod:`pru_upr.identification.consistent`.
 """
 
 from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from collections.abc import Mapping
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
 import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
-from pru_upr.drives import DriveArrays
+from pru_upr import kinematics as kin
 from pru_upr.errors import ConvergenceError, IdentificationError, InputError, WorkspaceError
+from pru_upr.identification import consistent as C
+from pru_upr.identification import efficiency as E
 from pru_upr.identification import layout as L
 from pru_upr.identification.base import BaseParameters, base_parameters
 from pru_upr.identification.regressor import motor_side_gain, motor_side_regressor, regressor
-from pru_upr.parameters import BODY_NAMES, Parameters
-
-if TYPE_CHECKING:
-    from matplotlib.figure import Figure
-
-    from pru_upr.robot import Robot
+from pru_upr.identification.result import (
+    ARMATURE,
+    Efficiencies,
+    Identification,
+    armature_positions,
+    determined_forces,
+    gained_columns,
+    motor_forces,
+)
+from pru_upr.parameters import Parameters
 
 Array = NDArray[np.float64]
 logger = logging.getLogger(__name__)
@@ -92,16 +87,11 @@ CUTOFF_FRACTION = 1.0 / 20.0
 DATA_RANK_TOLERANCE = 1e-6
 #: Actuator speed (m/s) below which a sample's row is left out of the fits (see step 5).
 MIN_SPEED = 0.005
-#: Fits at most while the motoring/braking branches settle.
-BRANCH_ITERATIONS = 5
-#: Smallest mass (kg) of a body that has mass in the nominal set.
-MIN_MASS = 1e-3
-#: Evaluations at most of the nonlinear fit that maps the SDP estimate onto Parameters (step 8).
-NLS_EVALUATIONS = 100
-#: Weight of the pull towards the nominal set, per unit-norm column (see module docstring).
-PRIOR_WEIGHT = 1e-6
-
-_ARMATURE = np.array([L.N_BODY_PARAMETERS + L.PER_DRIVE * i for i in range(3)])
+#: Smallest mass (kg) of a body that has mass in the nominal set (:mod:`.consistent`).
+MIN_MASS = C.MIN_MASS
+#: A standard parameter is determined on its own when its unit vector lies in the row space of
+#: the base map E to this relative residual.
+ALONE_TOLERANCE = 1e-8
 
 
 # ---------------------------------------------------------------------------------------------
@@ -185,7 +175,7 @@ def check_samples(t: ArrayLike, q: ArrayLike, tau: ArrayLike) -> tuple[Array, Ar
 
 
 def preprocess(
-    robot: Robot,
+    params: Parameters,
     t: ArrayLike,
     q: ArrayLike,
     tau: ArrayLike,
@@ -204,7 +194,10 @@ def preprocess(
     if not (np.isfinite(fc) and 0 < fc < 0.5 * fs):
         raise InputError(f"cutoff must be in (0, {0.5 * fs:.6g}) Hz (half the sample rate), got {fc}", name="cutoff")
     try:
-        eta = robot.forward_kinematics(qq)
+        eta = kin.forward_kinematics(params.geometry, qq, params.limits)
+        err = kin.first_violation(params.geometry, np.atleast_2d(eta), params.limits)
+        if err is not None:
+            raise err
     except (WorkspaceError, ConvergenceError) as exc:
         raise WorkspaceError(f"identify: forward kinematics of the measured q fails: {exc}") from exc
     b, a = scipy.signal.butter(FILTER_ORDER, fc / (0.5 * fs))
@@ -225,223 +218,6 @@ def preprocess(
     return Processed(tt[s], eta_f[s], ed[s], edd[s], tau_f[s], fs, fc, kept, filter_forces)
 
 
-# ---------------------------------------------------------------------------------------------
-# The result
-# ---------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Identification:
-    """Identified dynamic parameters and how well they fit.
-
-    Attributes:
-        base: The base parameters (their names and combinations).
-        beta: (r,) weighted least-squares estimate of the base parameters.
-        beta_std: (r,) their standard deviations (same units).
-        sigma: (3,) noise rms of each axis after the first fit (N), the WLS weights' inverse.
-        residual_rms: (3,) rms of measured - predicted (WLS) per axis (N), over the rows used.
-        residual_relative: (3,) that rms over the rms of the measured force, per axis.
-        consistent: (79,) the physically consistent standard parameters (SDP).
-        consistent_residual_rms: (3,) its residual rms per axis (N).
-        params: The full parameter set of the consistent estimate in BodyInertia form.
-        params_residual_rms: (3,) the residual rms of ``params`` per axis (N).
-        nominal: The parameter set the robot held (geometry, limits, efficiencies, prior).
-        condition: Condition number of the weighted, column-normalised base regressor.
-        data: The processed data the fit used.
-        predicted: (N, 3) motor-side forces of the WLS estimate at the data's samples.
-        branch_iterations: Fits until the motoring/braking branches settled.
-        sdp_status: cvxpy's status of the consistent fit.
-    """
-
-    base: BaseParameters
-    beta: Array
-    beta_std: Array
-    sigma: Array
-    residual_rms: Array
-    residual_relative: Array
-    consistent: Array
-    consistent_residual_rms: Array
-    params: Parameters
-    params_residual_rms: Array
-    nominal: Parameters
-    condition: float
-    data: Processed
-    predicted: Array
-    branch_iterations: int
-    sdp_status: str
-
-    @property
-    def beta_std_percent(self) -> Array:
-        """Standard deviations in % of each base parameter's value (inf where the value is 0)."""
-        with np.errstate(divide="ignore"):
-            return 100.0 * self.beta_std / np.abs(self.beta)
-
-    def predict(self, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike, estimate: str = "consistent") -> Array:
-        """Motor-side forces (N, 3) (N) of a motion: rigid forces, friction, armature, efficiency.
-
-        Args:
-            eta: (3,) or (N, 3) poses (m, rad).
-            eta_dot: Their rates.
-            eta_ddot: Their accelerations.
-            estimate: ``"consistent"`` (the SDP's standard parameters), ``"least_squares"`` (the
-                WLS base parameters) or ``"parameters"`` (:attr:`params`).
-
-        Raises:
-            InputError: Unknown estimate, bad shapes.
-            WorkspaceError, SingularityError: As the regressor.
-        """
-        Y = regressor(self.nominal, eta, eta_dot, eta_ddot, enforce_limits=False)
-        single = Y.ndim == 2
-        if single:
-            Y = Y[None]
-        if estimate == "least_squares":
-            F = _motor_forces_base(Y, self.base, self.beta, self.drives)
-        elif estimate == "consistent":
-            F = _motor_forces(Y, self.consistent, self.drives)
-        elif estimate == "parameters":
-            F = _motor_forces(Y, L.parameter_vector(self.params), self.drives)
-        else:
-            raise InputError(
-                f"estimate must be 'consistent', 'least_squares' or 'parameters', got {estimate!r}", name="estimate"
-            )
-        return F[0] if single else F
-
-    @property
-    def drives(self) -> DriveArrays:
-        """The drives' figures (efficiencies, ratios) of the nominal set."""
-        return DriveArrays.of(self.nominal.drives)
-
-    def report(self) -> str:
-        """A Markdown report: data, filter, fit per axis, base parameters with their deviations."""
-        d = self.data
-        lines = [
-            "# Dynamic parameter identification",
-            "",
-            f"- samples used: {d.t.size} ({d.t[0]:.4g} s to {d.t[-1]:.4g} s), sample rate {d.sample_rate:.6g} Hz",
-            f"- filter: Butterworth order {FILTER_ORDER}, zero phase (filtfilt), cut-off {d.cutoff:.4g} Hz, on eta"
-            f"{' and the forces' if d.forces_filtered else ' (forces as measured)'}",
-            f"- base parameters: {self.base.count}; condition number of the weighted base regressor "
-            f"(unit-norm columns) {self.condition:.4g}",
-            f"- efficiency: known from the parameter set ({', '.join(f'{e:g}' for e in self.drives.efficiency)}"
-            f" forward, {', '.join(f'{e:g}' for e in self.drives.back_efficiency)} back); "
-            f"branches settled after {self.branch_iterations} fit(s)",
-            f"- consistent fit (SDP): {self.sdp_status}",
-            "",
-            "| axis | rms measured (N) | rms residual WLS (N) | relative | consistent (N) | parameters (N) |",
-            "|---|---|---|---|---|---|",
-        ]
-        rms = np.sqrt(np.mean(d.tau**2, axis=0))
-        for i in range(3):
-            lines.append(
-                f"| q{i + 1} | {rms[i]:.4g} | {self.residual_rms[i]:.4g} | {100 * self.residual_relative[i]:.3g} % | "
-                f"{self.consistent_residual_rms[i]:.4g} | {self.params_residual_rms[i]:.4g} |"
-            )
-        lines += ["", "| # | base parameter | WLS value | std (%) | consistent value |", "|---|---|---|---|---|"]
-        cons = self.base.base_vector(self.consistent)
-        pct = self.beta_std_percent
-        for k, e in enumerate(self.base.expressions):
-            lines.append(f"| {k} | `{e}` | {self.beta[k]:.6g} | {pct[k]:.3g} | {cons[k]:.6g} |")
-        lines += ["", "## Identified bodies (consistent estimate, BodyInertia form)", ""]
-        lines += ["| body | mass (kg) | centroid (m) | principal moments (kg m^2) |", "|---|---|---|---|"]
-        for name, b in self.params.bodies.items():
-            com = ", ".join(f"{x:.5g}" for x in b.com)
-            mom = ", ".join(f"{x:.5g}" for x in b.moments)
-            lines.append(f"| {name} | {b.mass:.5g} | ({com}) | ({mom}) |")
-        lines += ["", "| drive | armature (kg) | viscous (N s/m) | Coulomb (N) |", "|---|---|---|---|"]
-        for i, dr in enumerate(self.params.drives):
-            lines.append(f"| {i + 1} | {dr.armature:.5g} | {dr.viscous:.5g} | {dr.coulomb:.5g} |")
-        return "\n".join(lines) + "\n"
-
-    def figure(self) -> Figure:
-        """Measured against predicted motor-side forces per axis (a matplotlib Figure, no pyplot)."""
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=(9, 7), layout="constrained")
-        axes = fig.subplots(3, 1, sharex=True)
-        d = self.data
-        cons = self.predict(d.eta, d.eta_dot, d.eta_ddot, "consistent")
-        for i, ax in enumerate(axes):
-            ax.plot(d.t, d.tau[:, i], color="0.3", lw=1.0, label="measured")
-            ax.plot(d.t, self.predicted[:, i], color="tab:blue", lw=1.0, ls="--", label="WLS")
-            ax.plot(d.t, cons[:, i], color="tab:orange", lw=1.0, ls=":", label="consistent (SDP)")
-            ax.set_ylabel(f"tau{i + 1} motor side [N]")
-            ax.grid(alpha=0.3)
-        axes[0].legend(loc="upper right", fontsize=8)
-        axes[-1].set_xlabel("t [s]")
-        fig.suptitle("Identification: measured and predicted motor-side forces")
-        return fig
-
-
-# ---------------------------------------------------------------------------------------------
-# Forces of an estimate
-# ---------------------------------------------------------------------------------------------
-def _linear_side(Y: Array, pi: Array) -> Array:
-    """tau_rigid + friction (N, 3) of standard parameters: every column but the armature's."""
-    p = pi.copy()
-    p[_ARMATURE] = 0.0
-    return Y @ p
-
-
-def _motor_forces(Y: Array, pi: Array, d: DriveArrays) -> Array:
-    """Motor-side forces (N, 3) of standard parameters pi (79,), regressor Y (N, 3, 79)."""
-    lin = _linear_side(Y, pi)
-    qd = Y[:, [0, 1, 2], _ARMATURE + 1]
-    qdd = Y[:, [0, 1, 2], _ARMATURE]
-    return motor_side_gain(d, lin, qd) * lin + pi[_ARMATURE] * qdd
-
-
-def _motor_forces_base(Y: Array, base: BaseParameters, beta: Array, d: DriveArrays, gain: Array | None = None) -> Array:
-    """Motor-side forces of base parameters; the branch from the predicted force (iterated)."""
-    qd = Y[:, [0, 1, 2], _ARMATURE + 1]
-    if gain is None:
-        gain = np.ones(qd.shape)
-        for _ in range(BRANCH_ITERATIONS):
-            lin = _base_linear_side(Y, base, beta, gain)
-            new = motor_side_gain(d, lin, qd)
-            if np.array_equal(new, gain):
-                break
-            gain = new
-    return base.base_regressor(motor_side_regressor(Y, gain)) @ beta
-
-
-def _base_linear_side(Y: Array, base: BaseParameters, beta: Array, gain: Array) -> Array:
-    """tau_rigid + friction from base parameters, with the armature's base columns removed."""
-    Yb = base.base_regressor(motor_side_regressor(Y, gain))
-    qdd = Y[:, [0, 1, 2], _ARMATURE]
-    arm = np.zeros(Y.shape[:2])
-    for i, col in enumerate(_ARMATURE):
-        if col in base.independent:
-            arm[:, i] = beta[base.independent.index(int(col))] * qdd[:, i]
-    return (Yb @ beta - arm) / gain
-
-
-# ---------------------------------------------------------------------------------------------
-# The estimation
-# ---------------------------------------------------------------------------------------------
-def _gram(A: Array, y: Array) -> tuple[Array, Array]:
-    """A^T A and A^T y, the normal equations the fits below work on.
-
-    Forming them is one pass over the tall (3N x r) matrix, while a QR of it was many times
-    slower on a loaded machine; with unit-norm columns and the condition numbers an excitation
-    has (< 1e5), the squared condition stays far from double precision's limit. numpy's own
-    einsum loop is used rather than BLAS: on a machine whose cores are busy, a multithreaded
-    BLAS call on these shapes was measured 10-30 times slower than a single-threaded one.
-    """
-    return np.einsum("ij,ik->jk", A, A), np.einsum("ij,i->j", A, y)
-
-
-def _root(G: Array, b: Array) -> tuple[Array, Array]:
-    """(R, z) with ``R^T R = G`` and ``R^T z = b`` (where G is regular).
-
-    So ``|R x - z|^2 = x^T G x - 2 b^T x + const``.
-    """
-    lam, V = np.linalg.eigh(G)
-    lam = np.clip(lam, 0.0, None)
-    root = np.sqrt(lam)
-    R = root[:, None] * V.T
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z = np.where(root > 1e-12 * root.max(), (V.T @ b) / root, 0.0)
-    return R, z
-
-
 def _check_rank(Phi: Array, base: BaseParameters) -> None:
     """Raise IdentificationError when the column-normalised Phi (M, r) has rank < r (names the lost ones)."""
     norms = np.linalg.norm(Phi, axis=0)
@@ -455,8 +231,8 @@ def _check_rank(Phi: Array, base: BaseParameters) -> None:
             expected=base.count,
             undetermined=tuple(base.names[k] for k in dead),
         )
-    Gn = _gram(Phi / norms, np.zeros(Phi.shape[0]))[0]
-    R, _ = _root(Gn, np.zeros(Gn.shape[0]))
+    Gn = C.gram(Phi / norms, np.zeros(Phi.shape[0]))[0]
+    R, _ = C.root(Gn, np.zeros(Gn.shape[0]))
     # pivoted QR of a square root of the Gram matrix pivots as that of Phi itself would
     _, Rq, piv = scipy.linalg.qr(R, pivoting=True)
     d = np.abs(np.diag(Rq))
@@ -473,45 +249,214 @@ def _check_rank(Phi: Array, base: BaseParameters) -> None:
         )
 
 
-def _wls(Phi: Array, y: Array, used: NDArray[np.bool_]) -> tuple[Array, Array, Array, Array, float]:
-    """Two-step WLS on (n*3, r) rows ordered sample-major (normal equations, Cholesky).
 
-    Rows where ``used`` (n*3,) is False get weight 0. The normal equations of each axis are
-    formed once; the ordinary and the weighted fit both sum them.
+
+# ---------------------------------------------------------------------------------------------
+# The payload run and known values: what fixes the scale
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PayloadRun:
+    """A second run: the same kind of motion with a known point mass fixed to the platform.
+
+    Attributes:
+        t: (N,) times (s).
+        q: (N, 3) actuator positions (m).
+        tau: (N, 3) motor-side forces (N).
+        mass: The added mass (kg), > 0.
+        point: (3,) where it sits, in the platform frame (m).
+    """
+
+    t: ArrayLike
+    q: ArrayLike
+    tau: ArrayLike
+    mass: float
+    point: tuple[float, float, float]
+
+    def vector(self) -> Array:
+        """The payload's ten parameters in the platform frame, about its origin (a point mass).
+
+        Raises:
+            InputError: A mass that is not > 0 and finite, or a point that is not 3 finite numbers.
+        """
+        try:
+            m = float(self.mass)
+            c = np.array(self.point, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"payload mass and point must be numbers, got {self.mass!r}, {self.point!r}") from exc
+        if not (np.isfinite(m) and m > 0):
+            raise InputError(f"payload mass must be > 0 kg and finite, got {m}", name="payload.mass")
+        if c.shape != (3,) or not np.isfinite(c).all():
+            raise InputError(f"payload point must be 3 finite numbers (m), got {self.point!r}", name="payload.point")
+        I_o = m * (c @ c * np.eye(3) - np.outer(c, c))
+        return np.concatenate([[m], m * c, L.inertia_entries(I_o)])
+
+
+def determined_alone(base: BaseParameters) -> tuple[str, ...]:
+    """Standard parameters (no armature) that the data determine on their own, up to the scale.
+
+    A parameter qualifies when its unit vector lies in the row space of the base map E (the
+    gained rows): then ``pi_j = c . beta`` for some c, and a known value of it fixes kappa.
+    """
+    Eg = base.matrix[np.isin(np.asarray(base.independent), gained_columns(base))]
+    out = []
+    for j in range(L.N_PARAMETERS):
+        if j in ARMATURE:
+            continue
+        e = np.zeros(L.N_PARAMETERS)
+        e[j] = 1.0
+        c = np.linalg.lstsq(Eg.T, e, rcond=None)[0]
+        if np.abs(Eg.T @ c - e).max() < ALONE_TOLERANCE:
+            out.append(L.PARAMETER_NAMES[j])
+    return tuple(out)
+
+
+def _known_scale(base: BaseParameters, theta_g: Array, cov_g: Array, known: Mapping[str, float]) -> tuple[float, float]:
+    """kappa (and its std) from known values of parameters the data determine alone."""
+    alone = determined_alone(base)
+    Eg = base.matrix[np.isin(np.asarray(base.independent), gained_columns(base))]
+    rows, values = [], []
+    for name, value in known.items():
+        if name not in L.PARAMETER_NAMES:
+            raise InputError(f"known: unknown parameter {name!r}; these fix the scale: {', '.join(alone)}", name=name)
+        if name not in alone:
+            masses = [a for a in alone if a.endswith(".m")]
+            raise InputError(
+                f"known: {name} is not determined by motor-side data on its own (it enters the base parameters "
+                f"combined with others), so its value cannot fix the scale; parameters that can: {', '.join(alone)}"
+                f"{'' if masses else ' (no body mass qualifies: use a payload run)'}",
+                name=name,
+            )
+        try:
+            v = float(value)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"known: {name} must be a number, got {value!r}", name=name) from exc
+        if not (np.isfinite(v) and v != 0.0):
+            raise InputError(f"known: {name} must be finite and not 0, got {v}", name=name)
+        e = np.zeros(L.N_PARAMETERS)
+        e[L.PARAMETER_NAMES.index(name)] = 1.0
+        rows.append(np.linalg.lstsq(Eg.T, e, rcond=None)[0])
+        values.append(v)
+    Cm, v = np.array(rows), np.array(values)
+    s = Cm @ theta_g  # the scaled values the data give
+    kappa = float(v @ s / (s @ s))
+    if not kappa > 0:
+        raise InputError(
+            f"known: the values {dict(known)} have the opposite sign of what the data give ({s}): no positive scale "
+            "fits them",
+            name="known",
+        )
+    grad = (v * (s @ s) - 2.0 * s * (v @ s)) / (s @ s) ** 2
+    var = grad @ Cm @ cov_g @ Cm.T @ grad
+    return kappa, float(np.sqrt(max(var, 0.0)))
+
+
+def _nominal_kappa(nominal: Parameters) -> float:
+    e = np.array([d.efficiency for d in nominal.drives])
+    return float(np.exp(np.mean(np.log(e))))
+
+
+def _start_gains(nominal: Parameters) -> Array:
+    g = np.empty((3, 2))
+    for i, d in enumerate(nominal.drives):
+        e, b = float(d.efficiency), float(d.back_efficiency or d.efficiency)
+        if e * b > 0.98:  # (nearly) lossless: forward and back gains equal would merge armature and masses
+            e = b = E.START_EFFICIENCY
+        g[i] = (1.0 / e, b)
+    return g
+
+
+def _branch_fits(
+    X: Array,
+    qdd: Array,
+    y: Array,
+    qd: Array,
+    moving: NDArray[np.bool_],
+    fwd: NDArray[np.bool_],
+    gains: Array,
+    prior: Array,
+    tied: NDArray[np.bool_],
+    weight: Array | None = None,
+) -> tuple[E.GainFit, E.Blocks, NDArray[np.bool_], Array, Array, int]:
+    """Fits until the branches settle, each axis re-weighted by its residual (step 5).
 
     Returns:
-        beta, std, sigma (3,), weights (n*3,) and the condition number of the weighted,
-        column-normalised regressor.
+        The last fit, its blocks, the branch pattern, sigma (3,), the weights (3,), fits made.
     """
-    r = Phi.shape[1]
-    u = used.astype(np.float64)
-    P3 = (Phi * u[:, None]).reshape(-1, 3, r)
-    y3 = (y * u).reshape(-1, 3)
-    grams = [_gram(np.ascontiguousarray(P3[:, a]), np.ascontiguousarray(y3[:, a])) for a in range(3)]
-    G = np.stack([g for g, _ in grams])  # (3, r, r): one per axis
-    b = np.stack([v for _, v in grams])
-    beta0 = scipy.linalg.cho_solve(scipy.linalg.cho_factor(G.sum(axis=0)), b.sum(axis=0))
-    res = y3 - P3 @ beta0
-    dof = np.maximum(used.reshape(-1, 3).sum(axis=0) - r / 3.0, 1.0)
-    sigma = np.sqrt(np.sum(res**2, axis=0) / dof)
-    sigma = np.where(sigma > 0, sigma, np.finfo(float).tiny)
-    w2 = 1.0 / sigma**2
-    w = np.tile(1.0 / sigma, res.shape[0]) * u
-    Gw = np.einsum("a,aij->ij", w2, G)
-    c = scipy.linalg.cho_factor(Gw)
-    beta = scipy.linalg.cho_solve(c, np.einsum("a,ai->i", w2, b))
-    std = np.sqrt(np.diag(scipy.linalg.cho_solve(c, np.eye(r))))
-    dn = np.sqrt(np.diag(Gw))
-    ev = np.linalg.eigvalsh(Gw / np.outer(dn, dn))
-    return beta, std, sigma, w, float(np.sqrt(ev[-1] / ev[0]))
+    p = X.shape[2]
+    weight = np.ones(3) if weight is None else weight
+    fit: E.GainFit | None = None
+    its = 0
+    for its in range(1, E.BRANCH_FITS + 1):
+        bl = E.blocks(X, qdd, y, moving, fwd)
+        fit = E.fit_gains(bl, gains, weight, prior, tied=tied)
+        gains = fit.gains
+        dof = np.maximum(moving.sum(axis=0) - (p + 8) / 3.0, 1.0)
+        sigma = np.sqrt(fit.axis_sse / dof)
+        weight = 1.0 / np.maximum(sigma, np.finfo(float).tiny) ** 2
+        new = (X @ fit.x[:p]) * qd >= 0.0
+        if its > 1 and np.array_equal(new, fwd):
+            break
+        fwd = new
+    assert fit is not None
+    return fit, bl, fwd, sigma, weight, its
 
 
+def _efficiencies(
+    gains: Array, cz: Array, scale: tuple[float, float, str], tied: NDArray[np.bool_]
+) -> Efficiencies:
+    """The :class:`Efficiencies` of fitted gains, the covariance cz (5, 5) of z and the scale."""
+    u, w = gains[:, 0], gains[:, 1]
+    prod = w / u
+    prod_std = np.array([prod[i] * np.sqrt(max((v := E.DLOG[2 * i + 1] - E.DLOG[2 * i]) @ cz @ v, 0.0)) for i in range(3)])
+    ratio = 1.0 / u
+    ratio_std = np.array([ratio[i] * np.sqrt(max(E.DLOG[2 * i] @ cz @ E.DLOG[2 * i], 0.0)) for i in range(3)])
+    lo, hi = float(w.max()), float(u.min())
+    kappa, kappa_std, source = scale
+    notes = [
+        f"q{i + 1}: forward x back efficiency indistinguishable from 1 (lossless): taken as 1, so its armature and "
+        "the masses moving with its slider are not separated (the nominal split is kept)"
+        for i in np.flatnonzero(tied)
+    ]
+    if source == "nominal set":
+        k0 = kappa
+        kappa = min(max(k0, lo), hi) if lo <= hi else float(np.sqrt(lo * hi))
+        if kappa != k0:
+            notes.append(
+                f"the nominal set's kappa = {k0:.4g} would put an efficiency above 1 (the data allow "
+                f"{lo:.4g} to {hi:.4g}): kappa taken as {kappa:.4g}, the nearest the data allow"
+            )
+    fwd, back = kappa / u, w / kappa
+    for name, x in (("forward", fwd), ("back", back)):
+        for i in np.flatnonzero(x > 1.0):
+            notes.append(f"q{i + 1} {name} efficiency {x[i]:.4f} > 1 at kappa = {kappa:.4g}: clipped to 1 in params")
+    return Efficiencies(
+        forward_gain=u,
+        back_gain=w,
+        product=prod,
+        product_std=prod_std,
+        ratio=ratio,
+        ratio_std=ratio_std,
+        scale=float(kappa),
+        scale_std=float(kappa_std),
+        scale_source=source,
+        bounds=(lo, hi),
+        forward=np.minimum(fwd, 1.0),
+        back=np.minimum(back, 1.0),
+        notes=tuple(notes),
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# identify
+# ---------------------------------------------------------------------------------------------
 def identify(
-    robot: Robot,
+    params: Parameters,
     t: ArrayLike,
     q: ArrayLike,
     tau: ArrayLike,
     *,
+    payload: PayloadRun | None = None,
+    known: Mapping[str, float] | None = None,
     cutoff: float | None = None,
     trim: float | None = None,
     filter_forces: bool = False,
@@ -519,91 +464,174 @@ def identify(
     base: BaseParameters | None = None,
     solver: str = "CLARABEL",
 ) -> Identification:
-    """Identify the dynamic parameters from measured (t, q, tau) (module docstring).
+    """Identify the dynamic parameters and the drives' efficiencies from measured (t, q, tau).
 
     Args:
-        robot: The robot with its nominal parameter set (geometry, limits, drive efficiencies
-            and ratios; its inertias are the prior for the directions the data leave free).
+        params: The nominal parameter set (geometry, limits, drive ratios; its inertias are the
+            prior for the directions the data leave free, its forward efficiencies the scale
+            when neither ``payload`` nor ``known`` fixes it).
         t: (N,) evenly spaced, increasing times (s).
         q: (N, 3) actuator positions (m).
         tau: (N, 3) motor-side forces (N): motor torque x 2 pi / lead.
+        payload: A payload run (known mass at a known platform point): fixes the scale.
+        known: Known values of standard parameters that the data determine on their own
+            (:func:`determined_alone`), e.g. ``{"drive_1.coulomb": 20.0}``: fix the scale.
         cutoff: Low-pass cut-off (Hz); ``fs / 20`` by default.
         trim: Seconds dropped at each end after filtering; 2 / cutoff by default.
         filter_forces: Low-pass the forces too (module docstring, step 3).
         min_speed: Rows of an actuator slower than this (m/s) are left out (step 5).
-        base: Base parameters (:func:`~pru_upr.identification.base.base_parameters` by default).
+        base: Base parameters (:func:`~pru_upr.identification.base.base_parameters` by default);
+            they must hold the three armatures.
         solver: cvxpy solver of the consistent fit (``"CLARABEL"`` or ``"SCS"``).
 
-    Returns:
-        An :class:`Identification`.
-
     Raises:
-        InputError: Bad samples (names the sample).
+        InputError: Bad samples (names the sample), both ``payload`` and ``known``, an unknown
+            or undetermined known parameter.
         WorkspaceError: q that forward kinematics cannot reach.
         IdentificationError: The motion excites too few directions (rank and names).
     """
-    nominal = robot.params
-    data = preprocess(robot, t, q, tau, cutoff, trim, filter_forces)
+    nominal = params
+    if payload is not None and known:
+        raise InputError("give a payload run or known values to fix the scale, not both", name="known")
     base = base if base is not None else base_parameters(nominal)
-    d = DriveArrays.of(nominal.drives)
-    Y = regressor(nominal, data.eta, data.eta_dot, data.eta_ddot, enforce_limits=False)
-    n = Y.shape[0]
-    qd = Y[:, [0, 1, 2], _ARMATURE + 1]
-    y = data.tau.reshape(-1)
-
-    moving = np.abs(qd) >= min_speed  # (n, 3): rows away from a reversal of their actuator
-    used = moving.ravel()
-    if moving.sum(axis=0).min() < MIN_SAMPLES:
-        i = int(np.argmin(moving.sum(axis=0)))
-        raise IdentificationError(
-            f"actuator q{i + 1} moves faster than min_speed = {min_speed:g} m/s in only "
-            f"{int(moving[:, i].sum())} of {n} samples (need {MIN_SAMPLES}): the motion barely moves it",
-            rank=0,
-            expected=base.count,
+    pos = armature_positions(base)
+    if any(k is None for k in pos):
+        raise InputError(
+            "the base parameters must hold the three armatures (base_parameters(params), efficiency=True)", name="base"
         )
-    gain = motor_side_gain(d, data.tau, qd)  # first branch guess from the measured force
-    its = 0
-    cond = 0.0
-    Yb = base.base_regressor(Y)  # column selection commutes with the per-row gains
-    keep = np.isin(np.asarray(base.independent), _ARMATURE)  # armature columns carry no gain
-    for its in range(1, BRANCH_ITERATIONS + 1):
-        Phi = np.where(keep, Yb, Yb * gain[..., None]).reshape(-1, base.count)
-        if its == 1:
-            _check_rank(Phi[used], base)
-        beta, std, sigma, w, cond = _wls(Phi, y, used)
-        arm = np.zeros((n, 3))
-        for i, col in enumerate(_ARMATURE):
-            if int(col) in base.independent:
-                arm[:, i] = beta[base.independent.index(int(col))] * Y[:, i, col]
-        new = motor_side_gain(d, ((Phi @ beta).reshape(n, 3) - arm) / gain, qd)
-        if np.array_equal(new, gain):
-            break
-        gain = new
-    pred = (Phi @ beta).reshape(n, 3)
+    data = preprocess(nominal, t, q, tau, cutoff, trim, filter_forces)
+    runs = [data]
+    pi_p = None
+    if payload is not None:
+        pi_p = payload.vector()
+        runs.append(preprocess(nominal, payload.t, payload.q, payload.tau, cutoff, trim, filter_forces))
+    cols = gained_columns(base)
+    Ys = [regressor(nominal, d.eta, d.eta_dot, d.eta_ddot, enforce_limits=False) for d in runs]
+    n0 = Ys[0].shape[0]
+    parts = [Y[:, :, cols] for Y in Ys]
+    if pi_p is not None:
+        plat = L.body_slice("platform")
+        extra = [np.zeros((n0, 3, 1)), (Ys[1][:, :, plat] @ pi_p)[:, :, None]]
+        parts = [np.concatenate([a, b], axis=2) for a, b in zip(parts, extra, strict=True)]
+    X = np.concatenate(parts)
+    Yall = np.concatenate(Ys)
+    qd = Yall[:, [0, 1, 2], ARMATURE + 1]
+    qdd = Yall[:, [0, 1, 2], ARMATURE]
+    y = np.concatenate([d.tau for d in runs])
+    moving = np.abs(qd) >= min_speed
+    for k, d in enumerate(runs):
+        rows = slice(0, n0) if k == 0 else slice(n0, None)
+        count = moving[rows].sum(axis=0)
+        if count.min() < MIN_SAMPLES:
+            i = int(np.argmin(count))
+            raise IdentificationError(
+                f"{'payload run: ' if k else ''}actuator q{i + 1} moves faster than min_speed = {min_speed:g} m/s in "
+                f"only {int(count[i])} of {d.t.size} samples (need {MIN_SAMPLES}): the motion barely moves it",
+                rank=0,
+                expected=base.count,
+            )
+    # the motion must excite every base direction for a lossy drive (branch gains of the start)
+    g0 = _start_gains(nominal)
+    fwd = y * qd >= 0.0
+    g_rows = np.where(fwd[:n0], g0[:, 0], g0[:, 1])
+    Phi0 = base.base_regressor(motor_side_regressor(Ys[0], g_rows)).reshape(-1, base.count)
+    _check_rank(Phi0[moving[:n0].ravel()], base)
+
+    kappa0 = _nominal_kappa(nominal)
+    pi_nom = L.parameter_vector(nominal)
+    beta_nom = base.base_vector(np.where(np.isin(np.arange(L.N_PARAMETERS), ARMATURE), 0.0, pi_nom))
+    prior_th = beta_nom[np.isin(np.asarray(base.independent), cols)] / kappa0
+    prior = np.concatenate([prior_th, [1.0 / kappa0]] if pi_p is not None else [prior_th])
+    prior = np.concatenate([prior, pi_nom[ARMATURE]])
+    p = X.shape[2]
+    tied = np.zeros(3, dtype=bool)
+    fit, bl, fwd, sigma, weight, its = _branch_fits(X, qdd, y, qd, moving, fwd, g0, prior, tied)
+    cov = E.covariance(bl, fit.gains, fit.x, weight)
+    prod = fit.gains[:, 1] / fit.gains[:, 0]
+    cz = cov[p + 3 :, p + 3 :]
+    prod_std = np.array([prod[i] * np.sqrt(max((v := E.DLOG[2 * i + 1] - E.DLOG[2 * i]) @ cz @ v, 0.0)) for i in range(3)])
+    tied = np.abs(1.0 - prod) <= E.TIE_SIGMAS * prod_std
+    if tied.any():  # drives the data cannot tell from lossless: tie their gains, refit
+        logger.info("identify: forward x back efficiency of q%s indistinguishable from 1: taken as 1", np.flatnonzero(tied) + 1)
+        fit, bl, fwd, sigma, weight, more = _branch_fits(X, qdd, y, qd, moving, fwd, fit.gains, prior, tied, weight)
+        its += more
+        cov = E.covariance(bl, fit.gains, fit.x, weight, tied)
+    gains = fit.gains
+    theta_ext, arm = fit.x[:p], fit.x[p:]
+    rg = cols.size
+    ind = np.asarray(base.independent)
+    is_g = np.isin(ind, cols)
+    cov_g = cov[:rg, :rg]
+    if pi_p is not None:
+        rho, rho_std = float(theta_ext[rg]), float(np.sqrt(max(cov[rg, rg], 0.0)))
+        if not rho > 0:
+            raise IdentificationError(
+                f"the payload run gives a non-positive scale (1/kappa = {rho:.3g}): is the payload's mass or point wrong?",
+                rank=base.count,
+                expected=base.count,
+            )
+        scale = (1.0 / rho, rho_std / rho**2, "payload run")
+    elif known:
+        k, ks = _known_scale(base, theta_ext[:rg], cov_g, known)
+        scale = (k, ks, "known values")
+    else:
+        scale = (kappa0, float("nan"), "nominal set")
+    eff = _efficiencies(gains, cov[p + 3 :, p + 3 :], scale, tied)
+    kappa = eff.scale
+    theta = np.empty(base.count)
+    theta[is_g] = theta_ext[:rg]
+    std = np.sqrt(np.clip(np.diag(cov)[: p + 3], 0.0, None))
+    beta_std = np.empty(base.count)
+    beta_std[is_g] = std[:rg] * kappa
+    for i, k in enumerate(pos):
+        assert k is not None
+        theta[k] = arm[i]
+        beta_std[k] = std[p + i]
+    beta = np.where(is_g, theta * kappa, theta)
+
+    Y0 = Ys[0]
+    pred = determined_forces(Y0, base, theta, gains)
+    used0 = moving[:n0]
 
     def rms(x: Array) -> Array:
-        return np.sqrt(np.sum(x**2 * moving, axis=0) / moving.sum(axis=0))
+        return np.sqrt(np.sum(x**2 * used0, axis=0) / used0.sum(axis=0))
 
     res_rms = rms(data.tau - pred)
     rel = res_rms / rms(data.tau)
+    G, _, _ = E.system(bl, gains, weight)
+    dn = np.sqrt(np.maximum(np.diag(G), 1e-300))
+    ev = np.linalg.eigvalsh(G / np.outer(dn, dn))
+    cond = float(np.sqrt(ev[-1] / max(ev[0], 1e-300)))
 
-    full = motor_side_regressor(Y, gain).reshape(-1, L.N_PARAMETERS)
-    reduced = _reduced(full, y, w)
-    consistent, status = _consistent(reduced, nominal, solver)
-    cons_rms = rms(data.tau - (full @ consistent).reshape(n, 3))
-    params = _to_parameters(reduced, consistent, nominal)
-    par_rms = rms(data.tau - (full @ L.parameter_vector(params)).reshape(n, 3))
-    logger.info("identify: WLS residual rms %s N, consistent %s N", res_rms, cons_rms)
+    # the physically consistent estimate at the chosen scale, on every run (the payload's known forces removed)
+    gain_rows = np.where(fwd, 1.0 / eff.forward, eff.back)  # the data's gains, clipped to efficiencies <= 1
+    full = motor_side_regressor(Yall, gain_rows)
+    yk = y.copy()
+    if pi_p is not None:
+        yk[n0:] -= gain_rows[n0:] * (Ys[1][:, :, L.body_slice("platform")] @ pi_p)
+    w_rows = (np.tile(1.0 / sigma, (y.shape[0], 1)) * moving).ravel()
+    reduced = C.reduced_system(full.reshape(-1, L.N_PARAMETERS), yk.ravel(), w_rows)
+    consistent, status = C.consistent_fit(reduced, nominal, solver)
+    params_id, notes = C.to_parameters(reduced, consistent, nominal, eff.forward, eff.back)
+    cons_rms = rms(data.tau - motor_forces(Y0, consistent, 1.0 / eff.forward, eff.back))
+    e_id = np.array([d.efficiency for d in params_id.drives])
+    b_id = np.array([d.back_efficiency for d in params_id.drives], dtype=np.float64)
+    par_rms = rms(data.tau - motor_forces(Y0, L.parameter_vector(params_id), 1.0 / e_id, b_id))
+    logger.info(
+        "identify: residual rms %s N, consistent %s N; kappa %.4g (%s)", res_rms, cons_rms, kappa, eff.scale_source
+    )
     return Identification(
         base=base,
+        theta=theta,
         beta=beta,
-        beta_std=std,
+        beta_std=beta_std,
         sigma=sigma,
         residual_rms=res_rms,
         residual_relative=rel,
+        efficiency=eff,
         consistent=consistent,
         consistent_residual_rms=cons_rms,
-        params=params,
+        params=params_id,
         params_residual_rms=par_rms,
         nominal=nominal,
         condition=cond,
@@ -611,152 +639,6 @@ def identify(
         predicted=pred,
         branch_iterations=its,
         sdp_status=status,
+        notes=notes,
+        payload=runs[1] if payload is not None else None,
     )
-
-
-def _must_have_mass(nominal: Parameters) -> list[bool]:
-    return [getattr(nominal.bodies, b).mass > 0 for b in BODY_NAMES]
-
-
-#: Typical magnitude of each kind of standard parameter, the unit the fits work in: masses
-#: 1 kg, first moments 0.1 kg m, inertias 0.01 kg m^2, armature 10 kg, viscous 100 N s/m,
-#: Coulomb 10 N (so that the solver sees numbers near 1).
-TYPICAL = np.concatenate(
-    [np.tile([1.0, 0.1, 0.1, 0.1, *([0.01] * 6)], len(BODY_NAMES)), np.tile([10.0, 100.0, 10.0], 3)]
-)
-
-
-def _reduced(full: Array, y: Array, w: Array) -> tuple[Array, Array, Array]:
-    """(R, z, D): ``|R x - z|^2 = |W (full pi - y)|^2 / M + const`` for x = pi / TYPICAL.
-
-    R (79, 79) is a square root of the weighted, rescaled normal matrix (the data in 79
-    numbers, :func:`_root`); D (79,) the column norms that weight the prior, floored at 1e-3 of
-    the largest so that parameters the data never see are still pulled towards the nominal set.
-    """
-    m = full.shape[0]
-    A = full * (w / np.sqrt(m))[:, None] * TYPICAL
-    G, b = _gram(A, y * w / np.sqrt(m))
-    R, z = _root(G, b)
-    D = np.sqrt(np.diag(G))
-    return R, z, np.maximum(D, 1e-3 * D.max())
-
-
-def _consistent(reduced: tuple[Array, Array, Array], nominal: Parameters, solver: str) -> tuple[Array, str]:
-    """The SDP of the module docstring, step 6: (79,) standard parameters and cvxpy's status."""
-    import cvxpy as cp
-
-    R, z, D = reduced
-    x0 = L.parameter_vector(nominal) / TYPICAL
-    # one 4x4 PSD variable per body, its pseudo-inertia; pi_b is a fixed linear map of vec(J_b)
-    basis = np.zeros((16, 4, 4))
-    for i in range(4):
-        for j in range(4):
-            basis[i + 4 * j, i, j] = 1.0  # cvxpy's vec is column-major
-    vec_to_pi = L.vector_from_pseudo_inertia(basis).T  # (10, 16)
-    massive = _must_have_mass(nominal)
-    Js = [cp.Variable((4, 4), PSD=True) for _ in BODY_NAMES]
-    drives = cp.Variable(L.N_PARAMETERS - L.N_BODY_PARAMETERS, nonneg=True)
-    pi = cp.hstack([vec_to_pi @ cp.vec(J, order="F") for J in Js] + [drives])
-    x = cp.multiply(1.0 / TYPICAL, pi)
-    cons = [J[3, 3] >= (MIN_MASS if massive[k] else 0.0) for k, J in enumerate(Js)]
-    obj = cp.sum_squares(R @ x - z) + PRIOR_WEIGHT * cp.sum_squares(cp.multiply(D, x - x0))
-    prob = cp.Problem(cp.Minimize(obj), cons)
-    try:
-        prob.solve(solver=solver)
-    except cp.error.SolverError as exc:
-        raise ConvergenceError(f"the consistent (SDP) fit failed in {solver}: {exc}") from exc
-    if pi.value is None or prob.status not in ("optimal", "optimal_inaccurate"):
-        raise ConvergenceError(f"the consistent (SDP) fit ended with status {prob.status!r} in {solver}")
-    return np.asarray(pi.value, dtype=np.float64), str(prob.status)
-
-
-def _theta_of(pi: Array, nominal: Parameters) -> Array:
-    """(m, c, s) per body and the nine drive numbers from standard parameters (start of step 7)."""
-    out = []
-    for name in BODY_NAMES:
-        p = pi[L.body_slice(name)]
-        m = max(float(p[0]), 0.0)
-        if m <= 1e-9:
-            out += [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-            continue
-        _, c, I_c = L.centroidal(p)
-        S = 0.5 * np.trace(I_c) * np.eye(3) - I_c  # second moments about the centroid
-        out += [m, *c, *np.clip(np.diag(S), 0.0, None)]
-    out += list(np.clip(pi[L.N_BODY_PARAMETERS :], 0.0, None))
-    return np.array(out)
-
-
-_EYE = np.eye(3)
-_SYM_I = np.array([0, 0, 1, 0, 1, 2])
-_SYM_J = np.array([0, 1, 1, 2, 2, 2])
-#: d moments / d s: moment i is the sum of the two second moments other than i
-_DMOM = 1.0 - np.eye(3)
-
-
-def _pi_of(theta: Array) -> tuple[Array, Array]:
-    """Standard parameters (79,) of theta and their Jacobian (79, len(theta)), all bodies at once."""
-    nb = len(BODY_NAMES)
-    T = theta[: 7 * nb].reshape(nb, 7)
-    m, c, s = T[:, 0], T[:, 1:4], T[:, 4:7]
-    moments = s @ _DMOM  # (nb, 3)
-    cc = np.einsum("bi,bi->b", c, c)
-    shift = cc[:, None, None] * _EYE - c[:, :, None] * c[:, None, :]  # (nb, 3, 3)
-    I_o = moments[:, :, None] * _EYE + m[:, None, None] * shift
-    body = np.concatenate([m[:, None], m[:, None] * c, I_o[:, _SYM_I, _SYM_J]], axis=1)  # (nb, 10)
-    pi = np.concatenate([body.ravel(), theta[7 * nb :]])
-    Jb = np.zeros((nb, 10, 7))
-    Jb[:, 0, 0] = 1.0
-    Jb[:, 1:4, 0] = c
-    Jb[:, 4:, 0] = shift[:, _SYM_I, _SYM_J]
-    Jb[:, 1:4, 1:4] = m[:, None, None] * _EYE
-    # d shift / d c_j = 2 c_j 1 - e_j c^T - c e_j^T
-    dshift = (
-        2.0 * c[:, :, None, None] * _EYE
-        - _EYE[None, :, :, None] * c[:, None, None, :]
-        - c[:, None, :, None] * _EYE[None, :, None, :]
-    )  # (nb, j, 3, 3)
-    Jb[:, 4:, 1:4] = m[:, None, None] * np.swapaxes(dshift[:, :, _SYM_I, _SYM_J], 1, 2)
-    Jb[:, 4:, 4:7] = (_DMOM[:, :, None] * _EYE)[:, _SYM_I, _SYM_J].T[None]  # d I / d s_j: diag(_DMOM[j])
-    jac = np.zeros((L.N_PARAMETERS, theta.size))
-    for k in range(nb):
-        jac[10 * k : 10 * k + 10, 7 * k : 7 * k + 7] = Jb[k]
-    nd = L.N_PARAMETERS - L.N_BODY_PARAMETERS
-    jac[L.N_BODY_PARAMETERS :, 7 * nb :] = np.eye(nd)
-    return pi, jac
-
-
-def _to_parameters(reduced: tuple[Array, Array, Array], consistent: Array, nominal: Parameters) -> Parameters:
-    """Step 7 of the module docstring: a Parameters fitting the data as the SDP does."""
-    R, z, D = reduced
-    x0 = L.parameter_vector(nominal) / TYPICAL
-    root = np.sqrt(PRIOR_WEIGHT) * D
-    A = np.concatenate([R, np.diag(root)]) / TYPICAL
-    b = np.concatenate([z, root * x0])
-
-    def residual(theta: Array) -> Array:
-        return A @ _pi_of(theta)[0] - b
-
-    def jacobian(theta: Array) -> Array:
-        return A @ _pi_of(theta)[1]
-
-    theta0 = _theta_of(consistent, nominal)
-    massive = _must_have_mass(nominal)
-    lo = np.full(theta0.size, -np.inf)
-    hi = np.full(theta0.size, np.inf)
-    for k in range(len(BODY_NAMES)):
-        lo[7 * k] = MIN_MASS if massive[k] else 0.0
-        lo[7 * k + 4 : 7 * k + 7] = 0.0
-        lo[7 * k + 1 : 7 * k + 4] = -1.0  # centroids within a metre of the body origin
-        hi[7 * k + 1 : 7 * k + 4] = 1.0
-    lo[7 * len(BODY_NAMES) :] = 0.0
-    theta0 = np.clip(theta0, lo, hi)
-    theta0[lo == hi] = lo[lo == hi]
-    sol = scipy.optimize.least_squares(
-        residual, theta0, jac=jacobian, bounds=(lo, hi), x_scale="jac", max_nfev=NLS_EVALUATIONS, tr_solver="lsmr"
-    )
-    theta = sol.x
-    pi = _pi_of(theta)[0]
-    for k, name in enumerate(BODY_NAMES):  # a body without mass carries nothing
-        if theta[7 * k] <= 1e-9 and not massive[k]:
-            pi[L.body_slice(name)] = 0.0
-    return L.parameters_from_vector(pi, nominal, products="drop", name=f"{nominal.name} identified")

@@ -21,7 +21,7 @@ with ``sym(x, y) = (x0 y0, x0 y1 + x1 y0, x1 y1, x0 y2 + x2 y0, x1 y2 + x2 y1, x
 ``x . I y = sym(x, y) . (Ixx, Ixy, Iyy, Ixz, Iyz, Izz)``). The drives add, on row i,
 ``q_ddot_i`` (armature), ``q_dot_i`` (viscous) and ``sign(q_dot_i)`` (Coulomb), the
 :func:`pru_upr.drives.drive_force` model. Twists, accelerations and partial screws come from
-:func:`pru_upr.screw.solve` (they do not depend on the inertias); all arrays are batch-first.
+:func:`pru_upr.screw.pru_upr.body_motion` (they do not depend on the inertias); all arrays are batch-first.
 """
 
 from __future__ import annotations
@@ -36,10 +36,10 @@ from numpy.typing import ArrayLike, NDArray
 from pru_upr import kinematics as K
 from pru_upr.drives import DriveArrays
 from pru_upr.errors import InputError
-from pru_upr.identification.layout import N_BODY_PARAMETERS, N_PARAMETERS, PER_BODY
+from pru_upr.inertial_parameters import N_BODY_PARAMETERS, N_PARAMETERS, PER_BODY, drive_columns
 from pru_upr.parameters import Parameters
-from pru_upr.screw import pru_upr as _SP
 from pru_upr.screw.algebra import cross
+from pru_upr.screw.pru_upr import body_motion
 
 Array = NDArray[np.float64]
 logger = logging.getLogger(__name__)
@@ -95,37 +95,34 @@ def regressor(
         SingularityError: J_d is singular at a sample.
         InputError: Also for an unknown backend, or "compiled" without numba.
     """
-    e, single = K.as_batch(eta, "eta")
-    n = e.shape[0]
-    ed = _SP._matching(eta_dot, n, "eta_dot")
-    edd = _SP._matching(eta_ddot, n, "eta_ddot")
-    mo = _SP._motion(params, e, ed, edd, enforce_limits)
-    vel = mo.vel
-    Rb, _ = _SP._body_frames(vel.geo, np.zeros((7, 3)))  # (3, 3 axes, 7, N), internal order
-    origin = vel.geo.points[:, _SP._BODY_ORIGIN]  # (3, 7, N)
+    if backend not in ("auto", "numpy", "compiled"):
+        raise InputError(f"backend must be 'auto', 'compiled' or 'numpy', got {backend!r}", name="backend")
+    _, single = K.as_batch(eta, "eta")
+    bm = body_motion(params, eta, eta_dot, eta_ddot, enforce_limits=enforce_limits)
+    n = bm.q_dot.shape[0]
+    # samples-last, as the formulas (and the kernel) below are written
+    Rb = np.ascontiguousarray(bm.axes.transpose(2, 3, 1, 0))  # (3, 3 axes, 7, N)
+    origin = np.ascontiguousarray(bm.origin.transpose(2, 1, 0))  # (3, 7, N)
+    TA = np.ascontiguousarray(np.stack([bm.twist, bm.acceleration]).transpose(3, 0, 2, 1))  # (6, 2, 7, N)
+    Pb = np.ascontiguousarray(bm.partial.transpose(3, 1, 2, 0))  # (6, 7, 3, N)
+    Jd_inv = np.ascontiguousarray(bm.jd_inverse.transpose(1, 2, 0))  # (3, 3, N)
     g = np.asarray(params.gravity, dtype=np.float64)[:, None, None]
 
     kernel = _load_kernel() if backend != "numpy" else None
-    if backend not in ("auto", "numpy", "compiled"):
-        raise InputError(f"backend must be 'auto', 'compiled' or 'numpy', got {backend!r}", name="backend")
     if backend == "compiled" and kernel is None:
         raise InputError("backend 'compiled' needs numba, which cannot be imported", name="backend")
     if kernel is not None:
         Y = np.zeros((n, 3, N_PARAMETERS))
-        kernel.body_columns(
-            np.ascontiguousarray(Rb), np.ascontiguousarray(origin), mo.TA, vel.Pb, vel.Jd_inv,
-            np.asarray(params.gravity, dtype=np.float64), _PUBLIC_POSITION, Y,
-        )  # fmt: skip
-        _drive_columns(Y, mo.rates[_SP._ACTUATED].T, mo.accs[_SP._ACTUATED].T)
+        kernel.body_columns(Rb, origin, TA, Pb, Jd_inv, np.asarray(params.gravity, dtype=np.float64), _POSITION, Y)
+        drive_columns(Y, bm.q_dot, bm.q_ddot)
         return Y[0] if single else Y
-    W, A = mo.TA[:3], mo.TA[3:]  # (3, 2, 7, N): angular / linear parts of twists and accelerations at O
+    W, A = TA[:3], TA[3:]  # (3, 2, 7, N): angular / linear parts of twists and accelerations at O
     w = _to_body(Rb, W[:, 0])
     v = _to_body(Rb, A[:, 0] + cross(W[:, 0], origin, axis=0))
     wd = _to_body(Rb, W[:, 1])
     a = _to_body(Rb, A[:, 1] + cross(W[:, 1], origin, axis=0) - g)
     beta = a + cross(w, v, axis=0)
     # partial screws per unit eta_dot_j at O (6, 7, 3, N) -> body frame, at the origin
-    Pb = vel.Pb
     wj = _to_body(Rb, Pb[:3])
     vj = _to_body(Rb, Pb[3:] + cross(Pb[:3], origin[:, :, None], axis=0))
 
@@ -136,18 +133,16 @@ def regressor(
     body[1:4] = cross(vj, wdx, axis=0) + cross(wx, wxv, axis=0) + cross(bx, wj, axis=0)
     body[4:10] = _sym(np.broadcast_to(wdx, wj.shape), wj) + _sym(np.broadcast_to(wx, wj.shape), cross(wj, wx, axis=0))
     # generalized forces in eta -> in q: tau = J_d^-T tau_eta
-    Yq = np.einsum("jin,pbjn->nibp", vel.Jd_inv, body)  # (N, 3 i, 7 internal bodies, 10)
+    Yq = np.einsum("jin,pbjn->nibp", Jd_inv, body)  # (N, 3 i, 7 bodies, 10)
     Y = np.empty((n, 3, N_PARAMETERS))
-    Y[:, :, :N_BODY_PARAMETERS] = Yq[:, :, _SP._PUBLIC].reshape(n, 3, N_BODY_PARAMETERS)
+    Y[:, :, :N_BODY_PARAMETERS] = Yq.reshape(n, 3, N_BODY_PARAMETERS)
     Y[:, :, N_BODY_PARAMETERS:] = 0.0
-    q_dot = mo.rates[_SP._ACTUATED].T
-    q_ddot = mo.accs[_SP._ACTUATED].T
-    _drive_columns(Y, q_dot, q_ddot)
+    drive_columns(Y, bm.q_dot, bm.q_ddot)
     return Y[0] if single else Y
 
 
-#: Public (BODY_NAMES) position of each internal body of the screw solver.
-_PUBLIC_POSITION = np.asarray(_SP._INTERNAL, dtype=np.int64)
+#: Column block of each body of :class:`~pru_upr.screw.pru_upr.BodyMotion` (already BODY_NAMES order).
+_POSITION = np.arange(7, dtype=np.int64)
 
 
 @functools.lru_cache(maxsize=1)
@@ -159,15 +154,6 @@ def _load_kernel() -> ModuleType | None:
         logger.info("compiled regressor unavailable, using numpy: %s", exc)
         return None
     return _kernel
-
-
-def _drive_columns(Y: Array, q_dot: Array, q_ddot: Array) -> None:
-    """Fill the armature, viscous and Coulomb columns of Y (N, 3, 79) in place."""
-    for i in range(3):
-        c = N_BODY_PARAMETERS + 3 * i
-        Y[:, i, c] = q_ddot[:, i]
-        Y[:, i, c + 1] = q_dot[:, i]
-        Y[:, i, c + 2] = np.sign(q_dot[:, i])
 
 
 def motor_side_gain(drives: DriveArrays, linear_force: ArrayLike, q_dot: ArrayLike) -> Array:

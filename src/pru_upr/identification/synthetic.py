@@ -12,11 +12,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+from pru_upr import kinematics as kin
 from pru_upr.drives import DriveArrays, motor_side_force, motor_torque
+from pru_upr.errors import InputError
 from pru_upr.parameters import Parameters
-from pru_upr.robot import Robot
+from pru_upr.screw.pru_upr import inverse_dynamics
 from pru_upr.trajectory import Trajectory
 
 Array = NDArray[np.float64]
@@ -54,12 +56,31 @@ class Measurements:
         write_csv(path, self.t, self.q, self.tau)
 
 
-def motor_side_forces(params: Parameters, trajectory: Trajectory) -> Array:
-    """Exact motor-side forces (N, 3) of a motion: motor torque x 2 pi / lead (:mod:`pru_upr.drives`)."""
-    robot = Robot(params)
+def payload_vector(mass: float, point: ArrayLike) -> Array:
+    """Ten parameters (platform frame, about its origin) of a point mass ``mass`` (kg) at ``point`` (m)."""
+    from pru_upr.inertial_parameters import inertia_entries
+
+    m = float(mass)
+    c = np.asarray(point, dtype=np.float64)
+    return np.concatenate([[m], m * c, inertia_entries(m * (c @ c * np.eye(3) - np.outer(c, c)))])
+
+
+def motor_side_forces(
+    params: Parameters, trajectory: Trajectory, payload: tuple[float, ArrayLike] | None = None
+) -> Array:
+    """Exact motor-side forces (N, 3) of a motion: motor torque x 2 pi / lead (:mod:`pru_upr.drives`).
+
+    ``payload``: (mass in kg, point in the platform frame in m) of a point mass fixed to the platform.
+    """
     tr = trajectory
-    tau = robot.inverse_dynamics(tr.eta, tr.eta_dot, tr.eta_ddot, solver="screw")
-    _, qd, qdd = robot.actuator_motion(tr.eta, tr.eta_dot, tr.eta_ddot)
+    tau = inverse_dynamics(params, tr.eta, tr.eta_dot, tr.eta_ddot)
+    if payload is not None:
+        from pru_upr.identification.regressor import regressor
+        from pru_upr.inertial_parameters import body_slice
+
+        Y = regressor(params, tr.eta, tr.eta_dot, tr.eta_ddot)
+        tau = tau + Y[:, :, body_slice("platform")] @ payload_vector(*payload)
+    _, qd, qdd = kin.actuator_motion(params.geometry, tr.eta, tr.eta_dot, tr.eta_ddot, params.limits)
     d = DriveArrays.of(params.drives)
     return motor_side_force(d, motor_torque(d, tau, qd, qdd))
 
@@ -71,6 +92,7 @@ def simulate_measurements(
     force_noise: float = 1.0,
     encoder_counts: int = ENCODER_COUNTS,
     seed: int = 0,
+    payload: tuple[float, ArrayLike] | None = None,
 ) -> Measurements:
     """Measurements of a motion by the robot ``params`` describes (module docstring).
 
@@ -80,16 +102,30 @@ def simulate_measurements(
         force_noise: Standard deviation of the motor-side force noise (N).
         encoder_counts: Encoder counts per motor revolution (q resolution = lead / counts).
         seed: Seed of the noise.
+        payload: (mass kg, point in the platform frame m) of a point mass fixed to the platform.
+
+    Raises:
+        InputError: A force noise that is not finite and >= 0, or encoder counts < 1.
     """
+    try:
+        noise = float(force_noise)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"force_noise must be a number of newtons, got {force_noise!r}", name="force_noise") from exc
+    if not (np.isfinite(noise) and noise >= 0.0):
+        raise InputError(f"force_noise must be finite and >= 0 N, got {noise}", name="force_noise")
+    if not (isinstance(encoder_counts, int | np.integer) and encoder_counts >= 1):
+        raise InputError(f"encoder_counts must be an integer >= 1, got {encoder_counts!r}", name="encoder_counts")
     tr = trajectory
-    q = Robot(params).inverse_kinematics(tr.eta)
-    F = motor_side_forces(params, tr)
+    q = kin.inverse_kinematics(params.geometry, tr.eta, params.limits)
+    F = motor_side_forces(params, tr, payload)
     d = DriveArrays.of(params.drives)
     res = d.lead / encoder_counts
+    if not (isinstance(seed, int | np.integer) and seed >= 0):
+        raise InputError(f"seed must be an integer >= 0, got {seed!r}", name="seed")
     rng = np.random.default_rng(seed)
     qm = np.round(q / res) * res
-    Fm = F + rng.normal(scale=force_noise, size=F.shape)
-    return Measurements(np.array(tr.t), qm, Fm, q, F, np.array(res), float(force_noise))
+    Fm = F + rng.normal(scale=noise, size=F.shape)
+    return Measurements(np.array(tr.t), qm, Fm, q, F, np.array(res), noise)
 
 
 #: Mass factors of the demonstration set, per body (piston_3, massless in Table 1, gets 1.5 kg).

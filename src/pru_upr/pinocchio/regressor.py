@@ -5,10 +5,10 @@ for the inertia Pinocchio attaches to that joint, in the joint's frame. Each bod
 parameter layout is a URDF link whose frame sits on a joint at a fixed placement ``jMf``
 (the identity for all but the platform, which is welded at o to the hinge at A3), so its
 columns are ``Y_joint X(jMf)`` with X the ten-vector change of frame
-(:func:`~pru_upr.identification.layout.transform_matrix`). The closed chain's forces follow as
+(:func:`~pru_upr.inertial_parameters.transform_matrix`). The closed chain's forces follow as
 in :func:`pru_upr.pinocchio.dynamics.solve_tau`: ``J_d^T tau = G^T rnea`` with
 ``v = G eta_dot``, so ``Y = J_d^-T G^T Y_tree``. The drive columns are those of
-:mod:`pru_upr.identification.regressor`, on the actuator motion of
+:func:`pru_upr.inertial_parameters.drive_columns`, on the actuator motion of
 :func:`pru_upr.kinematics.actuator_motion`.
 """
 
@@ -21,8 +21,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as kin
-from pru_upr.identification.layout import N_BODY_PARAMETERS, N_PARAMETERS, PER_BODY, transform_matrix
-from pru_upr.identification.regressor import _drive_columns
+from pru_upr.inertial_parameters import N_BODY_PARAMETERS, N_PARAMETERS, PER_BODY, drive_columns, transform_matrix
 from pru_upr.parameters import BODY_NAMES
 
 if TYPE_CHECKING:
@@ -78,5 +77,5 @@ def pinocchio_regressor(model: ClosedLoopModel, eta: ArrayLike, eta_dot: ArrayLi
     Y = np.zeros((n, 3, N_PARAMETERS))
     Y[:, :, :N_BODY_PARAMETERS] = np.linalg.solve(np.swapaxes(Jd, 1, 2), gen)
     _, qd, qdd = kin.actuator_motion(geo, e, ed, edd)
-    _drive_columns(Y, qd, qdd)
+    drive_columns(Y, qd, qdd)
     return Y[0] if single else Y

@@ -875,3 +875,68 @@ def mechanical_energy(
     U = -mass[:, None] * np.einsum("ibn,i->bn", c, np.asarray(params.gravity))
     return _batch_first(T[_PUBLIC], single), _batch_first(U[_PUBLIC], single)
 
+
+
+# ---------------------------------------------------------------------------------------------
+# Body motion for regressors (identification): public, batch-first, BODIES order
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class BodyMotion:
+    """What a regressor linear in the inertias needs at N poses; batch-first, :data:`BODIES` order.
+
+    Attributes:
+        axes: (N, 7, 3, 3) body orientations, columns the body axes.
+        origin: (N, 7, 3) body frame origins (m), in the fixed frame.
+        twist: (N, 7, 6) body twists (omega; v at O, the fixed origin).
+        acceleration: (N, 7, 6) their time derivatives (omega_dot; a at O), gravity not included.
+        partial: (N, 7, 3, 6) partial screws of each body per unit eta_dot_j, at O.
+        jd_inverse: (N, 3, 3) the inverse of J_d = dq/deta.
+        q_dot: (N, 3) actuator rates (m/s).
+        q_ddot: (N, 3) actuator accelerations (m/s^2).
+    """
+
+    axes: Array
+    origin: Array
+    twist: Array
+    acceleration: Array
+    partial: Array
+    jd_inverse: Array
+    q_dot: Array
+    q_ddot: Array
+
+
+def body_motion(
+    params: Parameters, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike, *, enforce_limits: bool = True
+) -> BodyMotion:
+    """Body frames, twists, accelerations and partial screws of a motion (eqs. 13-32), batch-first.
+
+    Only the geometry and limits of ``params`` are used (nothing here depends on the inertias).
+
+    Args:
+        params: The parameter set.
+        eta: (N, 3) or (3,) poses (m, rad).
+        eta_dot: Their rates, same shape (or (3,), broadcast).
+        eta_ddot: Their accelerations.
+        enforce_limits: Check the actuator and passive-joint limits.
+
+    Raises:
+        InputError: Bad shapes or non-finite values.
+        WorkspaceError: A pose out of reach (or outside the limits).
+        SingularityError: J_d singular at a sample.
+    """
+    e, _ = K.as_batch(eta, "eta")
+    n = e.shape[0]
+    mo = _motion(params, e, _matching(eta_dot, n, "eta_dot"), _matching(eta_ddot, n, "eta_ddot"), enforce_limits)
+    Rb, _ = _body_frames(mo.vel.geo, np.zeros((7, 3)))
+    origin = mo.vel.geo.points[:, _BODY_ORIGIN]
+    TA = mo.TA[:, :, _PUBLIC]
+    return BodyMotion(
+        axes=np.ascontiguousarray(Rb[:, :, _PUBLIC].transpose(3, 2, 0, 1)),
+        origin=np.ascontiguousarray(origin[:, _PUBLIC].transpose(2, 1, 0)),
+        twist=np.ascontiguousarray(TA[:, 0].transpose(2, 1, 0)),
+        acceleration=np.ascontiguousarray(TA[:, 1].transpose(2, 1, 0)),
+        partial=np.ascontiguousarray(mo.vel.Pb[:, _PUBLIC].transpose(3, 1, 2, 0)),
+        jd_inverse=np.ascontiguousarray(mo.vel.Jd_inv.transpose(2, 0, 1)),
+        q_dot=np.ascontiguousarray(mo.rates[_ACTUATED].T),
+        q_ddot=np.ascontiguousarray(mo.accs[_ACTUATED].T),
+    )
