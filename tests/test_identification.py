@@ -294,8 +294,13 @@ def test_report_and_figure(experiment):
     ident = experiment[3]
     text = ident.report()
     assert "base parameters: 35" in text and "drive_1.coulomb" in text and "| q3 |" in text
+    assert pru_upr.identification.SCALE_STATEMENT in text
     fig = ident.figure()
-    assert len(fig.axes) == 3 and len(fig.axes[0].lines) == 3
+    # per axis: measured and two predictions (left), the residual beside the noise band (right)
+    assert len(fig.axes) == 6 and len(fig.axes[0].lines) == 3
+    res = fig.axes[1].lines[0].get_ydata()
+    assert np.allclose(res, ident.data.tau[:, 0] - ident.predicted[:, 0])
+    assert "noise" in fig.axes[1].get_title() and len(fig.axes[1].patches) == 1
 
 
 # --- bad input ---------------------------------------------------------------------------------

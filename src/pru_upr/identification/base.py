@@ -35,8 +35,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as kin
 from pru_upr.errors import InputError
-from pru_upr.inertial_parameters import N_PARAMETERS, PARAMETER_NAMES
 from pru_upr.identification.regressor import motor_side_regressor, regressor
+from pru_upr.inertial_parameters import N_PARAMETERS, PARAMETER_NAMES
 from pru_upr.parameters import Parameters
 
 Array = NDArray[np.float64]

@@ -38,6 +38,7 @@ PRIOR_WEIGHT = 1e-6
 #: Floor of a body's second moments about its centroid, relative to the largest of all bodies.
 SECOND_MOMENT_FLOOR = 1e-6
 
+
 def gram(A: Array, y: Array) -> tuple[Array, Array]:
     """A^T A and A^T y, the normal equations the fits below work on.
 
@@ -64,9 +65,8 @@ def root(G: Array, b: Array) -> tuple[Array, Array]:
     return R, z
 
 
-
-
 def must_have_mass(nominal: Parameters) -> list[bool]:
+    """Per body of BODY_NAMES: whether it has mass in the nominal set (then its mass >= MIN_MASS)."""
     return [getattr(nominal.bodies, b).mass > 0 for b in BODY_NAMES]
 
 
@@ -214,7 +214,9 @@ def to_parameters(
     )
     theta = sol.x.copy()
     # the nearest valid set: a BodyInertia with mass has moments > 0, so floor the second moments
-    floor = SECOND_MOMENT_FLOOR * max(float(theta[[7 * k + j for k in range(len(BODY_NAMES)) for j in (4, 5, 6)]].max()), 1e-12)
+    floor = SECOND_MOMENT_FLOOR * max(
+        float(theta[[7 * k + j for k in range(len(BODY_NAMES)) for j in (4, 5, 6)]].max()), 1e-12
+    )
     notes = []
     for k, name in enumerate(BODY_NAMES):
         s = theta[7 * k + 4 : 7 * k + 7]
@@ -229,8 +231,8 @@ def to_parameters(
         if theta[7 * k] <= 1e-9 and not massive[k]:
             pi[L.body_slice(name)] = 0.0
     params = L.parameters_from_vector(pi, nominal, products="drop", name=f"{nominal.name} identified")
-    drives = tuple(
+    d0, d1, d2 = (
         dataclasses.replace(d, efficiency=float(e), back_efficiency=float(b))
         for d, e, b in zip(params.drives, efficiency, back_efficiency, strict=True)
     )
-    return dataclasses.replace(params, drives=drives), tuple(notes)
+    return dataclasses.replace(params, drives=(d0, d1, d2)), tuple(notes)

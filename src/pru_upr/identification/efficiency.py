@@ -116,7 +116,7 @@ DLOG[1, 2] = DLOG[3, 3] = DLOG[5, 4] = 1.0
 
 
 def dlog(tied: NDArray[np.bool_] | None = None) -> Array:
-    """d log g / d z (6, 5); a tied actuator's back gain is its forward gain (w_i = u_i)."""
+    """D log g / d z (6, 5); a tied actuator's back gain is its forward gain (w_i = u_i)."""
     D = DLOG.copy()
     if tied is not None:
         for i in np.flatnonzero(tied):
@@ -171,7 +171,7 @@ class GainFit:
 def _solve(bl: Blocks, gains: Array, weight: Array, prior: Array, ridge: Array) -> tuple[Array, float]:
     G, r, yy = system(bl, gains, weight)
     R = np.diag(ridge * np.maximum(np.diag(G), 1e-300))
-    x = np.linalg.solve(G + R, r + R @ prior)
+    x = np.asarray(np.linalg.solve(G + R, r + R @ prior), dtype=np.float64)
     cost = yy - 2.0 * r @ x + x @ G @ x + (x - prior) @ R @ (x - prior)
     return x, float(cost)
 
@@ -247,7 +247,7 @@ def covariance(bl: Blocks, gains: Array, x: Array, weight: Array, tied: NDArray[
     pseudo-inverse (their variance is then not meaningful and is reported as such by the caller).
     """
     p = bl.A.shape[2]
-    th, a = x[:p], x[p:]
+    th = x[:p]
     G, _, _ = system(bl, gains, weight)
     # d f / d log g_ik = g_ik X theta on the rows of (i, k)
     Jlin_lg = np.zeros((p, 6))

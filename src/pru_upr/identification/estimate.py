@@ -46,8 +46,8 @@ lead, which hold the armature, the friction and the drives' efficiency losses. T
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
@@ -60,7 +60,7 @@ from pru_upr.identification import consistent as C
 from pru_upr.identification import efficiency as E
 from pru_upr.identification import layout as L
 from pru_upr.identification.base import BaseParameters, base_parameters
-from pru_upr.identification.regressor import motor_side_gain, motor_side_regressor, regressor
+from pru_upr.identification.regressor import motor_side_regressor, regressor
 from pru_upr.identification.result import (
     ARMATURE,
     Efficiencies,
@@ -70,6 +70,7 @@ from pru_upr.identification.result import (
     gained_columns,
     motor_forces,
 )
+from pru_upr.identification.synthetic import payload_vector
 from pru_upr.parameters import Parameters
 
 Array = NDArray[np.float64]
@@ -249,8 +250,6 @@ def _check_rank(Phi: Array, base: BaseParameters) -> None:
         )
 
 
-
-
 # ---------------------------------------------------------------------------------------------
 # The payload run and known values: what fixes the scale
 # ---------------------------------------------------------------------------------------------
@@ -287,8 +286,7 @@ class PayloadRun:
             raise InputError(f"payload mass must be > 0 kg and finite, got {m}", name="payload.mass")
         if c.shape != (3,) or not np.isfinite(c).all():
             raise InputError(f"payload point must be 3 finite numbers (m), got {self.point!r}", name="payload.point")
-        I_o = m * (c @ c * np.eye(3) - np.outer(c, c))
-        return np.concatenate([[m], m * c, L.inertia_entries(I_o)])
+        return payload_vector(m, c)
 
 
 def determined_alone(base: BaseParameters) -> tuple[str, ...]:
@@ -311,7 +309,7 @@ def determined_alone(base: BaseParameters) -> tuple[str, ...]:
 
 
 def _known_scale(base: BaseParameters, theta_g: Array, cov_g: Array, known: Mapping[str, float]) -> tuple[float, float]:
-    """kappa (and its std) from known values of parameters the data determine alone."""
+    """Kappa (and its std) from known values of parameters the data determine alone."""
     alone = determined_alone(base)
     Eg = base.matrix[np.isin(np.asarray(base.independent), gained_columns(base))]
     rows, values = [], []
@@ -336,17 +334,17 @@ def _known_scale(base: BaseParameters, theta_g: Array, cov_g: Array, known: Mapp
         e[L.PARAMETER_NAMES.index(name)] = 1.0
         rows.append(np.linalg.lstsq(Eg.T, e, rcond=None)[0])
         values.append(v)
-    Cm, v = np.array(rows), np.array(values)
+    Cm, vv = np.array(rows), np.array(values)
     s = Cm @ theta_g  # the scaled values the data give
-    kappa = float(v @ s / (s @ s))
+    kappa = float(vv @ s / (s @ s))
     if not kappa > 0:
         raise InputError(
             f"known: the values {dict(known)} have the opposite sign of what the data give ({s}): no positive scale "
             "fits them",
             name="known",
         )
-    grad = (v * (s @ s) - 2.0 * s * (v @ s)) / (s @ s) ** 2
-    var = grad @ Cm @ cov_g @ Cm.T @ grad
+    grad = (vv * (s @ s) - 2.0 * s * (vv @ s)) / (s @ s) ** 2
+    var = float(grad @ Cm @ cov_g @ Cm.T @ grad)
     return kappa, float(np.sqrt(max(var, 0.0)))
 
 
@@ -401,13 +399,13 @@ def _branch_fits(
     return fit, bl, fwd, sigma, weight, its
 
 
-def _efficiencies(
-    gains: Array, cz: Array, scale: tuple[float, float, str], tied: NDArray[np.bool_]
-) -> Efficiencies:
+def _efficiencies(gains: Array, cz: Array, scale: tuple[float, float, str], tied: NDArray[np.bool_]) -> Efficiencies:
     """The :class:`Efficiencies` of fitted gains, the covariance cz (5, 5) of z and the scale."""
     u, w = gains[:, 0], gains[:, 1]
     prod = w / u
-    prod_std = np.array([prod[i] * np.sqrt(max((v := E.DLOG[2 * i + 1] - E.DLOG[2 * i]) @ cz @ v, 0.0)) for i in range(3)])
+    prod_std = np.array(
+        [prod[i] * np.sqrt(max((v := E.DLOG[2 * i + 1] - E.DLOG[2 * i]) @ cz @ v, 0.0)) for i in range(3)]
+    )
     ratio = 1.0 / u
     ratio_std = np.array([ratio[i] * np.sqrt(max(E.DLOG[2 * i] @ cz @ E.DLOG[2 * i], 0.0)) for i in range(3)])
     lo, hi = float(w.max()), float(u.min())
@@ -549,10 +547,14 @@ def identify(
     cov = E.covariance(bl, fit.gains, fit.x, weight)
     prod = fit.gains[:, 1] / fit.gains[:, 0]
     cz = cov[p + 3 :, p + 3 :]
-    prod_std = np.array([prod[i] * np.sqrt(max((v := E.DLOG[2 * i + 1] - E.DLOG[2 * i]) @ cz @ v, 0.0)) for i in range(3)])
+    prod_std = np.array(
+        [prod[i] * np.sqrt(max((v := E.DLOG[2 * i + 1] - E.DLOG[2 * i]) @ cz @ v, 0.0)) for i in range(3)]
+    )
     tied = np.abs(1.0 - prod) <= E.TIE_SIGMAS * prod_std
     if tied.any():  # drives the data cannot tell from lossless: tie their gains, refit
-        logger.info("identify: forward x back efficiency of q%s indistinguishable from 1: taken as 1", np.flatnonzero(tied) + 1)
+        logger.info(
+            "identify: forward x back efficiency of q%s indistinguishable from 1: taken as 1", np.flatnonzero(tied) + 1
+        )
         fit, bl, fwd, sigma, weight, more = _branch_fits(X, qdd, y, qd, moving, fwd, fit.gains, prior, tied, weight)
         its += more
         cov = E.covariance(bl, fit.gains, fit.x, weight, tied)
@@ -566,14 +568,15 @@ def identify(
         rho, rho_std = float(theta_ext[rg]), float(np.sqrt(max(cov[rg, rg], 0.0)))
         if not rho > 0:
             raise IdentificationError(
-                f"the payload run gives a non-positive scale (1/kappa = {rho:.3g}): is the payload's mass or point wrong?",
+                f"the payload run gives a non-positive scale (1/kappa = {rho:.3g}): "
+                "is the payload's mass or point wrong?",
                 rank=base.count,
                 expected=base.count,
             )
         scale = (1.0 / rho, rho_std / rho**2, "payload run")
     elif known:
-        k, ks = _known_scale(base, theta_ext[:rg], cov_g, known)
-        scale = (k, ks, "known values")
+        kk, ks = _known_scale(base, theta_ext[:rg], cov_g, known)
+        scale = (kk, ks, "known values")
     else:
         scale = (kappa0, float("nan"), "nominal set")
     eff = _efficiencies(gains, cov[p + 3 :, p + 3 :], scale, tied)
@@ -583,10 +586,10 @@ def identify(
     std = np.sqrt(np.clip(np.diag(cov)[: p + 3], 0.0, None))
     beta_std = np.empty(base.count)
     beta_std[is_g] = std[:rg] * kappa
-    for i, k in enumerate(pos):
-        assert k is not None
-        theta[k] = arm[i]
-        beta_std[k] = std[p + i]
+    for i, kp in enumerate(pos):
+        assert kp is not None
+        theta[kp] = arm[i]
+        beta_std[kp] = std[p + i]
     beta = np.where(is_g, theta * kappa, theta)
 
     Y0 = Ys[0]

@@ -29,7 +29,8 @@ def efficiency_lines(ident: Identification) -> list[str]:
         "",
         "Determined by the data (kappa = geometric mean of the forward efficiencies):",
         "",
-        "| actuator | forward x back efficiency | forward efficiency / kappa | forward gain kappa/e | back gain kappa*b |",
+        "| actuator | forward x back efficiency | forward efficiency / kappa | forward gain kappa/e "
+        "| back gain kappa*b |",
         "|---|---|---|---|---|",
     ]
     for i in range(3):
@@ -92,7 +93,8 @@ def report(ident: Identification) -> str:
         )
     lines += [
         "",
-        f"| # | base parameter | scaled (data) | value at kappa = {ident.efficiency.scale:.4g} | std (%) | consistent |",
+        f"| # | base parameter | scaled (data) | value at kappa = {ident.efficiency.scale:.4g} | std (%) "
+        "| consistent |",
         "|---|---|---|---|---|---|",
     ]
     cons = ident.base.base_vector(ident.consistent)
