@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import pru_upr
-from pru_upr.identification import PayloadRun, SCALE_STATEMENT, determined_alone, identify
+from pru_upr.identification import SCALE_STATEMENT, PayloadRun, determined_alone, identify
 from pru_upr.identification import efficiency as E
 from pru_upr.identification.excitation import excitation
 from pru_upr.identification.synthetic import demo_truth, motor_side_forces, simulate_measurements
@@ -186,7 +186,7 @@ def test_known_values_fix_the_scale_and_bad_ones_are_refused(params, runs, ident
     assert ident.efficiency.forward == pytest.approx(FORWARD, rel=0.02)
     with pytest.raises(pru_upr.InputError, match=r"platform\.m is not determined .*\(no body mass qualifies"):
         identify(params, meas.t, meas.q, meas.tau, known={"platform.m": 3.0})
-    with pytest.raises(pru_upr.InputError, match="unknown parameter 'platform.mass'"):
+    with pytest.raises(pru_upr.InputError, match=r"unknown parameter 'platform\.mass'"):
         identify(params, meas.t, meas.q, meas.tau, known={"platform.mass": 3.0})
     with pytest.raises(pru_upr.InputError, match="payload mass must be > 0"):
         identify(params, meas.t, meas.q, meas.tau, payload=PayloadRun(meas.t, meas.q, meas.tau, -1.0, (0, 0, 0)))
