@@ -299,8 +299,12 @@ def test_report_and_figure(experiment):
     # per axis: measured and two predictions (left), the residual beside the noise band (right)
     assert len(fig.axes) == 6 and len(fig.axes[0].lines) == 3
     res = fig.axes[1].lines[0].get_ydata()
-    assert np.allclose(res, ident.data.tau[:, 0] - ident.predicted[:, 0])
+    want = np.where(ident.used[:, 0], ident.data.tau[:, 0] - ident.predicted[:, 0], np.nan)
+    assert np.allclose(res, want, equal_nan=True) and np.isnan(res).sum() == (~ident.used[:, 0]).sum() > 0
     assert "noise" in fig.axes[1].get_title() and len(fig.axes[1].patches) == 1
+    # the noise level beside the residual is measured from the forces alone (no model): the simulated 2 N
+    assert np.all(np.abs(ident.noise - NOISE) < 0.1 * NOISE), ident.noise
+    assert f"{ident.noise[2]:.4g}" in text
 
 
 # --- bad input ---------------------------------------------------------------------------------

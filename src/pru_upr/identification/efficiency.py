@@ -64,6 +64,19 @@ BRANCH_FITS = 6
 START_EFFICIENCY = 0.9
 
 
+def design_gains(forward: Array, back: Array) -> Array:
+    """(3, 2) gains (1 / e_i, b_i) of a drive set, a (nearly) lossless drive taken as :data:`START_EFFICIENCY`.
+
+    The start of the fit and the excitation's design use them: equal forward and back gains
+    would merge each armature with the masses moving with its slider.
+    """
+    e = np.asarray(forward, dtype=np.float64).copy()
+    b = np.asarray(back, dtype=np.float64).copy()
+    lossless = e * b > 0.98
+    e[lossless] = b[lossless] = START_EFFICIENCY
+    return np.stack([1.0 / e, b], axis=1)
+
+
 @dataclass(frozen=True)
 class Blocks:
     """Normal-equation blocks per axis i and branch k (0 forward, 1 back) of one branch pattern.

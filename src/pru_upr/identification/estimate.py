@@ -55,6 +55,7 @@ import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as kin
+from pru_upr.drives import DriveArrays
 from pru_upr.errors import ConvergenceError, IdentificationError, InputError, WorkspaceError
 from pru_upr.identification import consistent as C
 from pru_upr.identification import efficiency as E
@@ -110,6 +111,9 @@ class Processed:
         sample_rate: fs (Hz).
         cutoff: Low-pass cut-off (Hz).
         kept: (N,) indices of the kept samples in the input.
+        high: (N, 3) each measured force minus its low-passed self: its content above the
+            cut-off, where the motion has none (white noise, and the steps friction and the
+            efficiency branch put at reversals).
     """
 
     t: Array
@@ -121,6 +125,23 @@ class Processed:
     cutoff: float
     kept: NDArray[np.intp]
     forces_filtered: bool = False
+    high: Array | None = None
+
+    def noise(self, away: NDArray[np.bool_] | None = None) -> Array:
+        """(3,) noise level of each measured force (N rms), from its content above the cut-off alone.
+
+        No model is involved: 1.4826 x the median absolute deviation of :attr:`high` over the
+        samples ``away`` (N, 3) from reversals, over the white noise's share of the band
+        (1 - 2 cut-off / fs), so that a fit's residual can be set beside it.
+        """
+        if self.high is None:
+            return np.full(3, np.nan)
+        mask = np.ones(self.high.shape, dtype=bool) if away is None else away
+        out = np.empty(3)
+        for i in range(3):
+            h = self.high[mask[:, i], i] if mask[:, i].any() else self.high[:, i]
+            out[i] = 1.4826 * np.median(np.abs(h - np.median(h)))
+        return out / np.sqrt(1.0 - 2.0 * self.cutoff / self.sample_rate)
 
 
 def _as_columns(x: ArrayLike, name: str, n: int | None) -> Array:
@@ -216,7 +237,8 @@ def preprocess(
             name="t",
         )
     s = kept
-    return Processed(tt[s], eta_f[s], ed[s], edd[s], tau_f[s], fs, fc, kept, filter_forces)
+    high = (ff - scipy.signal.filtfilt(b, a, ff, axis=0))[s]
+    return Processed(tt[s], eta_f[s], ed[s], edd[s], tau_f[s], fs, fc, kept, filter_forces, high)
 
 
 def _check_rank(Phi: Array, base: BaseParameters) -> None:
@@ -354,13 +376,8 @@ def _nominal_kappa(nominal: Parameters) -> float:
 
 
 def _start_gains(nominal: Parameters) -> Array:
-    g = np.empty((3, 2))
-    for i, d in enumerate(nominal.drives):
-        e, b = float(d.efficiency), float(d.back_efficiency or d.efficiency)
-        if e * b > 0.98:  # (nearly) lossless: forward and back gains equal would merge armature and masses
-            e = b = E.START_EFFICIENCY
-        g[i] = (1.0 / e, b)
-    return g
+    d = DriveArrays.of(nominal.drives)
+    return E.design_gains(d.efficiency, d.back_efficiency)
 
 
 def _branch_fits(
@@ -644,4 +661,16 @@ def identify(
         sdp_status=status,
         notes=notes,
         payload=runs[1] if payload is not None else None,
+        used=used0,
+        noise=data.noise(_away_from_reversals(used0, int(np.ceil(2.0 * data.sample_rate / data.cutoff)))),
     )
+
+
+def _away_from_reversals(used: NDArray[np.bool_], width: int) -> NDArray[np.bool_]:
+    """``used`` (N, 3) less ``width`` samples either side of every sample it leaves out."""
+    out = np.ones_like(used)
+    for i in range(used.shape[1]):
+        bad = ~used[:, i]
+        grown = np.convolve(bad.astype(float), np.ones(2 * width + 1), mode="same") > 0
+        out[:, i] = ~grown
+    return out

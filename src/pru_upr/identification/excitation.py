@@ -29,10 +29,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from pru_upr import kinematics as kin
 from pru_upr.drives import DriveArrays, motor_speed, motor_torque
-from pru_upr.errors import InputError, TrajectoryError
+from pru_upr.errors import IdentificationError, InputError, TrajectoryError
 from pru_upr.identification.base import BaseParameters, base_parameters
+from pru_upr.identification.efficiency import design_gains
+from pru_upr.identification.estimate import CUTOFF_FRACTION
 from pru_upr.identification.layout import N_BODY_PARAMETERS, parameter_vector
-from pru_upr.identification.regressor import motor_side_gain, motor_side_regressor, regressor
+from pru_upr.identification.regressor import motor_side_regressor, regressor
 from pru_upr.parameters import Parameters
 from pru_upr.trajectory import Trajectory
 
@@ -47,6 +49,20 @@ EXCITATION_CENTRE = (0.15, 0.0, 0.0)
 EXCITATION_MAX_CONDITION = 200.0
 #: Share of the peak motor torque and maximum motor speed the excitation may use.
 EXCITATION_DRIVE_MARGIN = 0.8
+#: Largest condition number of the stacked base regressor an excitation may have: above it the
+#: data would not determine the parameters (the defaults give about 1e3).
+USABLE_CONDITION = 1e4
+#: Most samples (duration x rate) an excitation accepts by default (1000 s at 1 kHz).
+MAX_EXCITATION_SAMPLES = 1_000_000
+#: Samples per chunk of the dense constraint check (bounds its memory).
+CHECK_CHUNK = 20_000
+#: Bytes kept per sample of the returned motion, the CSV and the simulated measurements the
+#: command line makes of it, and seconds per sample of sampling, simulating and writing them:
+#: the estimate a refused excitation reports. Measured as the slope of peak RSS and wall time
+#: between ``pru-upr excitation --simulate demo`` runs of 10 and 100 s (590 B and 98 us a
+#: sample, on the loaded 2-core development machine).
+_BYTES_PER_SAMPLE = 700.0
+_SECONDS_PER_SAMPLE = 1e-4
 
 
 def _null_basis(weights: Array) -> Array:
@@ -129,13 +145,18 @@ class Excitation:
 def stacked_condition(params: Parameters, base: BaseParameters, eta: Array, eta_dot: Array, eta_ddot: Array) -> float:
     """Condition number of the stacked motor-side base regressor with unit-norm columns.
 
-    The branch of the efficiency at each sample is that of the nominal set's forces.
+    The branch of the efficiency at each sample is that of the nominal set's forces, the gains
+    those of its drives (a lossless drive taken as a typical 0.9,
+    :func:`~pru_upr.identification.efficiency.design_gains`: the efficiencies are unknowns of
+    the identification, whose data must separate the armatures from the masses).
     """
     d = DriveArrays.of(params.drives)
     Y = regressor(params, eta, eta_dot, eta_ddot, enforce_limits=False)
     lin = Y[..., :N_BODY_PARAMETERS] @ parameter_vector(params)[:N_BODY_PARAMETERS]
     _, qd, _ = kin.actuator_motion(params.geometry, eta, eta_dot, eta_ddot)
-    Yb = base.base_regressor(motor_side_regressor(Y, motor_side_gain(d, lin, qd))).reshape(-1, base.count)
+    g = design_gains(d.efficiency, d.back_efficiency)
+    gain = np.where(lin * qd >= 0.0, g[:, 0], g[:, 1])
+    Yb = base.base_regressor(motor_side_regressor(Y, gain)).reshape(-1, base.count)
     n = np.linalg.norm(Yb, axis=0)
     if not (n > 0).all():
         return float("inf")
@@ -191,6 +212,9 @@ def excitation(
     iterations: int = 60,
     seed: int = 0,
     base: BaseParameters | None = None,
+    usable_condition: float = USABLE_CONDITION,
+    max_samples: int = MAX_EXCITATION_SAMPLES,
+    progress: bool | None = None,
 ) -> Excitation:
     """An optimised excitation motion (module docstring) for identifying ``params``' robot.
 
@@ -217,27 +241,31 @@ def excitation(
         iterations: Nelder-Mead evaluations at most.
         seed: Seed of the random directions.
         base: The base parameters (:func:`~pru_upr.identification.base.base_parameters` by default).
+        usable_condition: Largest condition number of the stacked base regressor accepted
+            (:data:`USABLE_CONDITION`).
+        max_samples: Most samples (duration x rate + 1) accepted (:data:`MAX_EXCITATION_SAMPLES`).
+        progress: Show a tqdm bar on stderr over the dense check; ``None``: only on a terminal
+            and above one chunk (:data:`CHECK_CHUNK` samples).
 
     Raises:
-        InputError: Bad arguments.
+        InputError: Bad arguments, among them: a seed < 0; more harmonics than half the
+            optimiser's samples per period; a highest harmonic above the identification's
+            low-pass cut-off (rate / 20), which would filter it away; more samples than
+            ``max_samples`` (with the estimate of memory and time), all before any work.
         TrajectoryError: No feasible motion was found (the centre itself violates a constraint).
+        IdentificationError: The best motion found has a condition number above
+            ``usable_condition`` (names it and what would make the motion usable).
     """
-    if not (isinstance(harmonics, int | np.integer) and harmonics >= 2):
-        raise InputError(f"harmonics must be an integer >= 2, got {harmonics!r}", name="harmonics")
-    if not (isinstance(periods, int | np.integer) and periods >= 1):
-        raise InputError(f"periods must be an integer >= 1, got {periods!r}", name="periods")
-    try:
-        duration = float(duration)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"duration must be a number of seconds, got {duration!r}", name="duration") from exc
-    if not (np.isfinite(duration) and duration > 0):
-        raise InputError(f"duration must be > 0 s, got {duration}", name="duration")
+    H, period, n_total = check_arguments(
+        duration, harmonics, periods, rate, samples, starts, iterations, seed, max_samples
+    )
+    duration = float(duration)
     c = np.asarray(centre, dtype=np.float64)
     if c.shape != (3,) or not np.isfinite(c).all():
         raise InputError(f"centre must be 3 finite numbers, got {centre!r}", name="centre")
+    if not (isinstance(usable_condition, int | float) and usable_condition > 1):
+        raise InputError(f"usable_condition must be a number > 1, got {usable_condition!r}", name="usable_condition")
     base = base if base is not None else base_parameters(params)
-    H = int(harmonics)
-    period = duration / periods
     t_opt = np.linspace(0.0, period, samples, endpoint=False)
     span = np.array([b[1] - b[0] for b in EXCITATION_BOX])
 
@@ -284,20 +312,136 @@ def excitation(
         objective, tried[best], method="Nelder-Mead", options={"maxfev": iterations, "xatol": 1e-3, "fatol": 1e-3}
     )
 
-    def finish(u: Array) -> tuple[FourierMotion, Trajectory, float]:
+    def holds(mo: FourierMotion) -> bool:
+        """Every constraint at every sample at ``rate`` of one period (the periods repeat it)."""
+        traj = mo.trajectory(rate, 1)
+        return all(
+            constraint_margins(
+                params, traj.eta[s], traj.eta_dot[s], traj.eta_ddot[s], max_condition, drive_margin
+            ).min() >= 0
+            for s in (slice(k, k + CHECK_CHUNK) for k in range(0, len(traj), CHECK_CHUNK))
+        )  # fmt: skip
+
+    def finish(u: Array) -> tuple[FourierMotion, float]:
         """Scale u to the constraints, then shrink until they hold at every sample at ``rate``."""
         x = scaled(u)
         for _ in range(40):
             mo = motion(x)
-            traj = mo.trajectory(rate, periods)
-            margin = constraint_margins(params, traj.eta, traj.eta_dot, traj.eta_ddot, max_condition, drive_margin)
-            if margin.min() >= 0:
-                return mo, traj, stacked_condition(params, base, *mo.sample(t_opt))
+            if holds(mo):
+                return mo, stacked_condition(params, base, *mo.sample(t_opt))
             x = 0.95 * x
         raise TrajectoryError("excitation: the motion violates a constraint between the optimiser's samples")
 
     start = finish(tried[best])
     final = finish(res.x) if res.fun < f0 else start
-    mo, traj, cond = final if final[2] <= start[2] else start
-    logger.info("excitation: cond %.4g (best start %.4g) after %d evaluations", cond, start[2], res.nfev)
-    return Excitation(traj, mo, cond, start[2], int(res.nfev), bool(res.success))
+    mo, cond = final if final[1] <= start[1] else start
+    logger.info("excitation: cond %.4g (best start %.4g) after %d evaluations", cond, start[1], res.nfev)
+    if not cond <= usable_condition:
+        raise IdentificationError(
+            f"excitation: the best motion found has a condition number {cond:.3g} of the stacked base regressor, "
+            f"above usable_condition = {usable_condition:.3g}: its data would not determine the parameters. "
+            f"Make it usable with a longer period (now duration / periods = {period:.3g} s, the defaults use 1 s), "
+            f"fewer harmonics (now {H}) or more search (starts, iterations)",
+            rank=base.count,
+            expected=base.count,
+        )
+    traj = _sample_with_progress(mo, rate, periods, n_total, progress)
+    return Excitation(traj, mo, cond, start[1], int(res.nfev), bool(res.success))
+
+
+def _sample_with_progress(mo: FourierMotion, rate: float, periods: int, n: int, progress: bool | None) -> Trajectory:
+    """The motion over every period at ``rate``, sampled in chunks (a tqdm bar on stderr when shown)."""
+    import sys
+
+    from tqdm import tqdm
+
+    t = np.linspace(0.0, periods * mo.period, n)
+    show = (n > CHECK_CHUNK and sys.stderr.isatty()) if progress is None else bool(progress)
+    eta, ed, edd = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    with tqdm(total=n, desc="excitation", unit="sample", disable=not show, file=sys.stderr) as bar:
+        for k in range(0, n, CHECK_CHUNK):
+            s = slice(k, k + CHECK_CHUNK)
+            eta[s], ed[s], edd[s] = mo.sample(t[s])
+            bar.update(min(CHECK_CHUNK, n - k))
+    return Trajectory(t, eta, ed, edd)
+
+
+def check_arguments(
+    duration: float,
+    harmonics: int,
+    periods: int,
+    rate: float,
+    samples: int,
+    starts: int,
+    iterations: int,
+    seed: int,
+    max_samples: int,
+) -> tuple[int, float, int]:
+    """Check :func:`excitation`'s arguments before any work; (H, period, samples of the result).
+
+    Raises:
+        InputError: As :func:`excitation` (each message names the value and the limit).
+    """
+
+    def whole(name: str, value: object, low: int) -> int:
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+            raise InputError(f"{name} must be an integer >= {low}, got {value!r}", name=name)
+        return int(value)
+
+    H = whole("harmonics", harmonics, 2)
+    P = whole("periods", periods, 1)
+    S = whole("samples", samples, 4)
+    whole("starts", starts, 1)
+    whole("iterations", iterations, 0)
+    whole("seed", seed, 0)
+    whole("max_samples", max_samples, 1)
+    for name, value in (("duration", duration), ("rate", rate)):
+        try:
+            x = float(value)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{name} must be a number, got {value!r}", name=name) from exc
+        if not (np.isfinite(x) and x > 0):
+            raise InputError(f"{name} must be finite and > 0, got {x}", name=name)
+    duration, rate = float(duration), float(rate)
+    if H > S // 2:
+        raise InputError(
+            f"harmonics = {H} exceeds {S // 2}, half the {S} samples per period the optimiser evaluates "
+            "(it could not see the highest ones); use fewer harmonics or raise samples",
+            name="harmonics",
+        )
+    period = duration / P
+    cutoff = rate * CUTOFF_FRACTION
+    if H / period > cutoff:
+        raise InputError(
+            f"the highest harmonic, harmonics / period = {H} / {period:.3g} s = {H / period:.3g} Hz, is above the "
+            f"identification's low-pass cut-off rate / {1 / CUTOFF_FRACTION:g} = {cutoff:.3g} Hz, which would filter "
+            f"it away: make the period (duration / periods) at least {H / cutoff:.3g} s, or use fewer harmonics",
+            name="duration",
+        )
+    n = round(duration * rate) + 1
+    if n > max_samples:
+        raise InputError(
+            f"excitation(duration={duration:g} s, rate={rate:g} Hz) has {n:.3g} samples, above the budget "
+            f"max_samples = {max_samples:,}: about {human_bytes(n * _BYTES_PER_SAMPLE)} of memory and "
+            f"{human_seconds(n * _SECONDS_PER_SAMPLE)} to check, simulate and write it; record a shorter "
+            "excitation (its periods repeat: 10 s give the figures of docs/identification.md), or raise max_samples",
+            name="duration",
+        )
+    return H, period, n
+
+
+def human_bytes(x: float) -> str:
+    """``x`` bytes as text with a decimal unit (kB, MB, GB, TB)."""
+    for unit in ("B", "kB", "MB", "GB", "TB"):
+        if x < 1000:
+            return f"{x:.3g} {unit}"
+        x /= 1000
+    return f"{x:.3g} PB"
+
+
+def human_seconds(x: float) -> str:
+    """``x`` seconds as text in the largest fitting unit."""
+    for unit, size in (("years", 3.15576e7), ("days", 86400.0), ("hours", 3600.0), ("min", 60.0)):
+        if x >= size:
+            return f"{x / size:.3g} {unit}"
+    return f"{x:.3g} s"

@@ -81,13 +81,17 @@ def report(ident: Identification) -> str:
         "",
         "## Fit",
         "",
-        "| axis | rms measured (N) | noise sigma (N) | rms residual (N) | relative | consistent (N) | parameters (N) |",
+        "The noise level is measured from each force's content above the cut-off, away from reversals (no "
+        "model); a residual at that level means the model explains the rest.",
+        "",
+        "| axis | rms measured (N) | noise level (N) | rms residual (N) | relative | consistent (N) | parameters (N) |",
         "|---|---|---|---|---|---|---|",
     ]
     rms = np.sqrt(np.mean(d.tau**2, axis=0))
+    noise = ident.noise if ident.noise is not None else ident.sigma
     for i in range(3):
         lines.append(
-            f"| q{i + 1} | {rms[i]:.4g} | {ident.sigma[i]:.4g} | {ident.residual_rms[i]:.4g} | "
+            f"| q{i + 1} | {rms[i]:.4g} | {noise[i]:.4g} | {ident.residual_rms[i]:.4g} | "
             f"{100 * ident.residual_relative[i]:.3g} % | {ident.consistent_residual_rms[i]:.4g} | "
             f"{ident.params_residual_rms[i]:.4g} |"
         )
@@ -138,12 +142,24 @@ def figure(ident: Identification) -> Figure:
         ax.set_ylabel(f"tau{i + 1} motor side [N]")
         ax.grid(alpha=0.3)
         res = d.tau[:, i] - ident.predicted[:, i]
-        s = float(ident.sigma[i])
-        rx.plot(d.t, res, color="tab:blue", lw=0.5, label="measured - predicted")
-        rx.axhspan(-s, s, color="tab:green", alpha=0.25, label=f"noise level +-{s:.3g} N")
+        used = ident.used[:, i] if ident.used is not None else np.ones(res.size, dtype=bool)
+        s = float(ident.noise[i]) if ident.noise is not None else float(ident.sigma[i])
+        rx.plot(d.t, np.where(used, res, np.nan), color="tab:blue", lw=0.5, label="measured - predicted")
+        out = ~used
+        rx.plot(d.t[out], res[out], ".", color="0.6", ms=2, label="near a reversal (left out)")
+        rx.axhspan(-s, s, color="tab:green", alpha=0.35, zorder=3, label="noise level (+-1 rms)")
+        for level in (-s, s):
+            rx.axhline(level, color="tab:green", lw=1.2, zorder=4)
         rx.axhline(0.0, color="0.3", lw=0.5)
+        top = max(6.0 * s, 1.2 * float(np.max(np.abs(res[used]), initial=0.0)))
+        rx.set_ylim(-top, top)
+        hidden = int(np.sum(np.abs(res[out]) > top))
         rms = float(ident.residual_rms[i])
-        rx.set_title(f"q{i + 1}: residual rms {rms:.3g} N, noise {s:.3g} N", fontsize=9)
+        rx.set_title(
+            f"q{i + 1}: residual rms {rms:.3g} N, noise {s:.3g} N"
+            + (f" ({hidden} left-out samples off scale)" if hidden else ""),
+            fontsize=9,
+        )
         rx.set_ylabel("residual [N]")
         rx.grid(alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=8)

@@ -140,6 +140,9 @@ class Identification:
         sdp_status: cvxpy's status of the consistent fit.
         notes: What was clipped or floored to make ``params`` valid, in words.
         payload: The processed payload run, when one was given.
+        used: (N, 3) the rows the fit used (actuators faster than ``min_speed``).
+        noise: (3,) the measured forces' noise level (N rms), from their content above the
+            cut-off away from reversals, no model involved (:meth:`Processed.noise`).
     """
 
     base: BaseParameters
@@ -162,6 +165,8 @@ class Identification:
     sdp_status: str
     notes: tuple[str, ...] = ()
     payload: Processed | None = None
+    used: NDArray[np.bool_] | None = None
+    noise: Array | None = None
 
     @property
     def beta_std_percent(self) -> Array:

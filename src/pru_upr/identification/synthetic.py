@@ -66,21 +66,54 @@ def payload_vector(mass: float, point: ArrayLike) -> Array:
 
 
 def motor_side_forces(
-    params: Parameters, trajectory: Trajectory, payload: tuple[float, ArrayLike] | None = None
+    params: Parameters,
+    trajectory: Trajectory,
+    payload: tuple[float, ArrayLike] | None = None,
+    progress: bool | None = False,
 ) -> Array:
     """Exact motor-side forces (N, 3) of a motion: motor torque x 2 pi / lead (:mod:`pru_upr.drives`).
 
-    ``payload``: (mass in kg, point in the platform frame in m) of a point mass fixed to the platform.
+    Args:
+        params: The parameter set.
+        trajectory: The motion.
+        payload: (mass in kg, point in the platform frame in m) of a point mass fixed to the platform.
+        progress: A tqdm bar on stderr over the chunks of :data:`CHUNK` samples; ``None``: on
+            a terminal, above one chunk.
     """
+    import sys
+
+    from tqdm import tqdm
+
     tr = trajectory
-    tau = inverse_dynamics(params, tr.eta, tr.eta_dot, tr.eta_ddot)
+    n = len(tr)
+    show = (n > CHUNK and sys.stderr.isatty()) if progress is None else bool(progress)
+    parts = []
+    with tqdm(total=n, desc="simulate", unit="sample", disable=not show, file=sys.stderr) as bar:
+        for s in _chunks(n):
+            parts.append(_motor_side_chunk(params, tr.eta[s], tr.eta_dot[s], tr.eta_ddot[s], payload))
+            bar.update(parts[-1].shape[0])
+    return np.concatenate(parts) if parts else np.zeros((0, 3))
+
+
+#: Samples per chunk of the simulation (bounds its memory).
+CHUNK = 20_000
+
+
+def _chunks(n: int) -> list[slice]:
+    return [slice(k, k + CHUNK) for k in range(0, n, CHUNK)]
+
+
+def _motor_side_chunk(
+    params: Parameters, eta: Array, eta_dot: Array, eta_ddot: Array, payload: tuple[float, ArrayLike] | None
+) -> Array:
+    tau = inverse_dynamics(params, eta, eta_dot, eta_ddot)
     if payload is not None:
         from pru_upr.identification.regressor import regressor
         from pru_upr.inertial_parameters import body_slice
 
-        Y = regressor(params, tr.eta, tr.eta_dot, tr.eta_ddot)
+        Y = regressor(params, eta, eta_dot, eta_ddot)
         tau = tau + Y[:, :, body_slice("platform")] @ payload_vector(*payload)
-    _, qd, qdd = kin.actuator_motion(params.geometry, tr.eta, tr.eta_dot, tr.eta_ddot, params.limits)
+    _, qd, qdd = kin.actuator_motion(params.geometry, eta, eta_dot, eta_ddot, params.limits)
     d = DriveArrays.of(params.drives)
     return motor_side_force(d, motor_torque(d, tau, qd, qdd))
 
@@ -93,6 +126,7 @@ def simulate_measurements(
     encoder_counts: int = ENCODER_COUNTS,
     seed: int = 0,
     payload: tuple[float, ArrayLike] | None = None,
+    progress: bool | None = False,
 ) -> Measurements:
     """Measurements of a motion by the robot ``params`` describes (module docstring).
 
@@ -103,9 +137,10 @@ def simulate_measurements(
         encoder_counts: Encoder counts per motor revolution (q resolution = lead / counts).
         seed: Seed of the noise.
         payload: (mass kg, point in the platform frame m) of a point mass fixed to the platform.
+        progress: As :func:`motor_side_forces`.
 
     Raises:
-        InputError: A force noise that is not finite and >= 0, or encoder counts < 1.
+        InputError: A force noise that is not finite and >= 0, encoder counts < 1, a seed < 0.
     """
     try:
         noise = float(force_noise)
@@ -115,13 +150,13 @@ def simulate_measurements(
         raise InputError(f"force_noise must be finite and >= 0 N, got {noise}", name="force_noise")
     if not (isinstance(encoder_counts, int | np.integer) and encoder_counts >= 1):
         raise InputError(f"encoder_counts must be an integer >= 1, got {encoder_counts!r}", name="encoder_counts")
+    if isinstance(seed, bool) or not (isinstance(seed, int | np.integer) and seed >= 0):
+        raise InputError(f"seed must be an integer >= 0, got {seed!r}", name="seed")
     tr = trajectory
     q = kin.inverse_kinematics(params.geometry, tr.eta, params.limits)
-    F = motor_side_forces(params, tr, payload)
+    F = motor_side_forces(params, tr, payload, progress)
     d = DriveArrays.of(params.drives)
     res = d.lead / encoder_counts
-    if not (isinstance(seed, int | np.integer) and seed >= 0):
-        raise InputError(f"seed must be an integer >= 0, got {seed!r}", name="seed")
     rng = np.random.default_rng(seed)
     qm = np.round(q / res) * res
     Fm = F + rng.normal(scale=noise, size=F.shape)
