@@ -10,18 +10,26 @@ Run (from the repository root, about a minute): ``.venv/bin/python examples/iden
    centroids moved, piston_3 1.5 kg, friction), with a 17-bit encoder and 2 N rms force noise.
 4. ``Robot.identify`` with the paper set as the nominal one; then the prediction of two other
    motions (the paper's helix and a quintic) by each estimate, against the truth.
+5. Efficiencies not known (issue 25): the same motion by a robot whose ball screws have
+   efficiencies 0.84-0.94 (forward and back differ per actuator), identified from nominal sets
+   taking them as 0.9 and as 1 (lossless); what the data determine, the prediction of the
+   other motions, and the efficiencies a payload run (2 kg at (10, -20, 50) mm on the
+   platform) recovers.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
 
 import pru_upr
 from pru_upr.identification import (
+    PayloadRun,
     base_parameters,
     demo_truth,
+    determined_alone,
     excitation,
     motor_side_forces,
     parameter_vector,
@@ -104,7 +112,73 @@ def main() -> int:
             P = ident.predict(tr.eta, tr.eta_dot, tr.eta_ddot, est)
             err = np.abs(P - F).max(axis=0) / peak
             print(f"       {est:<14} {np.array2string(100 * err, precision=2)}")
+    print(f"   noise level measured from the forces alone: {np.array2string(ident.noise, precision=3)} N")
+    unknown_efficiencies(nominal, ex.trajectory, base, others)
     return 0
+
+
+FORWARD, BACK = (0.90, 0.84, 0.94), (0.85, 0.93, 0.88)
+PAYLOAD = (2.0, (0.01, -0.02, 0.05))
+
+
+def _efficiency(p: pru_upr.Parameters, forward: tuple, back: tuple) -> pru_upr.Parameters:
+    drives = tuple(
+        dataclasses.replace(d, efficiency=e, back_efficiency=b) for d, e, b in zip(p.drives, forward, back, strict=True)
+    )
+    return dataclasses.replace(p, drives=drives)
+
+
+def unknown_efficiencies(nominal: pru_upr.Parameters, motion: pru_upr.Trajectory, base, others: dict) -> None:
+    """Section 5 of the module docstring."""
+    truth = _efficiency(demo_truth(nominal), FORWARD, BACK)
+    meas = simulate_measurements(truth, motion, force_noise=NOISE, seed=1)
+    loaded = simulate_measurements(truth, motion, force_noise=NOISE, seed=2, payload=PAYLOAD)
+    lossless = _efficiency(nominal, (1.0,) * 3, (1.0,) * 3)
+    kappa = float(np.prod(FORWARD) ** (1 / 3))
+    print(f"5. efficiencies not known: truth forward {FORWARD}, back {BACK} (kappa {kappa:.4f})")
+    alone = determined_alone(base)
+    print(f"   parameters the data determine alone (a known value fixes the scale): {', '.join(alone)}")
+    sets = {
+        "nominal 0.9": (nominal, {}),
+        "nominal 1.0 (lossless)": (lossless, {}),
+        "nominal 1.0 + payload run": (lossless, {"payload": PayloadRun(loaded.t, loaded.q, loaded.tau, *PAYLOAD)}),
+    }
+    for name, (p, kw) in sets.items():
+        t0 = time.perf_counter()
+        ident = pru_upr.Robot(p).identify(meas.t, meas.q, meas.tau, base=base, **kw)
+        e = ident.efficiency
+        print(
+            f"   {name}: {time.perf_counter() - t0:.1f} s, "
+            f"residual rms {np.array2string(ident.residual_rms, precision=3)} N"
+        )
+        print(f"     forward x back {np.array2string(e.product, precision=4)} (true "
+              f"{np.array2string(np.multiply(FORWARD, BACK), precision=4)}); forward / kappa "
+              f"{np.array2string(e.ratio, precision=4)} "
+              f"(true {np.array2string(np.array(FORWARD) / kappa, precision=4)})")  # fmt: skip
+        print(f"     scale kappa {e.scale:.4f} from the {e.scale_source} (the data bound it to "
+              f"{e.bounds[0]:.4f}-{e.bounds[1]:.4f}); forward {np.array2string(e.forward, precision=4)}, "
+              f"back {np.array2string(e.back, precision=4)}")  # fmt: skip
+        if e.scale_source == "payload run":
+            ef = 100 * np.abs(e.forward / np.array(FORWARD) - 1)
+            eb = 100 * np.abs(e.back / np.array(BACK) - 1)
+            print(f"     efficiency errors: forward {np.array2string(ef, precision=2)} %, back "
+                  f"{np.array2string(eb, precision=2)} %")  # fmt: skip
+        for note in (*e.notes, *ident.notes):
+            print(f"     note: {note}")
+        for tname, tr in others.items():
+            F = motor_side_forces(truth, tr)
+            errs = []
+            for est in ("least_squares", "consistent", "parameters"):
+                err = np.abs(ident.predict(tr.eta, tr.eta_dot, tr.eta_ddot, est) - F).max(axis=0) / np.abs(F).max(
+                    axis=0
+                )
+                errs.append(f"{est} {100 * err.max():.2f}")
+            print(f"     {tname}: max |error| / peak, worst axis (%): {', '.join(errs)}")
+    tr = others["paper helix (0.6 s)"]
+    F = motor_side_forces(truth, tr)
+    wrong = motor_side_forces(_efficiency(truth, (0.9,) * 3, (0.9,) * 3), tr)
+    print(f"   taking 0.9 as known for these drives instead: helix off by "
+          f"{100 * (np.abs(wrong - F).max(axis=0) / np.abs(F).max(axis=0)).max():.2f} % of peak")  # fmt: skip
 
 
 if __name__ == "__main__":
