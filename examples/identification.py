@@ -179,6 +179,20 @@ def unknown_efficiencies(nominal: pru_upr.Parameters, motion: pru_upr.Trajectory
     wrong = motor_side_forces(_efficiency(truth, (0.9,) * 3, (0.9,) * 3), tr)
     print(f"   taking 0.9 as known for these drives instead: helix off by "
           f"{100 * (np.abs(wrong - F).max(axis=0) / np.abs(F).max(axis=0)).max():.2f} % of peak")  # fmt: skip
+    # data from lossless drives, the nominal set's 0.9
+    free = _efficiency(demo_truth(nominal), (1.0,) * 3, (1.0,) * 3)
+    m0 = simulate_measurements(free, motion, force_noise=NOISE, seed=1)
+    ident = pru_upr.Robot(nominal).identify(m0.t, m0.q, m0.tau, base=base)
+    e = ident.efficiency
+    print(f"   data from lossless drives, nominal 0.9: forward x back {np.array2string(e.product, precision=4)}, "
+          f"kappa {e.scale:.4f}; {len(e.notes)} notes")  # fmt: skip
+    for tname, tr in others.items():
+        F = motor_side_forces(free, tr)
+        errs = []
+        for est in ("least_squares", "consistent", "parameters"):
+            err = np.abs(ident.predict(tr.eta, tr.eta_dot, tr.eta_ddot, est) - F).max(axis=0) / np.abs(F).max(axis=0)
+            errs.append(f"{est} {100 * err.max():.2f}")
+        print(f"     {tname}: max |error| / peak, worst axis (%): {', '.join(errs)}")
 
 
 if __name__ == "__main__":
