@@ -424,6 +424,8 @@ class Robot:
         seed: int = 0,
         starts: int = 8,
         iterations: int = 60,
+        usable_condition: float = 1e4,
+        max_samples: int = 1_000_000,
     ) -> Trajectory:
         """A rest-to-rest Fourier excitation minimising the condition number of the base regressor.
 
@@ -434,7 +436,7 @@ class Robot:
 
         ex = excitation(
             self.params, duration, harmonics, periods=periods, rate=rate, centre=centre, seed=seed, starts=starts,
-            iterations=iterations,
+            iterations=iterations, usable_condition=usable_condition, max_samples=max_samples,
         )  # fmt: skip
         return ex.trajectory
 
@@ -451,6 +453,7 @@ class Robot:
         filter_forces: bool = False,
         min_speed: float = 0.005,
         base: BaseParameters | None = None,
+        solver: str = "CLARABEL",
     ) -> Identification:
         """Identify the dynamic parameters and the drives' efficiencies from t (N,), q (N, 3), tau (N, 3).
 
@@ -462,7 +465,7 @@ class Robot:
 
         return identify(
             self.params, t, q, tau, payload=payload, known=known, cutoff=cutoff, trim=trim,
-            filter_forces=filter_forces, min_speed=min_speed, base=base,
+            filter_forces=filter_forces, min_speed=min_speed, base=base, solver=solver,
         )  # fmt: skip
 
     # Planning ---------------------------------------------------------------------------------
