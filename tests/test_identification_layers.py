@@ -61,6 +61,10 @@ def test_analysis_takes_parameters_and_robot_wrappers_are_explicit():
     for fn in (identify, preprocess, excitation, simulate_measurements):
         first = next(iter(inspect.signature(fn).parameters.values()))
         assert first.name == "params" and first.annotation in ("Parameters", pru_upr.Parameters), fn.__name__
+    robot = pru_upr.Robot()
+    for fn in (identify, excitation):
+        with pytest.raises(pru_upr.InputError, match=r"takes a Parameters \(e\.g\. robot\.params\), got Robot"):
+            fn(robot, *([[0.0]] * 3 if fn is identify else []))
     for name in ("identify", "excitation", "regressor"):
         kinds = [p.kind for p in inspect.signature(getattr(pru_upr.Robot, name)).parameters.values()]
         assert inspect.Parameter.VAR_KEYWORD not in kinds and inspect.Parameter.VAR_POSITIONAL not in kinds, name

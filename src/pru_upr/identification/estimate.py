@@ -505,6 +505,8 @@ def identify(
         WorkspaceError: q that forward kinematics cannot reach.
         IdentificationError: The motion excites too few directions (rank and names).
     """
+    if not isinstance(params, Parameters):
+        raise InputError(f"identify takes a Parameters (e.g. robot.params), got {type(params).__name__}", name="params")
     nominal = params
     if payload is not None and known:
         raise InputError("give a payload run or known values to fix the scale, not both", name="known")

@@ -256,6 +256,9 @@ def excitation(
         IdentificationError: The best motion found has a condition number above
             ``usable_condition`` (names it and what would make the motion usable).
     """
+    if not isinstance(params, Parameters):
+        got = type(params).__name__
+        raise InputError(f"excitation takes a Parameters (e.g. robot.params), got {got}", name="params")
     H, period, n_total = check_arguments(
         duration, harmonics, periods, rate, samples, starts, iterations, seed, max_samples
     )
