@@ -21,7 +21,7 @@ mean of the forward efficiencies:
 The branch of a sample depends on the sign of ``L_i q_dot_i`` only, which the scale does not
 change, so given theta the model is linear in (theta, m_a) once the six gains are fixed, and
 linear in the gains once theta is fixed. :func:`fit_gains` solves it by variable projection:
-the five free log-gains are found by BFGS (``scipy.optimize.minimize``, exact gradient) on the
+the five free log-gains are found by L-BFGS-B (``scipy.optimize.minimize``, exact gradient) on the
 residual of the linear least squares in (theta, m_a) that they leave, which is formed from
 per-axis, per-branch normal-equation blocks computed once per branch pattern; then the branches
 are re-decided from the fitted L and the fit repeated until none changes.
