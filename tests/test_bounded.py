@@ -31,7 +31,7 @@ def test_budget_check_refuses_with_the_estimate_and_the_option():
 
 
 def test_time_optimal_grid_over_budget_is_refused_before_any_work(robot):
-    waypoints = planning.paper_waypoints(robot)
+    waypoints = planning.paper_waypoints(robot.mechanism)
     t0 = time.perf_counter()
     with pytest.raises(pru_upr.BudgetError, match=r"grid=100000000\) needs 1e\+08 grid points, above the budget "
                        r"max_grid = 100,000: about 1\.4 TB of memory and 5\.56 hours") as info:
@@ -318,7 +318,7 @@ def test_one_maps_title_fits_its_figure(params):
         lambda r: r.simulate(HELIX.eta[0], solver="screw", duration=0.002,
                              controller=lambda t, e, ed: np.array([True, False, True])),
         lambda r: r.time_optimal([[0.0, 0.0, 0.15], [0.01, False, 0.15]], grid=20),
-        lambda r: r.time_optimal(planning.paper_waypoints(r), grid=20, peak_torque=[1.0, True, 1.0]),
+        lambda r: r.time_optimal(planning.paper_waypoints(r.mechanism), grid=20, peak_torque=[1.0, True, 1.0]),
         lambda r: pru_upr.quintic([0.14, 0.0, 0.0], [0.14, False, 0.1], 0.5),
         lambda r: pru_upr.Trajectory([0, 1], [[0.14, 0, 0], [0.14, 0, True]], [[0, 0, 0]] * 2, [[0, 0, 0]] * 2),
     ],

@@ -152,12 +152,7 @@ def test_the_probe_sees_what_a_module_brings():
 #: Upward imports in the identification code, which its own developer is moving in parallel
 #: (issue 26; the Robot-taking functions of identification and the Pinocchio regressor's use of
 #: identification's column layout). TEMPORARY: the lead removes these after merging that branch.
-KNOWN_VIOLATIONS = {
-    ("pru_upr.identification.estimate", "pru_upr.robot"),
-    ("pru_upr.identification.synthetic", "pru_upr.robot"),
-    ("pru_upr.pinocchio.regressor", "pru_upr.identification.layout"),
-    ("pru_upr.pinocchio.regressor", "pru_upr.identification.regressor"),
-}
+KNOWN_VIOLATIONS: set[tuple[str, str]] = set()
 
 #: Underscore names still used across modules, by (user, owner) and count. They sit in code other
 #: developers rewrite in parallel (the screw solver and its compiled kernels, the identification
