@@ -8,6 +8,8 @@ A bare ``Figure`` saves to PNG/PDF/SVG on its own and shows itself as a notebook
 - :func:`plot_dme_maps`: the paper's Figs. 3 and 4 (dynamic manipulability maps).
 - :func:`forces_figure`, :func:`plot_forces`: the paper's Fig. 2 (actuator forces of both
   solvers along a trajectory, and their difference).
+- :func:`calibration_figure`: a kinematic calibration (:class:`pru_upr.calibration.Calibration`):
+  the error per pose before and after, and their histograms.
 - :func:`plan_figure`: a time-optimal plan (:class:`pru_upr.planning.TimeOptimal`): s_dot under
   the limit curves, and the motor torques against their peaks.
 """
@@ -25,13 +27,14 @@ from matplotlib.figure import Figure
 from pru_upr.errors import InputError
 
 if TYPE_CHECKING:
+    from pru_upr.calibration import Calibration
     from pru_upr.compare import Comparison
     from pru_upr.control import TrackResult
     from pru_upr.manipulability import DmeMap
     from pru_upr.planning import TimeOptimal
     from pru_upr.sizing import DriveSizing
 
-__all__ = ["forces_figure", "plan_figure", "plot_dme_maps", "plot_forces"]
+__all__ = ["calibration_figure", "forces_figure", "plan_figure", "plot_dme_maps", "plot_forces"]
 
 
 def _row_scale(maps: Sequence[DmeMap], key: str) -> float:
@@ -224,3 +227,34 @@ def plot_tool_error(results: Sequence[TrackResult], path: str | Path) -> Path:
     path = Path(path)
     tool_error_figure(results).savefig(path, dpi=120)
     return path
+
+
+def calibration_figure(cal: Calibration) -> Figure:
+    """Error per pose before and after a calibration, and their histograms (:mod:`pru_upr.calibration`).
+
+    Before: the nominal geometry with its best tracker frame and reflector; after: the
+    calibrated model. Errors are the 3D distances between model and measurement (um).
+    """
+    fig = Figure(figsize=(10, 4.5), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2)
+    before, after = cal.before.errors * 1e6, cal.after.errors * 1e6
+    k = np.arange(1, before.size + 1)
+    ax1.semilogy(
+        k, np.maximum(before, 1e-3), "o", ms=3, color="tab:red", label=f"before (rms {cal.before.rms * 1e6:.3g} um)"
+    )
+    ax1.semilogy(
+        k, np.maximum(after, 1e-3), "o", ms=3, color="tab:blue", label=f"after (rms {cal.after.rms * 1e6:.3g} um)"
+    )
+    ax1.set_xlabel("pose")
+    ax1.set_ylabel("|model - measured| [um]")
+    ax1.grid(True, which="both", alpha=0.3)
+    ax1.legend(fontsize=8)
+    edges = np.geomspace(max(min(after.min(), before.min()), 1e-2), max(before.max(), after.max()) * 1.01, 40)
+    ax2.hist(before, bins=edges, color="tab:red", alpha=0.6, label="before")
+    ax2.hist(after, bins=edges, color="tab:blue", alpha=0.6, label="after")
+    ax2.set_xscale("log")
+    ax2.set_xlabel("|model - measured| [um]")
+    ax2.set_ylabel("poses")
+    ax2.legend(fontsize=8)
+    fig.suptitle(f"Calibration: {before.size} poses, {cal.identifiability.count} unknowns identified")
+    return fig
