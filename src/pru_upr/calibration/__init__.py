@@ -21,23 +21,23 @@ This is the analysis layer: it takes a :class:`~pru_upr.parameters.Parameters`, 
 from pru_upr.calibration.fit import DEFAULT_SIGMA, calibrate, reference_identifiability
 from pru_upr.calibration.frames import TrackerFrame, register
 from pru_upr.calibration.io import CALIBRATION_COLUMNS, read_csv, write_csv
-from pru_upr.calibration.model import ErrorModel, LengthErrors, error_model
+from pru_upr.calibration.model import BuildErrorModel, ErrorModel, error_model
 from pru_upr.calibration.observability import Identifiability, identifiable, jacobian
 from pru_upr.calibration.plan import CalibrationPlan, calibration_poses, candidate_poses
 from pru_upr.calibration.result import Calibration, Fit
-from pru_upr.calibration.simulate import DEMO_REFLECTOR, Campaign, random_build, readings_to_points, simulate
+from pru_upr.calibration.simulate import DEMO_REFLECTOR, Campaign, readings_to_points, simulate
 
 __all__ = [
     "CALIBRATION_COLUMNS",
     "DEFAULT_SIGMA",
     "DEMO_REFLECTOR",
+    "BuildErrorModel",
     "Calibration",
     "CalibrationPlan",
     "Campaign",
     "ErrorModel",
     "Fit",
     "Identifiability",
-    "LengthErrors",
     "TrackerFrame",
     "calibrate",
     "calibration_poses",
@@ -45,7 +45,6 @@ __all__ = [
     "error_model",
     "identifiable",
     "jacobian",
-    "random_build",
     "read_csv",
     "readings_to_points",
     "reference_identifiability",

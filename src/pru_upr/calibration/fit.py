@@ -212,9 +212,13 @@ def calibrate(
             after.rms_per_axis,
             after.rms_per_axis / sigma,
         )
-    missing = [n for n in ref.build_errors if n not in ident.build_errors]
-    if missing:
-        log.warning("calibration: these poses do not identify %s (kept at nominal)", ", ".join(missing))
+    if ident.count < ref.count:
+        log.warning(
+            "calibration: these poses identify %d build-error combinations, a richer campaign %d; "
+            "the others are kept at nominal",
+            ident.count - cj.NUISANCE,
+            ref.count - cj.NUISANCE,
+        )
     return Calibration(
         model=model,
         q=qq,

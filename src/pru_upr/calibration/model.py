@@ -1,17 +1,19 @@
 """The error model a calibration fits: a vector of build errors <-> a parameter set and its poses.
 
-A calibration needs three things from the geometry it identifies, and nothing else:
+A calibration needs a few things from the geometry it identifies, and nothing else:
 
 - a vector x of error parameters (names and units), zero for the nominal set;
 - the parameter set x describes (:meth:`ErrorModel.params`), usable by every capability;
-- the platform pose (p, R) the built robot takes for encoder readings q
-  (:meth:`ErrorModel.platform`), and the readings that put it at a pose eta
-  (:meth:`ErrorModel.readings`).
+- the platform pose (p, R) the built robot takes for encoder readings
+  (:meth:`ErrorModel.platform`: forward kinematics of q = reading + offset, MECHANISM s.9),
+  and in closed form at a pose eta (:meth:`ErrorModel.pose`, :meth:`ErrorModel.ik`), from which
+  the identification Jacobian follows by implicit differentiation.
 
-:class:`ErrorModel` states that interface; :class:`LengthErrors` implements it for the errors
-the ideal kinematics of :mod:`pru_upr.kinematics` express exactly: the encoder zero offsets
-(q = reading + offset, MECHANISM s.9) and the seven lengths of
-:class:`~pru_upr.parameters.Geometry`.
+:class:`ErrorModel` states that interface; :class:`BuildErrorModel` implements it on the build
+errors of :class:`pru_upr.build.BuildErrors` (joint and anchor positions, slider and piston axis
+tilts, encoder offsets, tool point), keeping the compatibility conditions of the overconstrained
+closure: the dependent entries (``ujoint_2[0]``, ``anchor_2[0]``, ``anchor_2[2]``, the sliders'
+tilts about z) follow from the free ones, so that every x is a robot that assembles.
 """
 
 from __future__ import annotations
@@ -20,9 +22,10 @@ import dataclasses
 from typing import Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from pru_upr import kinematics as kin
+from pru_upr.build import TILT_FIELDS, BuildErrors
 from pru_upr.errors import ConvergenceError, InputError, ParameterError, WorkspaceError
 from pru_upr.parameters import Geometry, Parameters
 
@@ -34,7 +37,35 @@ LENGTH_SCALE = 1e-3
 #: Scale of an angle error (rad): per milliradian (1 mrad turns 0.26 m of link by 0.26 mm).
 ANGLE_SCALE = 1e-3
 
-_LENGTHS = tuple(f.name for f in dataclasses.fields(Geometry))
+#: Entries of :class:`~pru_upr.build.BuildErrors` fixed by the others (the compatible set):
+#: limb 2's plane follows limb 1's, A2 shares A1's u and w, the sliders do not tilt about z.
+DEPENDENT = ("ujoint_2[0]", "anchor_2[0]", "anchor_2[2]", "slider_1_axis[1]", "slider_2_axis[1]")
+
+
+#: Entries a calibration names first when several explain the same motion: the encoder offsets,
+#: then the seven lengths' own directions (l1, l2, a1, a2, a3, b3, H).
+PREFERRED = (
+    "encoder_offset[0]", "encoder_offset[1]", "encoder_offset[2]", "ujoint_1[2]", "ujoint_2[2]",
+    "anchor_1[1]", "anchor_2[1]", "anchor_3[0]", "ujoint_3[0]", "tool[2]",
+)  # fmt: skip
+
+
+def _entries() -> tuple[tuple[str, int, str], ...]:
+    out = []
+    for f in dataclasses.fields(BuildErrors):
+        n = 2 if f.name in TILT_FIELDS else 3
+        unit = "rad" if f.name in TILT_FIELDS else "m"
+        for i in range(n):
+            if f"{f.name}[{i}]" not in DEPENDENT:
+                out.append((f.name, i, unit))
+    rank = {name: k for k, name in enumerate(PREFERRED)}
+    return tuple(sorted(out, key=lambda e: rank.get(f"{e[0]}[{e[1]}]", len(rank))))
+
+
+#: The free entries (field, index, unit) of the build errors, in the order of x: the
+#: :data:`PREFERRED` ones first, then the others in the order of
+#: :class:`~pru_upr.build.BuildErrors`.
+FREE_ENTRIES = _entries()
 
 
 class ErrorModel(Protocol):
@@ -67,17 +98,25 @@ class ErrorModel(Protocol):
         """Pose of the built robot x at encoder readings (N, 3): eta (N, 3), p (N, 3), R (N, 3, 3)."""
         ...
 
+    def pose(self, x: Array, eta: Array) -> tuple[Array, Array]:
+        """Platform centre p (N, 3) and orientation R (N, 3, 3) of the robot x at poses eta."""
+        ...
+
+    def ik(self, x: Array, eta: Array) -> Array:
+        """Encoder readings (N, 3) at poses eta, unchecked (NaN where out of reach)."""
+        ...
+
     def readings(self, x: Array, eta: Array) -> Array:
-        """Encoder readings (N, 3) that put the built robot x at the poses eta (N, 3)."""
+        """Encoder readings (N, 3) that put the built robot x at the poses eta, checked."""
         ...
 
 
-class LengthErrors:
-    """Build errors of the ideal kinematics: three encoder offsets and the seven lengths.
+class BuildErrorModel:
+    """The build errors of :class:`~pru_upr.build.BuildErrors`, on top of a nominal set.
 
-    x = (offset_q1, offset_q2, offset_q3, dl1, dl2, da1, da2, da3, db3, dH) in m: the offsets,
-    then each length minus its nominal value. The platform keeps eq. (7): its pose follows
-    from eta in closed form, and eta from q by :func:`pru_upr.kinematics.forward_kinematics`.
+    x holds the free entries (:data:`FREE_ENTRIES`: 12 positions of 3, 3 tilts of 2 less the
+    sliders' tilts about z, the encoder offsets, less the three dependent position entries): 40
+    numbers in m or rad, added to the nominal set's own build errors (zero for the drawing's).
 
     Args:
         nominal: The nominal parameter set.
@@ -85,7 +124,8 @@ class LengthErrors:
 
     def __init__(self, nominal: Parameters) -> None:
         self._nominal = nominal
-        self._lengths = np.array([getattr(nominal.geometry, k) for k in _LENGTHS])
+        self._base = nominal.geometry.errors
+        self._geometry_cache: dict[bytes, Geometry] = {}
 
     @property
     def nominal(self) -> Parameters:
@@ -94,65 +134,80 @@ class LengthErrors:
 
     @property
     def names(self) -> tuple[str, ...]:
-        """``offset_q1..3`` and the seven lengths of :class:`~pru_upr.parameters.Geometry`."""
-        return ("offset_q1", "offset_q2", "offset_q3", *_LENGTHS)
+        """``field[i]`` of each free entry."""
+        return tuple(f"{f}[{i}]" for f, i, _ in FREE_ENTRIES)
 
     @property
     def units(self) -> tuple[str, ...]:
-        """All ten are lengths (m)."""
-        return ("m",) * 10
+        """``"m"`` for positions and offsets, ``"rad"`` for the axis tilts."""
+        return tuple(u for _, _, u in FREE_ENTRIES)
 
-    @property
-    def scale(self) -> Array:
-        """Scale of each error parameter in the scaled Jacobian (:data:`LENGTH_SCALE`)."""
-        return np.full(10, LENGTH_SCALE)
+    def vector(self, params: Parameters) -> Array:
+        """The error vector x of a parameter set relative to the nominal one (its free entries)."""
+        e, b = params.geometry.errors, self._base
+        return np.array([getattr(e, f)[i] - getattr(b, f)[i] for f, i, _ in FREE_ENTRIES])
 
-    def vector(self, params: Parameters, offsets: ArrayLike = (0.0, 0.0, 0.0)) -> Array:
-        """The error vector x (10,) of a parameter set and encoder offsets, relative to the nominal set."""
-        lengths = np.array([getattr(params.geometry, k) for k in _LENGTHS])
-        off = np.asarray(offsets, dtype=float).reshape(3)
-        return np.concatenate([off, lengths - self._lengths])
+    def errors(self, x: Array) -> BuildErrors:
+        """The build errors of x, the dependent entries set so that the closure assembles."""
+        values = {f.name: list(getattr(self._base, f.name)) for f in dataclasses.fields(BuildErrors)}
+        for (f, i, _), v in zip(FREE_ENTRIES, np.asarray(x, dtype=float), strict=True):
+            values[f][i] += float(v)
+        p1 = values["slider_1"][0] + values["revolute_1"][0] + values["ujoint_1"][0]
+        values["ujoint_2"][0] = values["slider_2"][0] - values["revolute_2"][0] - p1
+        values["anchor_2"][0] = values["anchor_1"][0]
+        values["anchor_2"][2] = values["anchor_1"][2]
+        return BuildErrors(**{k: tuple(v) for k, v in values.items()})
 
     def geometry(self, x: Array) -> Geometry:
-        """The lengths of x.
-
-        Raises:
-            ParameterError: A length would not be positive.
-        """
-        values = self._lengths + np.asarray(x, dtype=float)[3:]
-        return Geometry(**{k: float(v) for k, v in zip(_LENGTHS, values, strict=True)})
+        """The geometry of x (cached on x's bytes: the fit asks for the same x many times)."""
+        key = np.asarray(x, dtype=float).tobytes()
+        g = self._geometry_cache.get(key)
+        if g is None:
+            if len(self._geometry_cache) > 256:
+                self._geometry_cache.clear()
+            g = dataclasses.replace(self._nominal.geometry, errors=self.errors(x))
+            self._geometry_cache[key] = g
+        return g
 
     def params(self, x: Array) -> Parameters:
-        """The nominal set with the lengths of x (the offsets are not part of a parameter set here)."""
+        """The nominal set with the build errors of x."""
         return dataclasses.replace(self._nominal, geometry=self.geometry(x), name=f"{self._nominal.name}-calibrated")
 
     def offsets(self, x: Array) -> Array:
         """The encoder offsets (3,) of x (m)."""
-        return np.array(np.asarray(x, dtype=float)[:3])
+        return np.array(self.geometry(x).errors.encoder_offset)
 
     def platform(self, x: Array, readings: Array, eta_guess: Array | None = None) -> tuple[Array, Array, Array]:
-        """Pose of the robot x at encoder readings: FK of q = reading + offset, then eq. (7).
+        """Pose of the robot x at encoder readings: forward kinematics of q = reading + offset.
 
         Raises:
-            WorkspaceError: A reading reaches no pose (naming the row and its q).
+            WorkspaceError: A reading reaches no pose (naming the row and its reading).
         """
         g = self.geometry(x)
         q = np.asarray(readings, dtype=float) + self.offsets(x)
         try:
-            eta = kin.forward_kinematics(g, q, eta_guess=eta_guess)
+            eta = np.asarray(kin.forward_kinematics(g, q, eta_guess=eta_guess))
         except ConvergenceError as exc:
             bad = _first_unreached(g, q)
             raise WorkspaceError(
-                f"encoder readings row {bad}: q = {np.array2string(q[bad] - self.offsets(x), precision=6)} m "
-                f"reaches no pose of the model ({exc})",
+                f"row {bad}: encoder readings {np.array2string(q[bad] - self.offsets(x), precision=6)} m "
+                f"reach no pose of the robot ({exc})",
                 condition="reach",
                 index=bad,
             ) from exc
-        p, R = kin.platform_pose(eta)
-        return np.asarray(eta), p, R
+        p, R = kin.platform_pose(eta, g)
+        return eta, p, R
+
+    def pose(self, x: Array, eta: Array) -> tuple[Array, Array]:
+        """Platform centre and orientation of the robot x at poses eta (closed form, parasitic x and y)."""
+        return kin.platform_pose(eta, self.geometry(x))
+
+    def ik(self, x: Array, eta: Array) -> Array:
+        """Encoder readings q - offset (N, 3) at poses eta, unchecked (NaN where out of reach)."""
+        return np.asarray(kin.reach(self.geometry(x), eta, tree=False).q) - self.offsets(x)
 
     def readings(self, x: Array, eta: Array) -> Array:
-        """Encoder readings q - offset (N, 3) of the poses eta (closed-form IK, eq. 8).
+        """Encoder readings q - offset (N, 3) that put the robot x at the poses eta.
 
         Raises:
             WorkspaceError: A pose is out of reach or outside the nominal actuator limits.
@@ -171,7 +226,7 @@ def _first_unreached(g: Geometry, q: Array) -> int:
     return 0
 
 
-def error_model(nominal: Parameters) -> LengthErrors:
+def error_model(nominal: Parameters) -> BuildErrorModel:
     """The error model of a nominal parameter set.
 
     Raises:
@@ -179,7 +234,7 @@ def error_model(nominal: Parameters) -> LengthErrors:
     """
     if not isinstance(nominal, Parameters):
         raise InputError(f"nominal must be a pru_upr.Parameters, got {type(nominal).__name__}", name="nominal")
-    return LengthErrors(nominal)
+    return BuildErrorModel(nominal)
 
 
 def checked_params(model: ErrorModel, x: Array) -> Parameters:

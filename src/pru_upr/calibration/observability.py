@@ -8,12 +8,13 @@ the scaled Jacobian is the change of all the tracker readings per unit of its sc
 observability indices do not depend on units.
 
 Identifiability (:func:`identifiable`): the nine tracker and reflector unknowns are always
-estimated; the build errors are then ranked by a QR decomposition with column pivoting
-(``scipy.linalg.qr(pivoting=True)``) of their columns with the frame's and reflector's
-projected out. Those whose diagonal entry of R is above :data:`RANK_TOLERANCE` times the largest
-are identified; the others are kept at their nominal value (zero), and each identified one
-absorbs a fixed combination of them (:attr:`Identifiability.expressions`), as the base
-parameters of a dynamic identification do.
+estimated; the build errors' columns, with the frame's and reflector's projected out, then get
+their rank r from a QR decomposition with column pivoting (``scipy.linalg.qr(pivoting=True)``):
+the diagonal entries of R above :data:`RANK_TOLERANCE` times the largest scaled column norm.
+The r identified errors are chosen in the model's order (each kept when it adds a direction),
+so that their names do not depend on the poses; the others are kept at their nominal value
+(zero), and each identified one absorbs a fixed combination of them
+(:attr:`Identifiability.expressions`), as the base parameters of a dynamic identification do.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from pru_upr.calibration.frames import TrackerFrame, measure
+from pru_upr.calibration.frames import TrackerFrame
 from pru_upr.calibration.model import ANGLE_SCALE, LENGTH_SCALE, ErrorModel
 from pru_upr.errors import IdentificationError
 
@@ -41,8 +42,10 @@ NUISANCE = len(NUISANCE_NAMES)
 #: out) is below this fraction of the largest is not identified. Measured on the paper set with
 #: 200 random poses: the identified entries are above 2e-3, the others below 1e-9.
 RANK_TOLERANCE = 1e-6
-#: Finite-difference steps of the columns that need forward kinematics (m or rad).
+#: Finite-difference step of the frame and build-error columns (m or rad).
 FD_STEP = 1e-6
+#: Finite-difference step in eta of the implicit differentiation (m or rad).
+ETA_STEP = 1e-7
 #: Entries of an expression's coefficient below this are not printed.
 _PRINT = 1e-6
 
@@ -72,18 +75,22 @@ def jacobian(
     eta: Array,
     build: bool = True,
 ) -> Array:
-    """d(tracker readings)/d(theta), shape (N, 3, 9 + k), in m per m or rad (unscaled).
+    """d(tracker readings)/d(theta) at fixed encoder readings, shape (N, 3, 9 + k), unscaled.
 
-    Frame columns by central differences on the cached poses, the shift and reflector columns in
-    closed form, the build errors' by central differences through the model's forward
-    kinematics (warm-started at ``eta``, the poses at x). With ``build=False`` the build-error
-    columns are left at zero (a fit of the frame and reflector alone).
+    ``eta`` must be the poses of the readings under x (the model's forward kinematics). The
+    frame columns come by central differences on the poses, the shift and reflector columns in
+    closed form, and the build errors' by implicit differentiation of the closed-form inverse
+    kinematics: at fixed readings, d eta / dx = -J_d^-1 d(readings)/dx at fixed eta, so that
+    d b / dx = (d b / dx at fixed eta) + (d b / d eta) d eta / dx, with b = p + R r; each
+    partial derivative by central differences of the closed forms (no forward kinematics).
+    With ``build=False`` the build-error columns are left at zero.
     """
     n = readings.shape[0]
     k = len(model.names)
     J = np.zeros((n, 3, NUISANCE + k))
-    _, p, R = model.platform(x, readings, eta_guess=eta)
-    b = p + np.einsum("nij,j->ni", R, reflector)
+    r = np.asarray(reflector, dtype=float)
+    p, R = model.pose(x, eta)
+    b = p + np.einsum("nij,j->ni", R, r)
     Rt = frame.rotation
     for i in range(3):
         d = np.zeros(3)
@@ -93,12 +100,28 @@ def jacobian(
         )
     J[:, :, 3:6] = -Rt.T
     J[:, :, 6:9] = np.einsum("ji,njk->nik", Rt, R)
-    for j in range(k if build else 0):
+    if not build:
+        return J
+
+    def point(xx: Array, ee: Array) -> Array:
+        pp, RR = model.pose(xx, ee)
+        return pp + np.einsum("nij,j->ni", RR, r)
+
+    db_deta = np.empty((n, 3, 3))
+    Jd = np.empty((n, 3, 3))
+    for i in range(3):
+        d = np.zeros(3)
+        d[i] = ETA_STEP
+        db_deta[:, :, i] = (point(x, eta + d) - point(x, eta - d)) / (2 * ETA_STEP)
+        Jd[:, :, i] = (model.ik(x, eta + d) - model.ik(x, eta - d)) / (2 * ETA_STEP)
+    for j in range(k):
         d = np.zeros(k)
         d[j] = FD_STEP
-        _, pp, Rp = model.platform(x + d, readings, eta_guess=eta)
-        _, pm, Rm = model.platform(x - d, readings, eta_guess=eta)
-        J[:, :, NUISANCE + j] = (measure(pp, Rp, reflector, frame) - measure(pm, Rm, reflector, frame)) / (2 * FD_STEP)
+        dread = (model.ik(x + d, eta) - model.ik(x - d, eta)) / (2 * FD_STEP)
+        db_fixed = (point(x + d, eta) - point(x - d, eta)) / (2 * FD_STEP)
+        deta = -np.linalg.solve(Jd, dread[..., None])[..., 0]
+        db = db_fixed + np.einsum("nij,nj->ni", db_deta, deta)
+        J[:, :, NUISANCE + j] = db @ Rt
     return J
 
 
@@ -111,7 +134,8 @@ class Identifiability:
         identified: Indices into theta of the unknowns a fit estimates (the nine first, then the
             identified build errors in pivot order).
         fixed: Indices of the build errors kept at their nominal value.
-        diagonal: |R_ii| / (largest scaled column norm) of the pivoted build-error columns, in pivot order.
+        diagonal: |R_ii| / (largest scaled column norm) of the pivoted QR of the build-error
+            columns, in pivot order (the rank decision).
         absorbed: K (len(identified) - 9, len(fixed)): identified error i stands for
             x_i + sum_j K_ij x_fixed_j (unscaled units).
         singular_values: Singular values of the scaled Jacobian of the identified unknowns.
@@ -165,6 +189,20 @@ class Identifiability:
         return float(self.singular_values[-1])
 
 
+def _in_order(A: Array, threshold: float) -> list[int]:
+    """Columns of A kept in order, each when its part orthogonal to those kept exceeds threshold."""
+    kept: list[int] = []
+    basis = np.zeros((A.shape[0], 0))
+    for j in range(A.shape[1]):
+        c = A[:, j] - basis @ (basis.T @ A[:, j])
+        c = c - basis @ (basis.T @ c)  # twice is enough (Kahan)
+        norm = float(np.linalg.norm(c))
+        if norm > threshold:
+            kept.append(j)
+            basis = np.column_stack([basis, c / norm])
+    return kept
+
+
 def identifiable(model: ErrorModel, J: Array, tolerance: float = RANK_TOLERANCE) -> Identifiability:
     """The identified unknowns of a Jacobian (N, 3, 9 + k) (see the module docstring).
 
@@ -192,8 +230,10 @@ def identifiable(model: ErrorModel, J: Array, tolerance: float = RANK_TOLERANCE)
     diag = np.abs(np.diag(Rg))
     ref = float(np.linalg.norm(A, axis=0).max())
     rank = int((diag > tolerance * ref).sum())
-    ident_g = [int(i) for i in piv[:rank]]
-    fixed_g = [int(i) for i in piv[rank:]]
+    ident_g = _in_order(Ar, tolerance * ref)
+    if len(ident_g) != rank:  # the scan in the model's order disagrees with the pivoted rank
+        ident_g = sorted(int(i) for i in piv[:rank])
+    fixed_g = [i for i in range(Ag.shape[1]) if i not in ident_g]
     K = np.zeros((rank, len(fixed_g)))
     if rank and fixed_g:
         Ks = np.linalg.lstsq(Ar[:, ident_g], Ar[:, fixed_g], rcond=None)[0]

@@ -6,7 +6,6 @@ and for testing the fit against a known truth.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,8 +14,8 @@ from numpy.typing import ArrayLike, NDArray
 from pru_upr.calibration.checks import poses_inside, rows
 from pru_upr.calibration.frames import TrackerFrame, measure
 from pru_upr.calibration.model import error_model
-from pru_upr.errors import InputError, ParameterError
-from pru_upr.parameters import Geometry, Parameters
+from pru_upr.errors import InputError
+from pru_upr.parameters import Parameters
 
 Array = NDArray[np.float64]
 
@@ -54,15 +53,13 @@ def readings_to_points(
     *,
     frame: TrackerFrame,
     reflector: ArrayLike = DEMO_REFLECTOR,
-    offsets: ArrayLike = (0.0, 0.0, 0.0),
 ) -> Array:
     """What the tracker reads, without noise (N, 3), when the robot true_params is at readings q.
 
     The truth of a compensation: the reflector's real position at commanded readings.
     """
     model = error_model(true_params)
-    x = np.concatenate([np.asarray(offsets, dtype=float).reshape(3), np.zeros(len(model.names) - 3)])
-    _, p, R = model.platform(x, rows(q, "q"))
+    _, p, R = model.platform(np.zeros(len(model.names)), rows(q, "q"))
     return measure(p, R, np.asarray(reflector, dtype=float), frame)
 
 
@@ -74,19 +71,18 @@ def simulate(
     *,
     frame: TrackerFrame | None = None,
     reflector: ArrayLike = DEMO_REFLECTOR,
-    offsets: ArrayLike = (0.0, 0.0, 0.0),
 ) -> Campaign:
     """The measurements a campaign would give on the robot true_params.
 
     Args:
-        true_params: The robot as built.
+        true_params: The robot as built (its build errors, encoder offsets included: a
+            :meth:`Parameters.perturbed <pru_upr.parameters.Parameters.perturbed>` set, say).
         poses: Poses eta (N, 3) the real robot is put at (a plan's ``eta``).
         sigma: Tracker noise per axis (m), normal and independent.
         seed: Seed of the noise (and of the frame when none is given).
         frame: The tracker frame; by default one 1-2 m away, turned at random
             (:meth:`TrackerFrame.random` with ``seed``).
         reflector: The reflector on the platform (m).
-        offsets: Encoder zero offsets of the real robot (m): q_true = reading + offset.
 
     Raises:
         InputError: Bad shapes, NaN, or a negative sigma.
@@ -99,30 +95,9 @@ def simulate(
     fr = frame if frame is not None else TrackerFrame.random(seed=seed)
     r = np.asarray(reflector, dtype=float).reshape(3)
     model = error_model(true_params)
-    x = np.concatenate([np.asarray(offsets, dtype=float).reshape(3), np.zeros(len(model.names) - 3)])
+    x = np.zeros(len(model.names))
     q = model.readings(x, eta)
     _, p, R = model.platform(x, q, eta_guess=eta)
     exact = measure(p, R, r, fr)
     noise = np.random.default_rng(seed).normal(0.0, sigma, exact.shape)
     return Campaign(eta=eta, q=q, measured=exact + noise, exact=exact, frame=fr, reflector=r, sigma=float(sigma))
-
-
-def random_build(nominal: Parameters, position: float = 5e-4, seed: int = 0) -> tuple[Parameters, Array]:
-    """A random robot as built: every length and encoder offset off by N(0, position) (m).
-
-    Returns:
-        The built parameter set and its encoder offsets (3,) (m).
-
-    Raises:
-        ParameterError: The draw gives a set that cannot assemble (try another seed).
-    """
-    rng = np.random.default_rng(seed)
-    g = nominal.geometry
-    names = [f.name for f in dataclasses.fields(Geometry)]
-    lengths = {k: getattr(g, k) + float(rng.normal(0.0, position)) for k in names}
-    offsets = rng.normal(0.0, position, 3)
-    try:
-        built = dataclasses.replace(nominal, geometry=Geometry(**lengths), name=f"{nominal.name}-built-{seed}")
-    except ParameterError as exc:
-        raise ParameterError(f"random build {seed} cannot assemble: {exc}", field=exc.field) from exc
-    return built, offsets
