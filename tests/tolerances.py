@@ -381,3 +381,16 @@ CTRL_SOLVERS_AGREE = 1e-10
 PLAN_TRACKED_FULL = 5e-4
 #: The same, planned at 90 % of the peak torque: 2.8e-5 m measured (m).
 PLAN_TRACKED_RESERVE = 5e-5
+
+# --- calibration (issue 22) ------------------------------------------------------------------
+#: Prediction error on other poses against the floor the noise allows (the issue's 1.5x).
+CALIB_FLOOR_RATIO = 1.5
+#: A noise-free campaign: the fit and the prediction on other poses reproduce the truth (m).
+CALIB_EXACT = 1e-8
+#: Compensation of a noise-free calibration: the real reflector lands on the target (m).
+CALIB_COMPENSATION_EXACT = 1e-9
+#: Identification Jacobian (implicit differentiation) against central differences through the
+#: forward kinematics, relative to the largest entry of the column.
+CALIB_JACOBIAN = 1e-6
+#: Registration of exact points with the true reflector: the frame recovered (m, rad).
+CALIB_REGISTRATION = 1e-9

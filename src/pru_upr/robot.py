@@ -26,6 +26,7 @@ from pru_upr.results import Mobility, Reactions, Simulation
 
 if TYPE_CHECKING:
     # Types only: importing these modules at run time would import Pinocchio.
+    from pru_upr.calibration import Calibration, CalibrationPlan
     from pru_upr.control import TrackResult
     from pru_upr.identification.estimate import Identification
     from pru_upr.manipulability import DmeMap, Manipulability
@@ -429,6 +430,44 @@ class Robot:
         from pru_upr.identification.estimate import identify
 
         return identify(self, t, q, tau, **kwargs)
+
+    # Calibration (issue 22) --------------------------------------------------------------------
+    def calibration_poses(
+        self, n: int, measure: str = "position", *, candidates: int = 1000, seed: int = 0
+    ) -> CalibrationPlan:
+        """Poses for a laser-tracker campaign, chosen for observability.
+
+        See :func:`pru_upr.calibration.calibration_poses`. The plan's ``eta`` (n, 3) lies inside
+        the workspace, away from singularities; its ``q`` are the readings to command; ``o1``
+        and ``sigma_min`` are its observability indices, ``random_o1`` and
+        ``random_sigma_min`` those of random poses.
+        """
+        from pru_upr.calibration import calibration_poses
+
+        return calibration_poses(self.params, n, measure, candidates=candidates, seed=seed)
+
+    def calibrate(
+        self,
+        q: ArrayLike,
+        measured: ArrayLike,
+        measure: str = "position",
+        *,
+        sigma: float = 1e-5,
+        reflector: ArrayLike | None = None,
+        max_evaluations: int = 200,
+    ) -> Calibration:
+        """Identify the build errors, tracker frame and reflector from a tracker campaign.
+
+        See :func:`pru_upr.calibration.calibrate`; this robot's parameter set is the nominal
+        one. ``q`` (N, 3): encoder readings; ``measured`` (N, 3): the reflector positions the
+        tracker gave, in its frame (m); ``sigma``: the tracker's noise per axis (m). The
+        result's ``params`` is the calibrated parameter set.
+        """
+        from pru_upr.calibration import calibrate
+
+        return calibrate(
+            self.params, q, measured, measure, sigma=sigma, reflector=reflector, max_evaluations=max_evaluations
+        )
 
     # Planning ---------------------------------------------------------------------------------
     def time_optimal(

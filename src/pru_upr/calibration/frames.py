@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
@@ -23,8 +24,8 @@ from pru_upr.errors import InputError
 
 Array = NDArray[np.float64]
 
-#: Alternations of registration and reflector solve in :func:`register`.
-REGISTER_ITERATIONS = 20
+#: Alternations of registration and reflector solve in :func:`register`, before the joint polish.
+REGISTER_ITERATIONS = 10
 
 
 @dataclass(frozen=True)
@@ -131,8 +132,10 @@ def register(p: Array, R: Array, measured: Array, reflector: ArrayLike) -> tuple
     """Starting tracker frame and reflector of a fit, from the nominal poses and the measurements.
 
     Alternates the rigid registration of the measured points onto the model's points p + R r
-    with the least-squares reflector r for that frame, starting from the guess ``reflector``.
-    Each step lowers the same sum of squares, so the loop stops when it no longer moves.
+    (Kabsch) with the least-squares reflector r for that frame, starting from the guess
+    ``reflector``, then polishes the nine numbers together (``scipy.optimize.least_squares``,
+    Levenberg-Marquardt; the poses are fixed, so this costs no kinematics). The alternation
+    alone gets near the optimum from any guess but approaches it slowly.
 
     Args:
         p: Platform centres (N, 3) of the nominal model at the measured readings (m).
@@ -146,13 +149,16 @@ def register(p: Array, R: Array, measured: Array, reflector: ArrayLike) -> tuple
     """
     r = np.asarray(reflector, dtype=float)
     frame = rigid_fit(measured, reflector_points(p, R, r))
-    rms = np.inf
     for _ in range(REGISTER_ITERATIONS):
         frame = rigid_fit(measured, reflector_points(p, R, r))
         r = solve_reflector(p, R, frame.to_base(measured))
-        new = float(np.sqrt(np.mean(np.sum((frame.to_base(measured) - reflector_points(p, R, r)) ** 2, axis=1))))
-        if rms - new <= 1e-12 * max(new, 1e-12) + 1e-15:
-            rms = new
-            break
-        rms = new
+
+    def residual(s: Array) -> Array:
+        f = frame.moved(s[0:3], s[3:6])
+        return (f.to_base(measured) - reflector_points(p, R, r + s[6:9])).reshape(-1)
+
+    sol = scipy.optimize.least_squares(residual, np.zeros(9), method="lm", xtol=1e-15, ftol=1e-15)
+    s = sol.x
+    frame, r = frame.moved(s[0:3], s[3:6]), r + s[6:9]
+    rms = float(np.sqrt(np.mean(np.sum((frame.to_base(measured) - reflector_points(p, R, r)) ** 2, axis=1))))
     return frame, r, rms

@@ -13,6 +13,8 @@ if TYPE_CHECKING:
 
 
 def _value(v: float, unit: str) -> str:
+    if abs(v) >= 1.0:
+        return f"{v:.6f} m" if unit == "m" else f"{v:.6f} rad"
     return f"{v * 1e3:.4f} mm" if unit == "m" else f"{v * 1e3:.4f} mrad"
 
 
@@ -41,6 +43,9 @@ def markdown(cal: Calibration) -> str:
         f"{b.errors.max() * 1e6:.4g} |",
         f"| after: calibrated | {a.rms_per_axis * 1e6:.4g} | {a.rms * 1e6:.4g} | {a.errors.max() * 1e6:.4g} |",
         "",
+        "The tracker's unknowns are its frame in the base frame (R_t as a rotation vector, t_t); each "
+        "build error is the combination of errors it stands for (the others at nominal).",
+        "",
         "| unknown | combination it estimates | value | std |",
         "|---|---|---|---|",
     ]
@@ -49,7 +54,7 @@ def markdown(cal: Calibration) -> str:
     for k, i in enumerate(ident.identified):
         name = ident.names[i]
         what = expr.get(i, name)
-        shown = "(from the registration)" if i < 6 else _value(values[k], units[i])
+        shown = _value(values[k], units[i])
         lines.append(f"| `{name}` | `{what}` | {shown} | {_value(std[k], units[i])} |")
     f = cal.frame
     rot = np.degrees(np.arccos(np.clip((np.trace(f.rotation) - 1) / 2, -1, 1)))

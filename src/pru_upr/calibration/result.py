@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
 
 from pru_upr import kinematics as kin
 from pru_upr.calibration import checks
@@ -129,8 +130,9 @@ class Calibration:
 
     @property
     def values(self) -> Array:
-        """Value of each fitted unknown (m or rad): frame rotation and shift from the start, r, x."""
-        theta = np.concatenate([np.zeros(6), self.reflector, self.after.x])
+        """Value of each fitted unknown (m or rad): R_t as a rotation vector, t_t, r, x."""
+        rotvec = Rotation.from_matrix(self.frame.rotation).as_rotvec()
+        theta = np.concatenate([rotvec, self.frame.translation, self.reflector, self.after.x])
         return theta[list(self.identifiability.identified)]
 
     @property
