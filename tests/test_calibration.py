@@ -9,17 +9,18 @@ import math
 
 import numpy as np
 import pytest
+
+from pru_upr import Parameters, Robot
+from pru_upr import calibration as C
+from pru_upr.calibration import observability as cj
 from tolerances import (
     CALIB_COMPENSATION_EXACT,
     CALIB_EXACT,
     CALIB_FLOOR_RATIO,
     CALIB_JACOBIAN,
     CALIB_REGISTRATION,
+    SOLVER_AGREEMENT,
 )
-
-from pru_upr import Parameters, Robot
-from pru_upr import calibration as C
-from pru_upr.calibration import observability as cj
 
 SIGMA = 1e-5
 BUILD = (5e-4, math.radians(0.3))
@@ -236,7 +237,7 @@ def test_robot_wrappers(nominal, campaigns):
 
 
 def test_calibrated_parameters_run_everywhere(campaigns, plan):
-    """The calibrated set in both solvers, the planner and a controller."""
+    """The calibrated set in both solvers (which agree on it), the planner, the controllers' Pinocchio plant."""
     params = campaigns[0][3].params
     assert not params.geometry.errors.is_ideal
     robot = Robot(params)
@@ -244,10 +245,14 @@ def test_calibrated_parameters_run_everywhere(campaigns, plan):
     rates = np.full_like(eta, 0.05)
     tau_s = robot.inverse_dynamics(eta, rates, rates, solver="screw", backend="numpy")
     tau_p = robot.inverse_dynamics(eta, rates, rates, solver="pinocchio")
-    assert np.isfinite(tau_s).all() and np.isfinite(tau_p).all()
-    plan_t = robot.time_optimal([[0.0, 0.0, 0.2], [0.01, 0.01, 0.21]], grid=100)
-    assert np.isfinite(plan_t.duration) and plan_t.duration > 0
-    from pru_upr.trajectory import paper_helix
+    np.testing.assert_allclose(tau_s, tau_p, rtol=0, atol=SOLVER_AGREEMENT)
+    ideal = Robot(Parameters.paper()).inverse_dynamics(eta, rates, rates, solver="screw", backend="numpy")
+    assert np.abs(tau_s - ideal).max() > 1e3 * SOLVER_AGREEMENT  # the build errors are in the forces
+    timed = robot.time_optimal([[0.0, 0.0, 0.2], [0.01, 0.01, 0.21]], grid=100)
+    assert np.isfinite(timed.duration) and timed.duration > 0
+    from pru_upr.trajectory import Trajectory, paper_helix
 
-    result = robot.track(paper_helix(samples=61, H=params.geometry.H), "computed-torque", rate=1000.0)
-    assert np.isfinite(result.tool_error).all()
+    ref = paper_helix(samples=61, H=params.geometry.H)
+    short = Trajectory(ref.t[:11], ref.eta[:11], ref.eta_dot[:11], ref.eta_ddot[:11])
+    result = robot.track(short, "computed-torque", rate=1000.0, solver="pinocchio", model=Parameters.paper())
+    assert np.isfinite(result.tool_error).all() and result.tool_error.max() < 5e-3

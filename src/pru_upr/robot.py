@@ -454,7 +454,7 @@ class Robot:
         *,
         sigma: float = 1e-5,
         reflector: ArrayLike | None = None,
-        max_evaluations: int = 200,
+        max_evaluations: int = 100,
     ) -> Calibration:
         """Identify the build errors, tracker frame and reflector from a tracker campaign.
 

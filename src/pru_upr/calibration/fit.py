@@ -23,7 +23,7 @@ from pru_upr.calibration.frames import TrackerFrame, measure, register
 from pru_upr.calibration.model import ErrorModel, error_model
 from pru_upr.calibration.plan import candidate_poses
 from pru_upr.calibration.result import Calibration, Fit
-from pru_upr.errors import ConvergenceError, InputError
+from pru_upr.errors import ConvergenceError, InputError, ParameterError, SingularityError, WorkspaceError
 from pru_upr.parameters import Parameters
 
 Array = NDArray[np.float64]
@@ -33,6 +33,11 @@ log = logging.getLogger(__name__)
 DEFAULT_SIGMA = 1e-5
 #: A fit whose rms residual per axis is below this many sigma needs no further start.
 GOOD_FIT = 3.0
+#: Residual (m) of every reading at a step the model cannot evaluate (see ``_Problem.residual``).
+OUT_OF_MODEL = 1.0
+#: Largest build error a fit may reach (m, rad): beyond 1 cm or 0.1 rad an "error" is another
+#: robot, and a fit heading there has data the model does not describe (a step is refused).
+MAX_BUILD_ERROR = (1e-2, 0.1)
 
 
 class _Problem:
@@ -57,6 +62,8 @@ class _Problem:
         self.k = len(model.names)
         self.eta = eta
         self.build_free = any(i >= cj.NUISANCE for i in self.free)
+        unit = {"m": MAX_BUILD_ERROR[0], "rad": MAX_BUILD_ERROR[1]}
+        self.limit = np.array([unit[u] for u in model.units])
 
     def unpack(self, s: Array) -> tuple[Array, TrackerFrame, Array]:
         theta = np.zeros(cj.NUISANCE + self.k)
@@ -66,7 +73,15 @@ class _Problem:
 
     def residual(self, s: Array) -> Array:
         x, frame, r = self.unpack(s)
-        eta, p, R = self.model.platform(x, self.q, eta_guess=self.eta)
+        if (np.abs(x) > self.limit).any():
+            return np.full(self.measured.size, OUT_OF_MODEL)
+        try:
+            eta, p, R = self.model.platform(x, self.q, eta_guess=self.eta)
+        except (ParameterError, WorkspaceError, SingularityError, ConvergenceError):
+            # a step to a robot that cannot exist or reach the readings: a residual far above any
+            # real one, so that Levenberg-Marquardt refuses the step and shortens the next (the
+            # same for errors beyond MAX_BUILD_ERROR, above)
+            return np.full(self.measured.size, OUT_OF_MODEL)
         self.eta = eta
         return (measure(p, R, r, frame) - self.measured).reshape(-1)
 
@@ -128,7 +143,7 @@ def calibrate(
     *,
     sigma: float = DEFAULT_SIGMA,
     reflector: ArrayLike | None = None,
-    max_evaluations: int = 200,
+    max_evaluations: int = 100,
     first_row: int = 0,
 ) -> Calibration:
     """Identify build errors, the tracker frame and the reflector from a tracker campaign.
@@ -142,7 +157,8 @@ def calibrate(
         reflector: A guess of the reflector's position on the platform (u, v, w) (m); the tool
             point (0, 0, H) by default. The fit also tries the platform centre and (0, 0, 2H)
             when a start does not reach the noise.
-        max_evaluations: Largest number of model evaluations per Levenberg-Marquardt run.
+        max_evaluations: Largest number of model evaluations per Levenberg-Marquardt run (a
+            campaign of the kind the issue describes needs fewer than ten).
         first_row: Number of the first row in error messages (2 for a CSV with a header).
 
     Returns:

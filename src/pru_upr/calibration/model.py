@@ -181,19 +181,15 @@ class BuildErrorModel:
         """Pose of the robot x at encoder readings: forward kinematics of q = reading + offset.
 
         Raises:
-            WorkspaceError: A reading reaches no pose (naming the row and its reading).
+            WorkspaceError: A reading reaches no pose (naming the sample and its q).
         """
         g = self.geometry(x)
         q = np.asarray(readings, dtype=float) + self.offsets(x)
         try:
             eta = np.asarray(kin.forward_kinematics(g, q, eta_guess=eta_guess))
-        except ConvergenceError as exc:
-            bad = _first_unreached(g, q)
+        except ConvergenceError as exc:  # its message names the sample and its q
             raise WorkspaceError(
-                f"row {bad}: encoder readings {np.array2string(q[bad] - self.offsets(x), precision=6)} m "
-                f"reach no pose of the robot ({exc})",
-                condition="reach",
-                index=bad,
+                f"encoder readings that reach no pose of the robot (q = reading + offset): {exc}", condition="reach"
             ) from exc
         p, R = kin.platform_pose(eta, g)
         return eta, p, R
@@ -214,16 +210,6 @@ class BuildErrorModel:
         """
         q = kin.inverse_kinematics(self.geometry(x), eta, self._nominal.limits)
         return np.asarray(q) - self.offsets(x)
-
-
-def _first_unreached(g: Geometry, q: Array) -> int:
-    """Index of the first row of q that forward kinematics cannot reach (row by row)."""
-    for i in range(q.shape[0]):
-        try:
-            kin.forward_kinematics(g, q[i])
-        except ConvergenceError:
-            return i
-    return 0
 
 
 def error_model(nominal: Parameters) -> BuildErrorModel:

@@ -1,0 +1,126 @@
+"""Bad input to the calibration (issue 22): each a package error naming the row and the value."""
+
+import math
+
+import numpy as np
+import pytest
+
+from pru_upr import Parameters
+from pru_upr import calibration as C
+from pru_upr.cli import main
+from pru_upr.errors import ConvergenceError, IdentificationError, InputError, WorkspaceError
+
+SIGMA = 1e-5
+
+
+@pytest.fixture(scope="module")
+def nominal() -> Parameters:
+    return Parameters.paper()
+
+
+@pytest.fixture(scope="module")
+def campaign(nominal):
+    eta = C.candidate_poses(nominal, 40, seed=5)
+    return C.simulate(nominal.perturbed(5e-4, math.radians(0.3), seed=5), eta, SIGMA, seed=5)
+
+
+def test_nan_row(nominal, campaign):
+    y = np.array(campaign.measured)
+    y[7, 1] = np.nan
+    with pytest.raises(InputError, match=r"measured row 7 column 2 is nan"):
+        C.calibrate(nominal, campaign.q, y)
+    q = np.array(campaign.q)
+    q[3, 0] = np.inf
+    with pytest.raises(InputError, match=r"q row 3 column 1 is inf"):
+        C.calibrate(nominal, q, campaign.measured)
+
+
+def test_too_few_poses(nominal, campaign):
+    with pytest.raises(IdentificationError, match=r"need at least 8 poses") as info:
+        C.calibrate(nominal, campaign.q[:7], campaign.measured[:7])
+    assert info.value.expected == 22 and info.value.rank == 21
+    assert "22 identifiable combinations" in str(info.value)
+    with pytest.raises(IdentificationError, match=r"need at least 8 poses"):
+        C.calibration_poses(nominal, 5, candidates=100)
+
+
+def test_no_convergence(nominal, campaign):
+    with pytest.raises(ConvergenceError, match=r"did not converge from any start") as info:
+        C.calibrate(nominal, campaign.q, campaign.measured, max_evaluations=2)
+    text = str(info.value)
+    assert text.count("reflector guess") == 3  # every start tried is named, with its residual
+    assert "rms" in text
+
+
+def test_measurements_in_mm(nominal, campaign):
+    with pytest.raises(InputError, match=r"units\?.*mm\? divide by 1000"):
+        C.calibrate(nominal, campaign.q, campaign.measured * 1e3)
+
+
+@pytest.mark.slow
+def test_wrong_data_says_units(nominal, campaign):
+    """Readings and measurements that do not belong together leave a residual of thousands of sigma.
+
+    Slow (~30 s on a loaded machine): every start runs its full Levenberg-Marquardt budget.
+    """
+    shuffled = np.array(campaign.measured)[np.random.default_rng(0).permutation(40)]
+    with pytest.raises(InputError, match=r"units\? the best fit leaves"):
+        C.calibrate(nominal, campaign.q, shuffled)
+
+
+def test_poses_outside_the_workspace(nominal, campaign):
+    q = np.array(campaign.q)
+    q[12, 2] = 0.6
+    with pytest.raises(WorkspaceError, match=r"row 12: q3 = 0.6 m is outside the actuator limits") as info:
+        C.calibrate(nominal, q, campaign.measured)
+    assert info.value.index == 12 and info.value.value == 0.6
+    with pytest.raises(WorkspaceError, match=r"row 1: eta"):
+        C.simulate(nominal, [[0.15, 0.0, 0.0], [0.40, 0.0, 0.0]], SIGMA)
+
+
+def test_compensate_out_of_reach(nominal, campaign):
+    cal = C.calibrate(nominal, campaign.q, campaign.measured)
+    targets = np.array(campaign.measured[:3])
+    targets[2] = cal.frame.to_tracker(np.array([[0.0, 0.0, 0.6]]))[0]  # 0.6 m above the base
+    with pytest.raises(WorkspaceError, match=r"target row 2"):
+        cal.compensate(targets)
+
+
+def test_bad_arguments(nominal, campaign):
+    with pytest.raises(InputError, match="measure must be 'position'"):
+        C.calibrate(nominal, campaign.q, campaign.measured, measure="orientation")
+    with pytest.raises(InputError, match="sigma must be a positive noise level"):
+        C.calibrate(nominal, campaign.q, campaign.measured, sigma=-1.0)
+    with pytest.raises(InputError, match=r"q has 40 rows but measured has 39"):
+        C.calibrate(nominal, campaign.q, campaign.measured[:39])
+    with pytest.raises(InputError, match=r"shape \(N, 3\)"):
+        C.calibrate(nominal, campaign.q[:, :2], campaign.measured)
+
+
+def test_cli_end_to_end(tmp_path, capsys):
+    plan = tmp_path / "plan.csv"
+    assert main(["calibration-plan", "--n", "30", "--candidates", "300", "--out", str(plan), "--simulate", "demo"]) == 0
+    out = capsys.readouterr().out
+    assert "O1" in out and "random" in out
+    header = plan.read_text().splitlines()[0]
+    assert header == "z,alpha,beta,q1,q2,q3" and len(plan.read_text().splitlines()) == 31
+    meas = tmp_path / "measurements.csv"
+    assert meas.exists()
+    res = tmp_path / "res"
+    assert main(["calibrate", str(meas), "--out", str(res)]) == 0
+    out = capsys.readouterr().out
+    assert "22 unknowns identified" in out
+    assert "| after: calibrated |" in (res / "report.md").read_text()
+    calibrated = Parameters.from_toml(res / "calibrated.toml")
+    assert not calibrated.geometry.errors.is_ideal
+    assert (res / "residuals.png").stat().st_size > 20_000
+    # a lost pose (NaN) in the file: exit 2, naming the line and the column
+    lines = meas.read_text().splitlines()
+    fields = lines[5].split(",")
+    fields[4] = "nan"
+    lines[5] = ",".join(fields)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    assert main(["calibrate", str(bad), "--out", str(tmp_path / "bad")]) == 2
+    err = capsys.readouterr().err
+    assert "line 6: column y is 'nan'" in err
