@@ -175,9 +175,9 @@ def test_compensation(nominal, campaigns, other):
     q = cal.compensate(targets)
     reached = C.readings_to_points(truth, q, frame=camp.frame, reflector=camp.reflector)
     compensated = _rms(reached - targets)
-    # what commanding the nominal model's readings would give instead
-    naive = C.simulate(nominal, other, 0.0, frame=camp.frame, reflector=camp.reflector)
-    uncompensated = _rms(C.readings_to_points(truth, naive.q, frame=camp.frame, reflector=camp.reflector) - targets)
+    # what the nominal geometry (with its own tracker frame and reflector) would command instead
+    naive = cal.compensate_uncalibrated(targets)
+    uncompensated = _rms(C.readings_to_points(truth, naive, frame=camp.frame, reflector=camp.reflector) - targets)
     assert compensated <= 2.5 * cal.floor(q)
     assert uncompensated > 10 * compensated
     # the solve itself is exact: the calibrated model puts its reflector on the targets

@@ -40,6 +40,12 @@ EXPECTED = {
         "my PD through the encoder",
         "<iframe",
     ],
+    "05_calibration.ipynb": [
+        "prediction error on other poses",
+        "compensated error on other targets",
+        "screw minus Pinocchio on the calibrated robot",
+        "units?",
+    ],
 }
 
 
@@ -47,6 +53,7 @@ EXPECTED = {
 IMAGES = {
     "02_dynamics_two_solvers.ipynb": ["plot_forces"],
     "03_dynamic_manipulability.ipynb": ["plot_dme_maps"],
+    "05_calibration.ipynb": ["cal.figure()"],
 }
 
 

@@ -10,12 +10,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
-from pru_upr import kinematics as kin
 from pru_upr.calibration import checks
 from pru_upr.calibration import observability as cj
 from pru_upr.calibration.frames import TrackerFrame, measure
 from pru_upr.calibration.model import ErrorModel, checked_params
-from pru_upr.errors import ConvergenceError, WorkspaceError
+from pru_upr.errors import ConvergenceError, SingularityError, WorkspaceError
 from pru_upr.parameters import Parameters
 
 if TYPE_CHECKING:
@@ -176,8 +175,9 @@ class Calibration:
     def compensate(self, targets: ArrayLike) -> Array:
         """Encoder readings (N, 3) that put the real reflector at targets (N, 3) given in the tracker frame.
 
-        The pose is solved on eq. (7) first (Newton on p + R r = the target in the base frame),
-        its readings by the identified IK, then refined by Newton on :meth:`predict` itself.
+        The pose is solved on the identified closed form first (Newton on p + R r = the target
+        in the base frame), its readings by the identified IK, then refined by Newton on
+        :meth:`predict` itself.
 
         Raises:
             InputError: Bad shape or NaN rows.
@@ -185,31 +185,11 @@ class Calibration:
             SingularityError: A target's pose is too near a singularity (naming the row).
             ConvergenceError: Newton's method did not converge for a target (naming the row).
         """
-        y = checks.rows(targets, "targets")
-        b = self.frame.to_base(y)
-        r = self.reflector
+        return compensate(self.model, self.after, targets)
 
-        def pose_residual(eta: Array) -> Array:
-            p, R = kin.platform_pose(eta)
-            return p + np.einsum("nij,j->ni", R, r) - b
-
-        start = np.column_stack([b[:, 2] - r[2], np.zeros(len(b)), np.zeros(len(b))])
-        eta = newton(pose_residual, start, "target")
-        try:
-            checks.poses_inside(self.params, eta)
-        except WorkspaceError as exc:
-            exc.args = (f"target {exc}",)
-            raise
-        x = self.after.x
-        q0 = self.model.readings(x, eta)
-
-        def reading_residual(q: Array) -> Array:
-            _, p, R = self.model.platform(x, q, eta_guess=eta)
-            return measure(p, R, r, self.frame) - y
-
-        q = newton(reading_residual, q0, "target")
-        checks.readings_inside(self.model.nominal, q + self.offsets)
-        return q
+    def compensate_uncalibrated(self, targets: ArrayLike) -> Array:
+        """The readings the nominal geometry would command for the targets (its own frame and reflector)."""
+        return compensate(self.model, self.before, targets)
 
     # Presentation -------------------------------------------------------------------------------
     def report(self) -> str:
@@ -223,6 +203,38 @@ class Calibration:
         from pru_upr.plots import calibration_figure
 
         return calibration_figure(self)
+
+
+def compensate(model: ErrorModel, fit: Fit, targets: ArrayLike) -> Array:
+    """Encoder readings (N, 3) that put the reflector of the robot ``fit.x`` at targets in ``fit.frame``.
+
+    See :meth:`Calibration.compensate`.
+    """
+    y = checks.rows(targets, "targets")
+    b = fit.frame.to_base(y)
+    r, x = fit.reflector, fit.x
+
+    def pose_residual(eta: Array) -> Array:
+        p, R = model.pose(x, eta)
+        return p + np.einsum("nij,j->ni", R, r) - b
+
+    start = np.column_stack([b[:, 2] - r[2], np.zeros(len(b)), np.zeros(len(b))])
+    eta = newton(pose_residual, start, "target")
+    params = checked_params(model, x)
+    try:
+        checks.poses_inside(params, eta)
+    except (WorkspaceError, SingularityError) as exc:
+        exc.args = (f"target {exc}",)
+        raise
+    q0 = model.readings(x, eta)
+
+    def reading_residual(q: Array) -> Array:
+        _, p, R = model.platform(x, q, eta_guess=eta)
+        return measure(p, R, r, fit.frame) - y
+
+    q = newton(reading_residual, q0, "target")
+    checks.readings_inside(model.nominal, q + model.offsets(x))
+    return q
 
 
 def newton(fun: Callable[[Array], Array], x0: Array, what: str, max_iter: int = 30) -> Array:

@@ -86,9 +86,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
 
 def add_parser(sub: Any, parents: Sequence[argparse.ArgumentParser]) -> None:
     """Register ``calibration-plan`` and ``calibrate`` on the ``pru-upr`` subparsers."""
-    s = sub.add_parser(
-        "calibration-plan", parents=list(parents), help="poses for a laser-tracker calibration campaign"
-    )
+    s = sub.add_parser("calibration-plan", parents=list(parents), help="poses for a laser-tracker calibration campaign")
     s.add_argument("--n", type=int, default=60, help="number of poses (default 60)")
     s.add_argument("--out", default="plan.csv", help="plan CSV (default plan.csv)")
     s.add_argument("--candidates", type=int, default=1000, help="random candidates to choose from (default 1000)")
