@@ -16,7 +16,7 @@ error of the reflector's position:
 
 It then prints, for one build and 20 noise draws, the rms prediction error against the floor
 (the floor is the expectation; a single campaign scatters about it), and the plan's observability
-against random poses.
+against random poses, and the floor against the number of poses (sizing a campaign).
 """
 
 from __future__ import annotations
@@ -65,6 +65,7 @@ def main() -> int:
     parser.add_argument("--campaigns", type=int, default=10, help="simulated campaigns (seeds 1..N)")
     parser.add_argument("--poses", type=int, default=100, help="poses per campaign")
     parser.add_argument("--draws", type=int, default=20, help="noise draws on one build")
+    parser.add_argument("--sizes", type=int, nargs="*", default=[10, 20, 40, 60, 100, 200], help="campaign sizes")
     args = parser.parse_args()
     logging.getLogger("pru_upr").setLevel(logging.ERROR)
     nominal = Parameters.paper()
@@ -110,6 +111,17 @@ def main() -> int:
         f"(ratio {e / f:.2f})"
     )
     print("plan: " + plan.summary())
+    print()
+    print("sizing a campaign (build seed 1, 10 um): poses -> floor on the other poses (rms 3D, um)")
+    print("| poses | " + " | ".join(str(n) for n in args.sizes) + " |")
+    print("|---|" + "---|" * len(args.sizes))
+    cells = []
+    for n in args.sizes:
+        p = C.calibration_poses(nominal, n, seed=0)
+        camp = C.simulate(truth, p.eta, SIGMA, seed=1)
+        cal = C.calibrate(nominal, camp.q, camp.measured, sigma=SIGMA)
+        cells.append(f"{cal.floor(C.simulate(truth, other, 0.0).q) * 1e6:.3g}")
+    print("| floor (um) | " + " | ".join(cells) + " |")
     print(f"({time.perf_counter() - t0:.0f} s)")
     return 0
 

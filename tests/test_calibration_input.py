@@ -124,3 +124,27 @@ def test_cli_end_to_end(tmp_path, capsys):
     assert main(["calibrate", str(bad), "--out", str(tmp_path / "bad")]) == 2
     err = capsys.readouterr().err
     assert "line 6: column y is 'nan'" in err
+
+
+def test_analysis_layer():
+    """pru_upr.calibration imports no Robot and no presentation; only Calibration.figure imports plots."""
+    import ast
+    from pathlib import Path
+
+    banned = ("pru_upr.robot", "pru_upr.cli", "pru_upr.reports", "pru_upr.viewer", "pru_upr.plots")
+    root = Path(C.__file__).parent
+    for path in sorted(root.glob("*.py")):
+        tree = ast.parse(path.read_text())
+        for fn in [None, *(n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef))]:
+            nodes = ast.walk(fn) if fn is not None else tree.body
+            for node in nodes:
+                if isinstance(node, ast.ImportFrom):
+                    names = [node.module or ""]
+                elif isinstance(node, ast.Import):
+                    names = [a.name for a in node.names]
+                else:
+                    continue
+                for name in names:
+                    if name.startswith(banned):
+                        allowed = fn is not None and fn.name == "figure" and name == "pru_upr.plots"
+                        assert allowed, f"{path.name}: imports {name}"

@@ -55,6 +55,7 @@ CORE: dict[str, tuple[str, ...]] = {
     "pru_upr.identification": ("scipy.linalg", "scipy.optimize", "scipy.signal"),
     "pru_upr.identification._kernel": ("numba", "scipy.linalg", "scipy.optimize", "scipy.signal"),
     "pru_upr.pinocchio.track": ("pinocchio",),
+    "pru_upr.calibration": ("scipy.linalg", "scipy.optimize", "scipy.spatial.transform"),
 }
 #: Modules that sit above the Pinocchio subpackage and must not import pinocchio.
 NO_PINOCCHIO = (
@@ -76,6 +77,7 @@ NO_PINOCCHIO = (
     "pru_upr.identification",
     "pru_upr.screw.forward",
     "pru_upr.control",
+    "pru_upr.calibration",
 )
 
 _PROBE = """
