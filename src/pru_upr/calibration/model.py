@@ -184,7 +184,7 @@ class BuildErrorModel:
             WorkspaceError: A reading reaches no pose (naming the sample and its q).
         """
         g = self.geometry(x)
-        q = np.asarray(readings, dtype=float) + self.offsets(x)
+        q = g.errors.q_of_readings(readings)
         try:
             eta = np.asarray(kin.forward_kinematics(g, q, eta_guess=eta_guess))
         except ConvergenceError as exc:  # its message names the sample and its q
@@ -200,7 +200,8 @@ class BuildErrorModel:
 
     def ik(self, x: Array, eta: Array) -> Array:
         """Encoder readings q - offset (N, 3) at poses eta, unchecked (NaN where out of reach)."""
-        return np.asarray(kin.reach(self.geometry(x), eta, tree=False).q) - self.offsets(x)
+        g = self.geometry(x)
+        return g.errors.readings_of_q(kin.reach(g, eta, tree=False).q)
 
     def readings(self, x: Array, eta: Array) -> Array:
         """Encoder readings q - offset (N, 3) that put the robot x at the poses eta.
@@ -208,8 +209,8 @@ class BuildErrorModel:
         Raises:
             WorkspaceError: A pose is out of reach or outside the nominal actuator limits.
         """
-        q = kin.inverse_kinematics(self.geometry(x), eta, self._nominal.limits)
-        return np.asarray(q) - self.offsets(x)
+        g = self.geometry(x)
+        return g.errors.readings_of_q(kin.inverse_kinematics(g, eta, self._nominal.limits))
 
 
 def error_model(nominal: Parameters) -> BuildErrorModel:
