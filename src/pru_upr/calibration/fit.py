@@ -87,7 +87,9 @@ class _Problem:
 
     def jacobian(self, s: Array) -> Array:
         x, frame, r = self.unpack(s)
-        J = cj.jacobian(self.model, x, frame, r, self.q, self.eta, build=self.build_free)
+        # the poses at s itself: the last residual may have been a rejected trial step
+        eta, _, _ = self.model.platform(x, self.q, eta_guess=self.eta)
+        J = cj.jacobian(self.model, x, frame, r, self.q, eta, build=self.build_free)
         A = J.reshape(-1, J.shape[-1])
         # The frame rotation moves about the current frame: the columns above are exact there;
         # at s they differ from d/ds by O(|rho|), which the LM step absorbs.
