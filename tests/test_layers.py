@@ -72,6 +72,7 @@ CORE: dict[str, tuple[str, ...]] = {
     "pru_upr.threads": (),
     "pru_upr.summary": (),
     "pru_upr.dme_indices": (),
+    "pru_upr.calibration": ("scipy.linalg", "scipy.optimize", "scipy.spatial.transform"),
 }
 #: Modules that sit above the Pinocchio subpackage and must not import pinocchio.
 NO_PINOCCHIO = (
@@ -99,6 +100,7 @@ NO_PINOCCHIO = (
     "pru_upr.threads",
     "pru_upr.summary",
     "pru_upr.dme_indices",
+    "pru_upr.calibration",
 )
 
 _PROBE = """

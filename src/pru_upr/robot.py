@@ -29,6 +29,7 @@ from pru_upr.robot_analyses import Analyses
 
 if TYPE_CHECKING:
     # Types only: importing these modules at run time would import Pinocchio.
+    from pru_upr.calibration import Calibration, CalibrationPlan
     from pru_upr.identification.base import BaseParameters
     from pru_upr.identification.estimate import PayloadRun
     from pru_upr.identification.result import Identification
@@ -338,6 +339,44 @@ class Robot(Analyses):
             self.params, t, q, tau, payload=payload, known=known, cutoff=cutoff, trim=trim,
             filter_forces=filter_forces, min_speed=min_speed, base=base, solver=solver,
         )  # fmt: skip
+
+    # Calibration (issue 22) --------------------------------------------------------------------
+    def calibration_poses(
+        self, n: int, measure: str = "position", *, candidates: int = 1000, seed: int = 0
+    ) -> CalibrationPlan:
+        """Poses for a laser-tracker campaign, chosen for observability.
+
+        See :func:`pru_upr.calibration.calibration_poses`. The plan's ``eta`` (n, 3) lies inside
+        the workspace, away from singularities; its ``q`` are the readings to command; ``o1``
+        and ``sigma_min`` are its observability indices, ``random_o1`` and
+        ``random_sigma_min`` those of random poses.
+        """
+        from pru_upr.calibration import calibration_poses
+
+        return calibration_poses(self.params, n, measure, candidates=candidates, seed=seed)
+
+    def calibrate(
+        self,
+        q: ArrayLike,
+        measured: ArrayLike,
+        measure: str = "position",
+        *,
+        sigma: float = 1e-5,
+        reflector: ArrayLike | None = None,
+        max_evaluations: int = 100,
+    ) -> Calibration:
+        """Identify the build errors, tracker frame and reflector from a tracker campaign.
+
+        See :func:`pru_upr.calibration.calibrate`; this robot's parameter set is the nominal
+        one. ``q`` (N, 3): encoder readings; ``measured`` (N, 3): the reflector positions the
+        tracker gave, in its frame (m); ``sigma``: the tracker's noise per axis (m). The
+        result's ``params`` is the calibrated parameter set.
+        """
+        from pru_upr.calibration import calibrate
+
+        return calibrate(
+            self.params, q, measured, measure, sigma=sigma, reflector=reflector, max_evaluations=max_evaluations
+        )
 
 
 # The mixed-in analysis methods are Robot's own: errors and help() name them Robot.<method>

@@ -51,6 +51,7 @@ COMMANDS: tuple[str, ...] = (
     "identify",  # identify, excitation
     "plan",  # plan
     "track",  # track
+    "calibrate",  # calibration-plan, calibrate
 )
 
 
