@@ -209,3 +209,31 @@ def single_state_message(exc: Exception) -> str:
     head, _, rest = text.partition(" ")
     index, _, tail = rest.partition(" ")
     return tail if head == "sample" and index.isdigit() and tail else text
+
+
+class ClusterError(PruUprError, ConnectionError):
+    """A Dask cluster cannot be reached or used (a scheduler address that does not answer).
+
+    Attributes:
+        address: The scheduler address that was tried.
+        timeout: The connect timeout (s).
+    """
+
+    def __init__(self, message: str, *, address: str = "", timeout: float = 0.0) -> None:
+        super().__init__(message)
+        self.address = address
+        self.timeout = timeout
+
+
+class StoreError(PruUprError, ValueError):
+    """A study store cannot be used: written by another study, incomplete, or not a store.
+
+    Attributes:
+        path: The store's folder.
+        key: What differs or is wrong (``"space"``, ``"task"``, ``"seed"``, ...).
+    """
+
+    def __init__(self, message: str, *, path: str = "", key: str = "") -> None:
+        super().__init__(message)
+        self.path = path
+        self.key = key

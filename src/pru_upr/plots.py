@@ -10,6 +10,8 @@ A bare ``Figure`` saves to PNG/PDF/SVG on its own and shows itself as a notebook
   solvers along a trajectory, and their difference).
 - :func:`plan_figure`: a time-optimal plan (:class:`pru_upr.planning.TimeOptimal`): s_dot under
   the limit curves, and the motor torques against their peaks.
+- :func:`design_front_figure`, :func:`design_front_page`: the Pareto front of a design study
+  (:class:`pru_upr.design.DesignStudy`), as a figure and as an interactive plotly page.
 """
 
 from __future__ import annotations
@@ -27,11 +29,19 @@ from pru_upr.errors import InputError
 if TYPE_CHECKING:
     from pru_upr.compare import Comparison
     from pru_upr.control import TrackResult
+    from pru_upr.design import DesignStudy
     from pru_upr.manipulability import DmeMap
     from pru_upr.planning import TimeOptimal
     from pru_upr.sizing import DriveSizing
 
-__all__ = ["forces_figure", "plan_figure", "plot_dme_maps", "plot_forces"]
+__all__ = [
+    "design_front_figure",
+    "design_front_page",
+    "forces_figure",
+    "plan_figure",
+    "plot_dme_maps",
+    "plot_forces",
+]
 
 
 def _row_scale(maps: Sequence[DmeMap], key: str) -> float:
@@ -224,3 +234,109 @@ def plot_tool_error(results: Sequence[TrackResult], path: str | Path) -> Path:
     path = Path(path)
     tool_error_figure(results).savefig(path, dpi=120)
     return path
+
+
+#: Axis labels of the design metrics.
+DESIGN_LABELS = {
+    "coverage": "coverage of the task grid",
+    "omega_t_mean": "mean omega_T",
+    "omega_r_mean": "mean omega_R",
+    "omega_t_min": "least omega_T",
+    "omega_r_min": "least omega_R",
+    "path_duration": "time-optimal path duration (s)",
+    "moving_mass": "moving mass (kg)",
+    "clearance": "self-collision clearance (m)",
+}
+
+
+def design_front_figure(study: DesignStudy) -> Figure:
+    """Every pair of a design study's objectives: feasible designs, the Pareto front, the start.
+
+    Grey dots are the feasible evaluations, coloured dots the front (coloured by the first
+    objective), the red star the starting design and black rings the front designs that beat it
+    on every objective. Returns a bare :class:`matplotlib.figure.Figure`.
+    """
+    obj = study.objectives
+    pairs = [(a, b) for i, a in enumerate(obj) for b in obj[i + 1 :]]
+    ncol = min(3, len(pairs))
+    nrow = math.ceil(len(pairs) / ncol)
+    fig = Figure(figsize=(4.2 * ncol, 3.6 * nrow + 0.6), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
+    ev = study.evaluations
+    feas = ev[ev["feasible"]]
+    front, start, beat = study.front, study.start, study.beating_start()
+    for ax, (a, b) in zip(axes, pairs, strict=False):
+        ax.scatter(feas[a], feas[b], s=6, color="0.75", label="feasible designs")
+        sc = ax.scatter(front[a], front[b], s=16, c=front[obj[0]], cmap="viridis", label="Pareto front")
+        if len(beat):
+            ax.scatter(beat[a], beat[b], s=60, facecolors="none", edgecolors="k", lw=1.0, label="beat the start")
+        ax.scatter([start[a]], [start[b]], s=140, marker="*", color="C3", edgecolors="k", lw=0.6, label="start")
+        ax.set_xlabel(DESIGN_LABELS.get(a, a))
+        ax.set_ylabel(DESIGN_LABELS.get(b, b))
+        ax.grid(True, alpha=0.3)
+    for ax in axes[len(pairs) :]:
+        ax.set_visible(False)
+    if pairs:
+        fig.colorbar(sc, ax=axes[: len(pairs)].tolist(), label=DESIGN_LABELS.get(obj[0], obj[0]), shrink=0.8)
+        axes[0].legend(loc="best", fontsize=7)
+    fig.suptitle(
+        f"design study: {len(ev)} evaluations over {study.generations} generations, {len(front)} Pareto designs, "
+        f"{len(beat)} beat the start on every objective"
+    )
+    return fig
+
+
+def design_front_page(study: DesignStudy) -> str:
+    """An interactive HTML page (plotly, self-contained) of a design study's front.
+
+    A scatter matrix of the objectives: the Pareto designs (hovering a point shows its variables
+    and metrics) and the starting design.
+
+    Raises:
+        MissingDependencyError: plotly is not installed (the ``design`` extra).
+    """
+    from pru_upr._extras import require
+
+    go = require("plotly.graph_objects", extra="design", package="plotly")
+    names = study.space.names
+    metrics = list(DESIGN_LABELS)
+
+    def hover(frame: Any, label: Any) -> list[str]:
+        out = []
+        for (_, row), tag in zip(frame.iterrows(), label, strict=True):
+            lines = [f"<b>{tag}</b>"]
+            lines += [f"{n} = {1e3 * float(row[n]):.2f} mm" for n in names]
+            lines += [f"{m} = {float(row[m]):.4g}" for m in metrics]
+            out.append("<br>".join(lines))
+        return out
+
+    front, start = study.front, study.start.to_frame().T
+    dims = lambda f: [{"label": DESIGN_LABELS.get(o, o), "values": f[o].astype(float)} for o in study.objectives]  # noqa: E731
+    fig = go.Figure()
+    fig.add_trace(
+        go.Splom(
+            dimensions=dims(front),
+            text=hover(front, [f"front {i}" for i in range(len(front))]),
+            hoverinfo="text",
+            marker={"size": 6, "color": front[study.objectives[0]].astype(float), "colorscale": "Viridis"},
+            name="Pareto front",
+            diagonal_visible=False,
+        )
+    )
+    fig.add_trace(
+        go.Splom(
+            dimensions=dims(start),
+            text=hover(start, ["start"]),
+            hoverinfo="text",
+            marker={"size": 14, "color": "red", "symbol": "star"},
+            name="start",
+            diagonal_visible=False,
+        )
+    )
+    fig.update_layout(
+        title=f"Pareto front: {len(front)} designs (hover a point for its design)",
+        width=1000,
+        height=900,
+        showlegend=True,
+    )
+    return str(fig.to_html(include_plotlyjs=True, full_html=True))
