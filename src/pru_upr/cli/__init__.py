@@ -50,6 +50,7 @@ COMMANDS: tuple[str, ...] = (
     "identify",  # identify, excitation
     "plan",  # plan
     "track",  # track
+    "design",  # design
 )
 
 

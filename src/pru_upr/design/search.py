@@ -91,8 +91,13 @@ def connect(client: Any = None, workers: int | None = None, timeout: float = CON
     if client is None:
         n = workers or _cpu_count()
         logger.info("starting a local Dask cluster of %d worker processes", n)
+        # no dashboard, and the scheduler's HTTP routes (health, metrics) on a free port, not 8787
         cluster = distributed.LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            scheduler_kwargs={"dashboard_address": ":0"},
         )
         own = distributed.Client(cluster)
         try:

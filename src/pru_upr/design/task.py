@@ -134,7 +134,8 @@ class Task:
             plan_grid: Grid of the time-optimal plan (200: within 0.05 % of the duration on
                 1000 points for the paper's design).
             clearance_samples: Poses of the clearance check along the path.
-            **kwargs: ``drives``, ``min_clearance``, ``min_coverage``, ``name``.
+            **kwargs: ``drives``, ``min_clearance``, ``min_coverage`` (1.0 here: a design must
+                cover the whole task grid, as the paper's does), ``name``.
         """
         heights = _count("heights", heights, 1)
         angles = _count("angles", angles, 1)
@@ -145,6 +146,7 @@ class Task:
         t = np.linspace(0.0, HELIX_DURATION, path_samples)
         tool = np.stack([0.015 * np.cos(np.pi * t), 0.015 * np.sin(np.pi * t), 0.15 + 0.03 * np.pi * t], axis=-1)
         kwargs.setdefault("name", "paper")
+        kwargs.setdefault("min_coverage", 1.0)
         return cls(
             z=np.linspace(*PAPER_HEIGHTS, heights) if heights > 1 else np.array([np.mean(PAPER_HEIGHTS)]),
             alpha=ang,
