@@ -229,3 +229,33 @@ def test_a_scheduler_that_does_not_answer_fails_within_seconds_naming_it(paper, 
         optimise(DesignSpace.around(paper), tiny, population=8, generations=2, client=address, connect_timeout=2.0)
     assert time.perf_counter() - t0 < 10.0
     assert err.value.address == address
+
+
+def test_cli_bad_input_is_one_line_naming_the_value(capsys, tmp_path):
+    from pru_upr.cli import main
+
+    assert main(["design", "--population", "2", "--generations", "1", "--out", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "population must be a whole number >= 4" in err[0] and "got 2" in err[0]
+    assert main(["design", "--rel", "1.5", "--out", str(tmp_path / "b")]) == 2
+    assert "rel must be a fraction in (0, 1), got 1.5" in capsys.readouterr().err
+    with socket_port() as port:
+        address = f"tcp://127.0.0.1:{port}"
+    args = ["--population", "4", "--generations", "1", "--scheduler", address, "--out", str(tmp_path / "c")]
+    code = main(["design", *args])
+    assert code == 2
+    assert f"the Dask scheduler at '{address}' does not answer within 5 s" in capsys.readouterr().err
+
+
+def socket_port():
+    import contextlib
+    import socket
+
+    @contextlib.contextmanager
+    def free():
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            port = s.getsockname()[1]
+        yield port
+
+    return free()

@@ -15,7 +15,7 @@ See ``docs/design.md``.
 
 from __future__ import annotations
 
-from pru_upr.design.evaluate import METRICS, DesignMetrics, evaluate, evaluate_design
+from pru_upr.design.metrics import METRICS, DesignMetrics, evaluate, evaluate_design
 from pru_upr.design.search import MIN_POPULATION, connect, optimise
 from pru_upr.design.space import LENGTHS, STROKE, VARIABLES, DesignSpace, Variable, scaled_bodies
 from pru_upr.design.study import DEFAULT_OBJECTIVES, DesignStudy

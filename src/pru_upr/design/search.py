@@ -3,7 +3,7 @@
 Determinism. pymoo's algorithm is seeded (its own ``numpy.random.Generator``), the initial
 population is a seeded Latin hypercube with the starting design as its first member, and each
 generation is evaluated as one batch: every design is submitted, and the results are gathered in
-submission order. :func:`~pru_upr.design.evaluate.evaluate_design` is a pure function of
+submission order. :func:`~pru_upr.design.metrics.evaluate_design` is a pure function of
 (space, task, vector), so the front does not depend on how many workers run the batch, in which
 order they finish, or whether a killed worker's designs were run again elsewhere (Dask reschedules
 the tasks of a worker that dies).
@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pru_upr._extras import require
-from pru_upr.design.evaluate import METRICS, evaluate_design
+from pru_upr.design.metrics import METRICS, evaluate_design
 from pru_upr.design.space import DesignSpace
 from pru_upr.design.store import Store, study_identity
 from pru_upr.design.study import DEFAULT_OBJECTIVES, DesignStudy, check_objectives

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pru_upr._extras import require
-from pru_upr.design.evaluate import METRICS
+from pru_upr.design.metrics import METRICS
 from pru_upr.design.space import DesignSpace
 from pru_upr.design.task import Task
 from pru_upr.errors import InputError
