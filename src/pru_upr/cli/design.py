@@ -54,6 +54,11 @@ def add_parser(subparsers: Any, parents: Sequence[argparse.ArgumentParser]) -> N
     s.set_defaults(func=run)
 
 
+def _quiet_dask(record: Any) -> bool:
+    """Drop Dask's INFO records (a filter of the root handler); keep its warnings and errors."""
+    return not (str(record.name).startswith("distributed") and int(record.levelno) < 30)
+
+
 def _progress(generations: int) -> Any:
     from tqdm import tqdm
 
@@ -106,7 +111,8 @@ def run(args: argparse.Namespace) -> int:
     from pru_upr.design import DesignSpace, Task, optimise
 
     if not args.verbose:  # Dask logs every worker's start and stop at INFO through the root handler
-        logging.getLogger("distributed").setLevel(logging.WARNING)
+        for handler in logging.getLogger().handlers:
+            handler.addFilter(_quiet_dask)
 
     params = load_params(args)
     fixed = [s.strip() for s in args.fix.split(",") if s.strip()]
@@ -130,8 +136,9 @@ def run(args: argparse.Namespace) -> int:
     head, rows = table_rows(study)
     (out / "table.md").write_text(markdown(head, rows), encoding="utf-8")
     ev = study.evaluations
+    gens = f"{study.generations} generation{'s' if study.generations != 1 else ''}"
     print(
-        f"{len(ev)} designs evaluated over {study.generations} generations ({int(ev['feasible'].sum())} feasible), "
+        f"{len(ev)} designs evaluated over {gens} ({int(ev['feasible'].sum())} feasible), "
         f"{len(study.front)} on the Pareto front of {', '.join(study.objectives)}; "
         f"{len(rows) - 1} beat the start on every objective; "
         f"one evaluation {ev['seconds'].median():.3f} s (median)"

@@ -1,0 +1,109 @@
+"""Speed of the design search (issue 23): one evaluation, Dask's overhead, 2 workers against 1.
+
+Run: ``.venv/bin/python bench/design.py [--designs N]``. Three figures, each on the same N designs
+(the paper's and N - 1 drawn from ``DesignSpace.around(paper)`` with a fixed seed), on
+``Task.paper()`` (567 poses, the 61-point helix planned on 200 grid points, clearance at 21 poses):
+
+1. **evaluation cost on one core**: the median wall time of ``evaluate_design`` in this process
+   pinned to one CPU (``os.sched_setaffinity``, which also keeps the screw kernel on one thread),
+   after a warm-up evaluation. Target: below 0.5 s.
+2. **Dask's overhead per evaluation**: the N designs on a ``LocalCluster`` of one worker process
+   (one thread), submitted as one batch and gathered in order, after a warm-up on the worker;
+   overhead = (wall time - the sum of the evaluations' own times on the worker) / N, as a share
+   of the median evaluation. Target: below 5 %.
+3. **throughput on 2 workers against 1**: designs per second of the same batch on a
+   ``LocalCluster`` of two worker processes over one of one (both warmed up). Target: 1.7x.
+
+The machine is shared: figures taken while others load it are slower and the 2-worker ratio is
+lower than on an idle machine (``os.getloadavg()`` is printed with them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+import numpy as np
+
+from pru_upr.design import DesignSpace, Task, evaluate_design
+from pru_upr.parameters import Parameters
+
+TARGET_EVAL = 0.5  # s
+TARGET_OVERHEAD = 0.05  # share of one evaluation
+TARGET_SPEEDUP = 1.7
+
+
+def designs(space: DesignSpace, n: int) -> np.ndarray:
+    """The paper's design and n - 1 seeded random designs of the space."""
+    rng = np.random.default_rng(23)
+    X = space.lower + (space.upper - space.lower) * rng.random((n, len(space.names)))
+    X[0] = space.start
+    return X
+
+
+def one_core(space: DesignSpace, task: Task, X: np.ndarray) -> list[float]:
+    """Wall time (s) of each evaluation in this process, pinned to one CPU."""
+    before = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(before)})
+    try:
+        evaluate_design(space, task, X[0])  # warm-up: numba's cache, toppra's import, Coal
+        out = []
+        for x in X:
+            t0 = time.perf_counter()
+            evaluate_design(space, task, x)
+            out.append(time.perf_counter() - t0)
+        return out
+    finally:
+        os.sched_setaffinity(0, before)
+
+
+def on_cluster(space: DesignSpace, task: Task, X: np.ndarray, workers: int) -> tuple[float, list[float]]:
+    """(wall time of the batch, the evaluations' own times) on a LocalCluster of ``workers`` processes."""
+    import distributed
+
+    with (
+        distributed.LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            scheduler_kwargs={"dashboard_address": ":0"},
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        client.wait_for_workers(workers)
+        client.run(evaluate_design, space, task, X[0])  # warm-up on every worker
+        t0 = time.perf_counter()
+        futures = [client.submit(evaluate_design, space, task, x, pure=False) for x in X]
+        rows = client.gather(futures)
+        wall = time.perf_counter() - t0
+    return wall, [r["seconds"] for r in rows]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--designs", type=int, default=40, help="designs per measurement (default 40)")
+    args = ap.parse_args()
+    space, task = DesignSpace.around(Parameters.paper()), Task.paper()
+    X = designs(space, args.designs)
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; {len(X)} designs of Task.paper()")
+    single = one_core(space, task, X)
+    cost = statistics.median(single)
+    print(f"{'one evaluation on one core (median)':<48} {cost * 1e3:8.1f} ms  target < {TARGET_EVAL * 1e3:.0f} ms  "
+          f"(min {min(single) * 1e3:.1f}, max {max(single) * 1e3:.1f} ms)")
+    wall1, own1 = on_cluster(space, task, X, 1)
+    overhead = (wall1 - sum(own1)) / len(X)
+    share = overhead / statistics.median(own1)
+    print(f"{'Dask overhead per evaluation (1 worker)':<48} {overhead * 1e3:8.1f} ms  = {100 * share:.1f} % of one "
+          f"evaluation on the worker ({statistics.median(own1) * 1e3:.1f} ms); target < {100 * TARGET_OVERHEAD:.0f} %")
+    wall2, _ = on_cluster(space, task, X, 2)
+    speedup = wall1 / wall2
+    print(f"{'throughput, 2 workers against 1':<48} {speedup:8.2f} x   ({len(X) / wall1:.2f} vs "
+          f"{len(X) / wall2:.2f} designs/s); target >= {TARGET_SPEEDUP}x")
+    print(f"load average {os.getloadavg()[0]:.2f} at the end")
+
+
+if __name__ == "__main__":
+    main()
