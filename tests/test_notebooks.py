@@ -40,6 +40,7 @@ EXPECTED = {
         "my PD through the encoder",
         "<iframe",
     ],
+    "06_design.ipynb": ["free variables: ['l1', 'l2', 'a1', 'a2', 'a3', 'b3', 'H']", "feasible: True", "DesignStudy("],
 }
 
 
@@ -47,6 +48,7 @@ EXPECTED = {
 IMAGES = {
     "02_dynamics_two_solvers.ipynb": ["plot_forces"],
     "03_dynamic_manipulability.ipynb": ["plot_dme_maps"],
+    "06_design.ipynb": ["study.figure()"],
 }
 
 
