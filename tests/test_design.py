@@ -118,7 +118,7 @@ def test_paper_task_grid_and_path():
     w = t.waypoints
     np.testing.assert_allclose(np.hypot(w[:, 0], w[:, 1]), 0.015, rtol=1e-12)
     assert w[0, 2] == pytest.approx(0.15) and w[-1, 2] == pytest.approx(0.15 + 0.03 * np.pi * 0.6)
-    assert t.min_coverage == 1.0 and t.drives is not None
+    assert t.min_coverage == 1.0 and t.min_clearance == 0.002 and t.drives is not None
 
 
 def test_task_bad_input():
@@ -259,3 +259,64 @@ def socket_port():
         yield port
 
     return free()
+
+
+# Layers and extras ------------------------------------------------------------------------------
+def _fresh(code: str) -> str:
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.strip().splitlines()[-1]
+
+
+def test_importing_the_design_layer_brings_no_facade_presentation_or_extra():
+    watch = ["pru_upr.robot", "pru_upr.cli", "pru_upr.plots", "pru_upr.viewer", "matplotlib", "pinocchio",
+             "pandas", "distributed", "pymoo", "plotly"]
+    # what importing the design layer adds to `import pru_upr` (which exports the facade itself)
+    code = (
+        f"import sys, pru_upr; before = set(sys.modules); import pru_upr.design; "
+        f"print(sorted(m for m in {watch!r} if m in sys.modules and m not in before))"
+    )
+    assert _fresh(code) == "[]"
+
+
+def test_the_design_modules_import_only_downward():
+    import ast
+    from pathlib import Path
+
+    import pru_upr.design
+
+    banned = ("pru_upr.robot", "pru_upr.cli", "pru_upr.reports", "pru_upr.viewer", "pru_upr.plots")
+
+    def imports(node, where):
+        """(module, enclosing function) of every import under node."""
+        for child in ast.iter_child_nodes(node):
+            inner = child.name if isinstance(child, ast.FunctionDef) else where
+            if isinstance(child, ast.ImportFrom) and child.module:
+                yield child.module, where
+            elif isinstance(child, ast.Import):
+                yield from ((a.name, where) for a in child.names)
+            yield from imports(child, inner)
+
+    for path in Path(pru_upr.design.__file__).parent.glob("*.py"):
+        for module, where in imports(ast.parse(path.read_text()), None):
+            figure_method = module == "pru_upr.plots" and where in ("figure", "page")
+            assert not (module.startswith(banned) and not figure_method), f"{path.name}: {where} imports {module}"
+        # `from pru_upr import robot` would name the facade as an imported name
+        assert "from pru_upr import robot" not in path.read_text()
+
+
+def test_the_search_without_the_extra_names_it():
+    code = (
+        "import sys; sys.modules['pymoo'] = None\n"
+        "from pru_upr import Parameters\n"
+        "from pru_upr.design import DesignSpace, Task, optimise\n"
+        "from pru_upr.errors import MissingDependencyError\n"
+        "try:\n"
+        "    optimise(DesignSpace.around(Parameters.paper()), Task.paper(), population=8, generations=1)\n"
+        "except MissingDependencyError as e:\n"
+        "    print(e.extra, 'pru-upr[design]' in str(e))\n"
+    )
+    assert _fresh(code) == "design True"

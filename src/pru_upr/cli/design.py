@@ -6,7 +6,7 @@ progress bar per generation, and writes into ``--out DIR``: the store (``study.j
 ``evaluations/``, which ``--resume`` continues), the front (``front.csv``, ``front.parquet``),
 ``design_front.png``, ``design_front.html`` (hover a point for its design), a TOML per front
 design (``designs/``) and ``table.md`` (the starting design beside the front designs that beat it
-on every objective), which it also prints.
+on every objective, the best of them on each objective first), whose first table it also prints.
 """
 
 from __future__ import annotations
@@ -49,6 +49,10 @@ def add_parser(subparsers: Any, parents: Sequence[argparse.ArgumentParser]) -> N
         default="omega_t_mean,omega_r_mean,path_duration,moving_mass",
         help="metrics to optimise, comma-separated (default: omega_t_mean,omega_r_mean,path_duration,moving_mass)",
     )
+    s.add_argument(
+        "--min-clearance", type=float, default=2.0, metavar="MM",
+        help="self-collision clearance a design must keep along the path, mm (default 2)",
+    )
     s.add_argument("--out", default="out/design", help="output folder and store (default out/design)")
     s.add_argument("--resume", action="store_true", help="continue the study stored in --out")
     s.set_defaults(func=run)
@@ -75,9 +79,9 @@ def _progress(generations: int) -> Any:
     return update
 
 
-def table_rows(study: Any) -> tuple[list[str], list[list[str]]]:
-    """Header and rows of the start-vs-front table: the lengths in mm, then the metrics."""
-    table = study.table()
+def table_rows(study: Any, rows: Any = None) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the start-vs-front table (:meth:`DesignStudy.table`): the lengths in mm, then the metrics."""
+    table = study.table(rows)
     names = study.space.names
     head = ["design", *(f"{n} (mm)" for n in names), *(label for label, _ in _METRIC_FORMATS.values())]
     rows = []
@@ -117,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     params = load_params(args)
     fixed = [s.strip() for s in args.fix.split(",") if s.strip()]
     space = DesignSpace.around(params, args.rel, stroke=args.stroke, fixed=fixed)
-    task = Task.paper()
+    task = Task.paper(min_clearance=args.min_clearance * 1e-3)
     out = Path(args.out)
     study = optimise(
         space,
@@ -134,13 +138,21 @@ def run(args: argparse.Namespace) -> int:
     )
     paths = study.save(out)
     head, rows = table_rows(study)
-    (out / "table.md").write_text(markdown(head, rows), encoding="utf-8")
+    head_all, rows_all = table_rows(study, study.beating_start())
+    beat = len(rows_all) - 1
+    (out / "table.md").write_text(
+        f"The starting design and, of the {beat} front designs that beat it on every objective, the best on each:\n\n"
+        + markdown(head, rows)
+        + f"\nAll {beat} front designs that beat the start on every objective:\n\n"
+        + markdown(head_all, rows_all),
+        encoding="utf-8",
+    )
     ev = study.evaluations
     gens = f"{study.generations} generation{'s' if study.generations != 1 else ''}"
     print(
         f"{len(ev)} designs evaluated over {gens} ({int(ev['feasible'].sum())} feasible), "
         f"{len(study.front)} on the Pareto front of {', '.join(study.objectives)}; "
-        f"{len(rows) - 1} beat the start on every objective; "
+        f"{beat} beat the start on every objective (below: the best of them on each objective); "
         f"one evaluation {ev['seconds'].median():.3f} s (median)"
     )
     print(text(head, rows))

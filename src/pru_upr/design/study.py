@@ -125,10 +125,27 @@ class DesignStudy:
         return ev[(ev["generation"] == 0) & (ev["index"] == 0)].iloc[0]
 
     def beating_start(self) -> pd.DataFrame:
-        """The front designs strictly better than the starting design on every objective."""
+        """The front designs strictly better than the starting design on every objective (index: front row)."""
         F = minimised(self.front, self.objectives)
         s = minimised(self.start.to_frame().T, self.objectives)[0]
-        return self.front[np.all(F < s, axis=1)].reset_index(drop=True)
+        return self.front[np.all(F < s, axis=1)]
+
+    def champions(self) -> pd.DataFrame:
+        """Of :meth:`beating_start`, the best design on each objective (each design once).
+
+        Returns:
+            Those rows (index: front row) with a column ``best_on``: the objectives each is best on.
+        """
+        beat = self.beating_start()
+        best: dict[int, list[str]] = {}
+        for o in self.objectives:
+            if beat.empty:
+                break
+            i = int(beat[o].idxmax() if METRICS[o] == "max" else beat[o].idxmin())
+            best.setdefault(i, []).append(o)
+        out = beat.loc[list(best)].copy()
+        out["best_on"] = [", ".join(v) for v in best.values()]
+        return out
 
     def params(self, i: int) -> Parameters:
         """The parameter set of front design ``i``.
@@ -143,12 +160,18 @@ class DesignStudy:
         return self.space.params(row[self.space.names].to_numpy(dtype=np.float64), name=f"front-{int(i) % n:03d}")
 
     def table(self, rows: pd.DataFrame | None = None) -> pd.DataFrame:
-        """The starting design beside ``rows`` (by default :meth:`beating_start`): variables and metrics."""
+        """The starting design beside front rows (by default :meth:`champions`): variables and metrics.
+
+        Args:
+            rows: Rows of :attr:`front` (their index is the front row), e.g. :meth:`beating_start`.
+        """
         pd = require("pandas", extra="design")
-        rows = self.beating_start() if rows is None else rows
+        rows = self.champions() if rows is None else rows
         cols = [*self.space.names, *METRICS]
         out = pd.concat([self.start.to_frame().T[cols], rows[cols]], ignore_index=True)
-        out.insert(0, "design", ["start", *(f"front {i}" for i in rows.index)])
+        best = rows["best_on"] if "best_on" in rows else [""] * len(rows)
+        labels = [f"front {i}" + (f" (best {b})" if b else "") for i, b in zip(rows.index, best, strict=True)]
+        out.insert(0, "design", ["start", *labels])
         return out
 
     # Presentation (the figures live in pru_upr.plots) ------------------------------------------

@@ -9,7 +9,8 @@ space, so a design with another tool offset H follows it with other platform pos
 
 :meth:`Task.paper` is the paper's: heights 0.10-0.22 m and angles within +-20 deg (the central
 part of the maps of Figs. 3 and 4, 7 x 9 x 9 = 567 poses), and the eq. 48 helix (61 tool points
-over its 0.6 s), with the prototype's drives.
+over its 0.6 s), with the prototype's drives; a design must cover the whole grid and keep 2 mm of
+self-collision clearance along the path.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ Array = NDArray[np.float64]
 #: The paper's task workspace: heights (m) and the half range of alpha and beta (deg).
 PAPER_HEIGHTS = (0.10, 0.22)
 PAPER_HALF_ANGLE_DEG = 20.0
+#: The clearance (m) a design of :meth:`Task.paper` must keep along the path (the paper's keeps 7.9 mm).
+PAPER_MIN_CLEARANCE = 0.002
 #: Duration of the eq. 48 helix in the paper (s).
 HELIX_DURATION = 0.6
 
@@ -134,8 +137,9 @@ class Task:
             plan_grid: Grid of the time-optimal plan (200: within 0.05 % of the duration on
                 1000 points for the paper's design).
             clearance_samples: Poses of the clearance check along the path.
-            **kwargs: ``drives``, ``min_clearance``, ``min_coverage`` (1.0 here: a design must
-                cover the whole task grid, as the paper's does), ``name``.
+            **kwargs: ``drives``, ``min_clearance`` (2 mm here: a margin for the poses between
+                the clearance samples), ``min_coverage`` (1.0 here: a design must cover the whole
+                task grid, as the paper's does), ``name``.
         """
         heights = _count("heights", heights, 1)
         angles = _count("angles", angles, 1)
@@ -147,6 +151,7 @@ class Task:
         tool = np.stack([0.015 * np.cos(np.pi * t), 0.015 * np.sin(np.pi * t), 0.15 + 0.03 * np.pi * t], axis=-1)
         kwargs.setdefault("name", "paper")
         kwargs.setdefault("min_coverage", 1.0)
+        kwargs.setdefault("min_clearance", PAPER_MIN_CLEARANCE)
         return cls(
             z=np.linspace(*PAPER_HEIGHTS, heights) if heights > 1 else np.array([np.mean(PAPER_HEIGHTS)]),
             alpha=ang,
