@@ -59,6 +59,40 @@ def one_core(space: DesignSpace, task: Task, X: np.ndarray) -> list[float]:
         os.sched_setaffinity(0, before)
 
 
+def stages(params: Parameters, task: Task, repeats: int = 5) -> dict[str, float]:
+    """Median wall time (s) of each stage of one evaluation (the package functions evaluate calls), one core."""
+    from pru_upr import kinematics as kin
+    from pru_upr.design.metrics import PlanModel
+    from pru_upr.manipulability import manipulability
+    from pru_upr.pinocchio import ClosedLoopModel
+    from pru_upr.pinocchio.collision import SelfCollision
+    from pru_upr.planning import time_optimal
+
+    before = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(before)})
+    grid = task.grid()
+    times: dict[str, list[float]] = {}
+
+    def timed(name, fn):
+        t0 = time.perf_counter()
+        out = fn()
+        times.setdefault(name, []).append(time.perf_counter() - t0)
+        return out
+
+    try:
+        for _ in range(repeats + 1):
+            timed("coverage (kinematics.check)", lambda: kin.check(params.geometry, grid, params.limits))
+            timed("DME (manipulability)", lambda: manipulability(params, grid))
+            plan = timed("path (time_optimal)", lambda: time_optimal(
+                PlanModel(params), task.waypoints, "tool", grid=task.plan_grid, curves=False))  # type: ignore[arg-type]
+            sc = timed("collision model (SelfCollision)", lambda: SelfCollision(ClosedLoopModel(params)))
+            idx = np.linspace(0, len(plan.t) - 1, task.clearance_samples).astype(int)
+            timed("clearance (Coal distances)", lambda: sc.min_distance(np.asarray(plan.eta)[idx]))
+    finally:
+        os.sched_setaffinity(0, before)
+    return {k: statistics.median(v[1:]) for k, v in times.items()}
+
+
 def on_cluster(space: DesignSpace, task: Task, X: np.ndarray, workers: int) -> tuple[float, list[float]]:
     """(wall time of the batch, the evaluations' own times) on a LocalCluster of ``workers`` processes."""
     import distributed
@@ -89,6 +123,8 @@ def main() -> None:
     space, task = DesignSpace.around(Parameters.paper()), Task.paper()
     X = designs(space, args.designs)
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; {len(X)} designs of Task.paper()")
+    for name, sec in stages(Parameters.paper(), task).items():
+        print(f"  stage: {name:<44} {sec * 1e3:8.1f} ms")
     single = one_core(space, task, X)
     cost = statistics.median(single)
     print(f"{'one evaluation on one core (median)':<48} {cost * 1e3:8.1f} ms  target < {TARGET_EVAL * 1e3:.0f} ms  "

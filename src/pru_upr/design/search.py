@@ -24,6 +24,7 @@ import contextlib
 import logging
 import math
 import os
+import uuid
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -280,7 +281,8 @@ def optimise(
     algorithm = nsga2.NSGA2(pop_size=population, sampling=_initial(space, population, seed), eliminate_duplicates=True)
     algorithm.setup(problem, seed=seed, termination=("n_gen", generations), verbose=False)
     names = space.names
-    tag = ident["fingerprint"][:12]
+    # task keys: the study and this run (a rerun on the same cluster computes again, not reuses)
+    tag = f"{ident['fingerprint'][:12]}-{uuid.uuid4().hex[:8]}"
     rows_all: list[dict[str, Any]] = []
     cluster = connect(client, workers, connect_timeout) if len(stored) < generations else contextlib.nullcontext()
     with cluster as c:
