@@ -13,6 +13,8 @@ Run: ``.venv/bin/python bench/design.py [--designs N]``. Three figures, each on 
    of the median evaluation. Target: below 5 %.
 3. **throughput on 2 workers against 1**: designs per second of the same batch on a
    ``LocalCluster`` of two worker processes over one of one (both warmed up). Target: 1.7x.
+   With it, the evaluations' CPU time over their wall time on the workers: the share of a core
+   each worker got (100 % on an idle machine).
 
 The machine is shared: figures taken while others load it are slower and the 2-worker ratio is
 lower than on an idle machine (``os.getloadavg()`` is printed with them).
@@ -93,8 +95,8 @@ def stages(params: Parameters, task: Task, repeats: int = 5) -> dict[str, float]
     return {k: statistics.median(v[1:]) for k, v in times.items()}
 
 
-def on_cluster(space: DesignSpace, task: Task, X: np.ndarray, workers: int) -> tuple[float, list[float]]:
-    """(wall time of the batch, the evaluations' own times) on a LocalCluster of ``workers`` processes."""
+def on_cluster(space: DesignSpace, task: Task, X: np.ndarray, workers: int) -> tuple[float, list[float], float]:
+    """(wall time of the batch, the evaluations' own times, their CPU share) on a LocalCluster of ``workers``."""
     import distributed
 
     with (
@@ -113,7 +115,8 @@ def on_cluster(space: DesignSpace, task: Task, X: np.ndarray, workers: int) -> t
         futures = [client.submit(evaluate_design, space, task, x, pure=False) for x in X]
         rows = client.gather(futures)
         wall = time.perf_counter() - t0
-    return wall, [r["seconds"] for r in rows]
+    share = sum(r["cpu_seconds"] for r in rows) / sum(r["seconds"] for r in rows)
+    return wall, [r["seconds"] for r in rows], share
 
 
 def main() -> None:
@@ -129,15 +132,17 @@ def main() -> None:
     cost = statistics.median(single)
     print(f"{'one evaluation on one core (median)':<48} {cost * 1e3:8.1f} ms  target < {TARGET_EVAL * 1e3:.0f} ms  "
           f"(min {min(single) * 1e3:.1f}, max {max(single) * 1e3:.1f} ms)")
-    wall1, own1 = on_cluster(space, task, X, 1)
+    wall1, own1, cpu1 = on_cluster(space, task, X, 1)
     overhead = (wall1 - sum(own1)) / len(X)
     share = overhead / statistics.median(own1)
     print(f"{'Dask overhead per evaluation (1 worker)':<48} {overhead * 1e3:8.1f} ms  = {100 * share:.1f} % of one "
           f"evaluation on the worker ({statistics.median(own1) * 1e3:.1f} ms); target < {100 * TARGET_OVERHEAD:.0f} %")
-    wall2, _ = on_cluster(space, task, X, 2)
+    wall2, _, cpu2 = on_cluster(space, task, X, 2)
     speedup = wall1 / wall2
     print(f"{'throughput, 2 workers against 1':<48} {speedup:8.2f} x   ({len(X) / wall1:.2f} vs "
           f"{len(X) / wall2:.2f} designs/s); target >= {TARGET_SPEEDUP}x")
+    print(f"  CPU time / wall time of the evaluations: {100 * cpu1:.0f} % on 1 worker, {100 * cpu2:.0f} % per worker "
+          "on 2 (below 100 %: other processes share the cores)")
     print(f"load average {os.getloadavg()[0]:.2f} at the end")
 
 

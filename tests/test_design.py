@@ -153,7 +153,8 @@ def test_evaluate_is_pure(paper, tiny):
     sp = DesignSpace.around(paper)
     x = sp.lower + 0.61 * (sp.upper - sp.lower)
     a, b = evaluate_design(sp, tiny, x), evaluate_design(sp, tiny, x)
-    a.pop("seconds"), b.pop("seconds")
+    for row in (a, b):
+        assert 0 < row.pop("seconds") and 0 < row.pop("cpu_seconds")
     assert a == b
 
 

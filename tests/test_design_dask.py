@@ -27,7 +27,7 @@ pytestmark = pytest.mark.slow
 TINY = {"heights": 2, "angles": 3, "path_samples": 8, "plan_grid": 12, "clearance_samples": 2}
 STUDY = {"population": 6, "generations": 3, "seed": 3}
 #: Columns that depend on the run (wall time), not on the design.
-RUN_COLUMNS = ["seconds"]
+RUN_COLUMNS = ["seconds", "cpu_seconds"]
 
 
 @pytest.fixture(scope="module")

@@ -237,13 +237,15 @@ def evaluate(params: Parameters, task: Task) -> DesignMetrics:
 
 
 def evaluate_design(space: DesignSpace, task: Task, x: ArrayLike) -> dict[str, Any]:
-    """The metrics of a design vector as a plain dict, plus ``seconds`` (the evaluation's wall time).
+    """The metrics of a design vector as a plain dict, plus ``seconds`` and ``cpu_seconds``.
 
-    The function a search sends to its workers: pure in (space, task, x) apart from ``seconds``.
+    ``seconds`` is the evaluation's wall time, ``cpu_seconds`` the CPU time its process spent
+    meanwhile (below ``seconds`` when other work shares the cores). The function a search sends
+    to its workers: pure in (space, task, x) apart from those two.
     A vector whose parameter set cannot be built (a design that cannot assemble) is infeasible
     with the reason.
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         params = space.params(x)
     except PruUprError as exc:
@@ -252,4 +254,5 @@ def evaluate_design(space: DesignSpace, task: Task, x: ArrayLike) -> dict[str, A
         metrics = evaluate(params, task)
     row = metrics.as_dict()
     row["seconds"] = time.perf_counter() - t0
+    row["cpu_seconds"] = time.process_time() - c0
     return row

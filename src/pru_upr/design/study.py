@@ -2,9 +2,10 @@
 
 ``evaluations`` is every evaluated design (one row per evaluation: ``generation``, ``index``, the
 free variables by name, the metrics of :class:`~pru_upr.design.DesignMetrics`, ``feasible``,
-``reason`` and ``seconds``, the evaluation's wall time). ``front`` is the non-dominated set of the
-feasible evaluations over the study's objectives (each design once), sorted by the first
-objective. The starting design is generation 0's first evaluation (:attr:`DesignStudy.start`).
+``reason``, ``seconds`` and ``cpu_seconds``, the evaluation's wall and CPU time). ``front`` is
+the non-dominated set of the feasible evaluations over the study's objectives (each design
+once), sorted by the first objective. The starting design is generation 0's first evaluation
+(:attr:`DesignStudy.start`).
 """
 
 from __future__ import annotations
