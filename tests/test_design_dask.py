@@ -208,7 +208,8 @@ def test_cli_ctrl_c_keeps_the_completed_generations_and_resume_writes_the_front(
     assert pd.read_parquet(out / "front.parquet").shape[0] == len(front)
     assert (out / "design_front.png").stat().st_size > 10_000
     assert "Plotly" in (out / "design_front.html").read_text()[:200_000]
-    assert (out / "table.md").read_text().splitlines()[2].startswith("| start | 259.0 |")
+    table = (out / "table.md").read_text().splitlines()
+    assert table[0].startswith("The starting design and, of the") and table[4].startswith("| start | 259.0 |")
     from pru_upr.parameters import Parameters
 
     p = Parameters.from_toml(out / "designs" / "front-000.toml")
