@@ -14,7 +14,8 @@ Run: ``.venv/bin/python bench/design.py [--designs N]``. Three figures, each on 
 3. **throughput on 2 workers against 1**: designs per second of the same batch on a
    ``LocalCluster`` of two worker processes over one of one (both warmed up). Target: 1.7x.
    With it, the evaluations' CPU time over their wall time on the workers: the share of a core
-   each worker got (100 % on an idle machine).
+   each worker got (100 % on an idle machine), and the machine's own ceiling: the same ratio for
+   two plain processes (``multiprocessing``, no Dask, no numpy) on pure-Python work.
 
 The machine is shared: figures taken while others load it are slower and the 2-worker ratio is
 lower than on an idle machine (``os.getloadavg()`` is printed with them).
@@ -119,6 +120,29 @@ def on_cluster(space: DesignSpace, task: Task, X: np.ndarray, workers: int) -> t
     return wall, [r["seconds"] for r in rows], share
 
 
+def _burn(n: int) -> float:
+    """Pure-Python work (no numpy, no Dask): its wall time (s)."""
+    t0 = time.perf_counter()
+    x = 0
+    for i in range(n):
+        x += i * i
+    return time.perf_counter() - t0
+
+
+def machine_ceiling(tasks: int = 8, n: int = 5_000_000) -> float:
+    """Throughput of 2 plain processes against 1 on the same pure-Python tasks: what the machine gives now."""
+    import multiprocessing
+
+    walls = []
+    for procs in (1, 2):
+        with multiprocessing.get_context("spawn").Pool(procs) as pool:
+            pool.map(_burn, [1000] * procs)  # start-up
+            t0 = time.perf_counter()
+            pool.map(_burn, [n] * tasks)
+            walls.append(time.perf_counter() - t0)
+    return walls[0] / walls[1]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--designs", type=int, default=40, help="designs per measurement (default 40)")
@@ -141,6 +165,7 @@ def main() -> None:
     speedup = wall1 / wall2
     print(f"{'throughput, 2 workers against 1':<48} {speedup:8.2f} x   ({len(X) / wall1:.2f} vs "
           f"{len(X) / wall2:.2f} designs/s); target >= {TARGET_SPEEDUP}x")
+    print(f"  the machine's ceiling now: 2 plain processes against 1 on pure-Python work: {machine_ceiling():.2f} x")
     print(f"  CPU time / wall time of the evaluations: {100 * cpu1:.0f} % on 1 worker, {100 * cpu2:.0f} % per worker "
           "on 2 (below 100 %: other processes share the cores)")
     print(f"load average {os.getloadavg()[0]:.2f} at the end")
