@@ -46,6 +46,7 @@ EXPECTED = {
         "screw minus Pinocchio on the calibrated robot",
         "units?",
     ],
+    "06_design.ipynb": ["free variables: ['l1', 'l2', 'a1', 'a2', 'a3', 'b3', 'H']", "feasible: True", "DesignStudy("],
 }
 
 
@@ -54,6 +55,7 @@ IMAGES = {
     "02_dynamics_two_solvers.ipynb": ["plot_forces"],
     "03_dynamic_manipulability.ipynb": ["plot_dme_maps"],
     "05_calibration.ipynb": ["cal.figure()"],
+    "06_design.ipynb": ["study.figure()"],
 }
 
 

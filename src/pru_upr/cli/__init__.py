@@ -52,6 +52,7 @@ COMMANDS: tuple[str, ...] = (
     "plan",  # plan
     "track",  # track
     "calibrate",  # calibration-plan, calibrate
+    "design",  # design
 )
 
 
