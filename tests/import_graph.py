@@ -55,8 +55,9 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
 )  # fmt: skip
 LAYER_NAMES = tuple(name for name, _ in LAYERS)
 
-#: The one allowed upward import: a result's ``figure()`` method may import the plots at call time.
-FIGURE_EXCEPTION = ("figure", "pru_upr.plots")
+#: The one allowed upward import: a result's ``figure()`` method (and ``page()``, its interactive
+#: HTML twin) may import the plots at call time.
+FIGURE_EXCEPTION = {("figure", "pru_upr.plots"), ("page", "pru_upr.plots")}
 
 
 @dataclass(frozen=True)
@@ -209,7 +210,7 @@ def upward(graph: Graph) -> list[Edge]:
     """Edges that import a higher layer (the figure exception aside)."""
     out = []
     for e in graph.edges:
-        if layer_of(e.target) > layer_of(e.source) and (e.function, e.target) != FIGURE_EXCEPTION:
+        if layer_of(e.target) > layer_of(e.source) and (e.function, e.target) not in FIGURE_EXCEPTION:
             out.append(e)
     return out
 
@@ -221,7 +222,7 @@ def cycles(graph: Graph) -> list[list[str]]:
     """
     succ: dict[str, set[str]] = defaultdict(set)
     for e in graph.edges:
-        if not e.type_only and (e.function, e.target) != FIGURE_EXCEPTION:
+        if not e.type_only and (e.function, e.target) not in FIGURE_EXCEPTION:
             succ[e.source].add(e.target)
     index: dict[str, int] = {}
     low: dict[str, int] = {}

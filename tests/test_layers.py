@@ -151,17 +151,14 @@ def test_the_probe_sees_what_a_module_brings():
 # --------------------------------------------------------------------------------------------
 # The static layer check: every import of the source against the layer table
 # --------------------------------------------------------------------------------------------
-#: Upward imports in the identification code, which its own developer is moving in parallel
-#: (issue 26; the Robot-taking functions of identification and the Pinocchio regressor's use of
-#: identification's column layout). TEMPORARY: the lead removes these after merging that branch.
+#: Upward imports tolerated, as (source, target): none. An entry must be a real edge
+#: (:func:`test_the_known_violations_are_still_there`), so the list cannot go stale.
 KNOWN_VIOLATIONS: set[tuple[str, str]] = set()
 
-#: Underscore names still used across modules, by (user, owner) and count. They sit in code other
-#: developers rewrite in parallel (the screw solver and its compiled kernels, the identification
-#: regressor); TEMPORARY: the test fails on any new pair or a larger count.
+#: Underscore names still used across modules, by (user, owner) and count: inside the screw
+#: solver's compiled path, which the one compiled kinematics of a built robot will replace;
+#: the test fails on any new pair or a larger count.
 KNOWN_PRIVATE = {
-    ("pru_upr.identification.regressor", "pru_upr.screw.pru_upr"): 11,
-    ("pru_upr.pinocchio.regressor", "pru_upr.identification.regressor"): 1,
     ("pru_upr.screw.forward", "pru_upr.screw.pru_upr"): 6,
     ("pru_upr.screw._forward", "pru_upr.screw._kernel"): 4,
 }
@@ -235,7 +232,7 @@ def test_no_analysis_function_takes_a_robot():
 
     bad = []
     for name, path in _graph().modules.items():
-        if LAYER_NAMES[layer_of(name)] != "analysis" or name.startswith("pru_upr.identification"):
+        if LAYER_NAMES[layer_of(name)] != "analysis":
             continue
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, ast.arg) and node.annotation is not None and "Robot" in ast.unparse(node.annotation):
@@ -267,11 +264,11 @@ def test_the_assembly_check_is_the_closed_form_ik():
 # Sizes: modules of at most about 800 lines, classes of at most about 350
 # --------------------------------------------------------------------------------------------
 MODULE_LINES, CLASS_LINES = 800, 350
-#: Being split by the developer who rewrites them in parallel (issue 26); TEMPORARY, with their size today.
+#: Above the limits today, with their size: the screw solver and its compiled kernel, which the one
+#: compiled kinematics of a built robot rewrites, and the Pinocchio model class.
 KNOWN_LARGE = {
-    "pru_upr.kinematics": 1300,
-    "pru_upr.screw.pru_upr": 900,
-    "pru_upr.screw._kernel": 860,
+    "pru_upr.screw.pru_upr": 820,
+    "pru_upr.screw._kernel": 835,
     "pru_upr.pinocchio.model.ClosedLoopModel": 460,
 }
 

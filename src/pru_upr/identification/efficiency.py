@@ -44,6 +44,13 @@ import scipy.optimize
 from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
+
+#: The sentence every report and docs page states about the scale.
+SCALE_STATEMENT = (
+    "Motor-side forces determine the inertial parameters only up to a common scale shared with the "
+    "forward efficiencies: scaling every mass, moment and friction by k, each forward efficiency by k "
+    "and each back efficiency by 1/k leaves every motor-side force unchanged."
+)
 logger = logging.getLogger(__name__)
 
 #: Weight of the pull of (theta, m_a) towards their nominal values, per squared column norm: it

@@ -77,12 +77,12 @@ from pru_upr.parameters import Parameters
 Array = NDArray[np.float64]
 logger = logging.getLogger(__name__)
 
+#: Butterworth order of the low-pass filter.
+FILTER_ORDER = 4
 #: Fewest samples :func:`identify` accepts.
 MIN_SAMPLES = 100
 #: Largest relative deviation of a time step from the median step.
 UNEVEN_TOLERANCE = 1e-3
-#: Butterworth order of the low-pass filter.
-FILTER_ORDER = 4
 #: Default cut-off as a fraction of the sample rate.
 CUTOFF_FRACTION = 1.0 / 20.0
 #: Relative rank tolerance on the data's column-normalised base regressor.
@@ -114,6 +114,7 @@ class Processed:
         high: (N, 3) each measured force minus its low-passed self: its content above the
             cut-off, where the motion has none (white noise, and the steps friction and the
             efficiency branch put at reversals).
+        filter_order: Butterworth order of the low-pass.
     """
 
     t: Array
@@ -126,6 +127,7 @@ class Processed:
     kept: NDArray[np.intp]
     forces_filtered: bool = False
     high: Array | None = None
+    filter_order: int = FILTER_ORDER
 
     def noise(self, away: NDArray[np.bool_] | None = None) -> Array:
         """(3,) noise level of each measured force (N rms), from its content above the cut-off alone.

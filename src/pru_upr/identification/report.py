@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pru_upr.identification.result import SCALE_STATEMENT
+from pru_upr.identification.efficiency import SCALE_STATEMENT
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -58,13 +58,11 @@ def efficiency_lines(ident: Identification) -> list[str]:
 def report(ident: Identification) -> str:
     """A Markdown report: data, filter, efficiencies and scale, fit per axis, base parameters, bodies."""
     d = ident.data
-    from pru_upr.identification.estimate import FILTER_ORDER
-
     lines = [
         "# Dynamic parameter identification",
         "",
         f"- samples used: {d.t.size} ({d.t[0]:.4g} s to {d.t[-1]:.4g} s), sample rate {d.sample_rate:.6g} Hz",
-        f"- filter: Butterworth order {FILTER_ORDER}, zero phase (filtfilt), cut-off {d.cutoff:.4g} Hz, on eta"
+        f"- filter: Butterworth order {d.filter_order}, zero phase (filtfilt), cut-off {d.cutoff:.4g} Hz, on eta"
         f"{' and the forces' if d.forces_filtered else ' (forces as measured)'}",
     ]
     if ident.payload is not None:

@@ -12,6 +12,7 @@ from pru_upr.drives import DriveArrays
 from pru_upr.errors import InputError
 from pru_upr.identification import layout as L
 from pru_upr.identification.base import BaseParameters
+from pru_upr.identification.efficiency import SCALE_STATEMENT as SCALE_STATEMENT
 from pru_upr.identification.regressor import regressor
 from pru_upr.parameters import Parameters
 
@@ -24,12 +25,6 @@ Array = NDArray[np.float64]
 
 #: Columns of the armatures in the 79 standard parameters.
 ARMATURE = np.array([L.N_BODY_PARAMETERS + L.PER_DRIVE * i for i in range(3)])
-#: The sentence every report and docs page states about the scale.
-SCALE_STATEMENT = (
-    "Motor-side forces determine the inertial parameters only up to a common scale shared with the "
-    "forward efficiencies: scaling every mass, moment and friction by k, each forward efficiency by k "
-    "and each back efficiency by 1/k leaves every motor-side force unchanged."
-)
 
 
 @dataclass(frozen=True)
