@@ -65,7 +65,6 @@ def one_core(space: DesignSpace, task: Task, X: np.ndarray) -> list[float]:
 def stages(params: Parameters, task: Task, repeats: int = 5) -> dict[str, float]:
     """Median wall time (s) of each stage of one evaluation (the package functions evaluate calls), one core."""
     from pru_upr import kinematics as kin
-    from pru_upr.design.metrics import PlanModel
     from pru_upr.manipulability import manipulability
     from pru_upr.pinocchio import ClosedLoopModel
     from pru_upr.pinocchio.collision import SelfCollision
@@ -87,7 +86,7 @@ def stages(params: Parameters, task: Task, repeats: int = 5) -> dict[str, float]
             timed("coverage (kinematics.check)", lambda: kin.check(params.geometry, grid, params.limits))
             timed("DME (manipulability)", lambda: manipulability(params, grid))
             plan = timed("path (time_optimal)", lambda: time_optimal(
-                PlanModel(params), task.waypoints, "tool", grid=task.plan_grid, curves=False))  # type: ignore[arg-type]
+                params, task.waypoints, "tool", grid=task.plan_grid, curves=False))
             sc = timed("collision model (SelfCollision)", lambda: SelfCollision(ClosedLoopModel(params)))
             idx = np.linspace(0, len(plan.t) - 1, task.clearance_samples).astype(int)
             timed("clearance (Coal distances)", lambda: sc.min_distance(np.asarray(plan.eta)[idx]))

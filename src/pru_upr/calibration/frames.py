@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
 from pru_upr.errors import InputError
+from pru_upr.summary import summary_repr
 
 Array = NDArray[np.float64]
 
@@ -36,6 +37,8 @@ class TrackerFrame:
         rotation: R_t (3, 3), the tracker's axes as columns, in the base frame.
         translation: t_t (3,), the tracker's origin in the base frame (m).
     """
+
+    __repr__ = summary_repr
 
     rotation: Array
     translation: Array

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 from pru_upr.calibration.frames import TrackerFrame
 from pru_upr.calibration.model import ANGLE_SCALE, LENGTH_SCALE, ErrorModel
 from pru_upr.errors import IdentificationError
+from pru_upr.summary import summary_repr
 
 Array = NDArray[np.float64]
 
@@ -141,6 +142,8 @@ class Identifiability:
         singular_values: Singular values of the scaled Jacobian of the identified unknowns.
         rows: Rows of that Jacobian (three per pose).
     """
+
+    __repr__ = summary_repr
 
     names: tuple[str, ...]
     identified: tuple[int, ...]

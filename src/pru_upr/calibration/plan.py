@@ -23,6 +23,7 @@ from pru_upr.calibration.frames import TrackerFrame
 from pru_upr.calibration.model import error_model
 from pru_upr.errors import InputError
 from pru_upr.parameters import Parameters
+from pru_upr.summary import summary_repr
 
 Array = NDArray[np.float64]
 
@@ -88,6 +89,8 @@ class CalibrationPlan:
         identified: Names of the build errors the plan identifies.
         candidates: Number of candidates the plan chose from.
     """
+
+    __repr__ = summary_repr
 
     eta: Array
     q: Array

@@ -16,6 +16,7 @@ from pru_upr.calibration.frames import TrackerFrame, measure
 from pru_upr.calibration.model import ErrorModel, checked_params
 from pru_upr.errors import ConvergenceError, SingularityError, WorkspaceError
 from pru_upr.parameters import Parameters
+from pru_upr.summary import summary_repr
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -43,6 +44,8 @@ class Fit:
         eta: Poses (N, 3) of the readings under x.
         nfev: Model evaluations the fit took.
     """
+
+    __repr__ = summary_repr
 
     x: Array
     frame: TrackerFrame
@@ -85,6 +88,14 @@ class Calibration:
         reference: The identifiable unknowns of a rich campaign on this model.
         starts: What each start tried gave (reflector guess, registration, LM).
     """
+
+    def __repr__(self) -> str:
+        n_err = len(self.identifiability.identified) - 9
+        return (
+            f"Calibration({self.q.shape[0]} poses, {n_err} build-error combinations identified "
+            f"(+ tracker frame and reflector), rms error {self.before.rms * 1e6:.4g} um before, "
+            f"{self.after.rms * 1e6:.4g} um after; tracker noise {self.sigma * 1e6:.3g} um per axis)"
+        )
 
     model: ErrorModel
     q: Array

@@ -16,6 +16,7 @@ from pru_upr.calibration.frames import TrackerFrame, measure
 from pru_upr.calibration.model import error_model
 from pru_upr.errors import InputError
 from pru_upr.parameters import Parameters
+from pru_upr.summary import summary_repr
 
 Array = NDArray[np.float64]
 
@@ -37,6 +38,8 @@ class Campaign:
         reflector: The true reflector position on the platform (3,) (m).
         sigma: Noise per axis (m).
     """
+
+    __repr__ = summary_repr
 
     eta: Array
     q: Array

@@ -29,7 +29,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -37,10 +37,9 @@ from numpy.typing import ArrayLike, NDArray
 from pru_upr import kinematics as kin
 from pru_upr.design.space import DesignSpace
 from pru_upr.design.task import Task
-from pru_upr.drives import DriveArrays
 from pru_upr.errors import InputError, PruUprError, SingularityError
-from pru_upr.options import Backend, check_backend
-from pru_upr.parameters import Geometry, Parameters
+from pru_upr.parameters import Parameters
+from pru_upr.summary import summary_repr
 
 logger = logging.getLogger(__name__)
 
@@ -77,6 +76,8 @@ class DesignMetrics:
         reason: Why it is not feasible ("" when it is).
     """
 
+    __repr__ = summary_repr
+
     coverage: float = math.nan
     omega_t_mean: float = math.nan
     omega_r_mean: float = math.nan
@@ -97,51 +98,6 @@ class DesignMetrics:
         parts = [f"{k} {getattr(self, k):.4g}" for k in METRICS]
         head = "feasible" if self.feasible else f"infeasible ({self.reason})"
         return f"{head}: " + ", ".join(parts)
-
-
-class PlanModel:
-    """What :func:`pru_upr.planning.time_optimal` asks of its model, from a parameter set alone.
-
-    The planner reads a model's geometry, limits and drives and calls its screw-solver inverse
-    dynamics and actuator motion; this object supplies them from :mod:`pru_upr.screw` and
-    :mod:`pru_upr.kinematics`, so that the design layer needs no ``Robot``.
-
-    Args:
-        params: The design's parameter set.
-    """
-
-    def __init__(self, params: Parameters) -> None:
-        self.params = params
-        self.drive_arrays = DriveArrays.of(params.drives)
-
-    @property
-    def geometry(self) -> Geometry:
-        """The design's lengths."""
-        return self.params.geometry
-
-    def inverse_dynamics(
-        self,
-        eta: ArrayLike,
-        eta_dot: ArrayLike,
-        eta_ddot: ArrayLike,
-        *,
-        solver: str = "screw",
-        backend: Backend = "auto",
-    ) -> Array:
-        """Rigid actuator forces (N, 3) by the screw solver."""
-        if solver != "screw":
-            raise InputError(f"the design layer plans with the screw solver only, got solver={solver!r}", name="solver")
-        from pru_upr.screw import inverse_dynamics
-
-        return inverse_dynamics(self.params, eta, eta_dot, eta_ddot, None, backend=check_backend(backend))
-
-    def actuator_motion(self, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike) -> tuple[Array, Array, Array]:
-        """(q, q_dot, q_ddot) of a platform motion, inside the limits."""
-        return kin.actuator_motion(self.params.geometry, eta, eta_dot, eta_ddot, self.params.limits)
-
-    def tool_point(self, eta: ArrayLike) -> Array:
-        """Tool points o' (m)."""
-        return kin.tool_point(self.params.geometry, eta)
 
 
 def _reason(stage: str, exc: Exception) -> str:
@@ -209,8 +165,7 @@ def evaluate(params: Parameters, task: Task) -> DesignMetrics:
     from pru_upr.planning import time_optimal
 
     try:
-        # PlanModel has what time_optimal reads of its model (geometry, limits, drives, screw dynamics)
-        plan = time_optimal(cast(Any, PlanModel(params)), task.waypoints, "tool", grid=task.plan_grid, curves=False)
+        plan = time_optimal(params, task.waypoints, "tool", grid=task.plan_grid, curves=False)
     except PruUprError as exc:
         return DesignMetrics(**out, reason=_reason("path", exc))
     out["path_duration"] = float(plan.duration)

@@ -42,7 +42,12 @@ from pru_upr.parameters import Bodies, BodyInertia, Geometry, Limits, Parameters
 Array = NDArray[np.float64]
 
 #: The lengths of :class:`~pru_upr.parameters.Geometry`, in order: the default variables.
-LENGTHS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Geometry))
+LENGTHS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Geometry) if f.name != "errors")
+
+
+def lengths_of(geometry: Geometry) -> dict[str, float]:
+    """The seven lengths of a geometry by name (m); its build errors, if any, are not variables."""
+    return {name: float(getattr(geometry, name)) for name in LENGTHS}
 #: The optional variable: the common stroke of the three actuators (m), upper - lower limit.
 STROKE = "stroke"
 #: Every variable a space can have.
@@ -161,7 +166,7 @@ class DesignSpace:
         if not isinstance(base, Parameters):
             raise InputError(f"base must be a pru_upr.Parameters, got {type(base).__name__}", name="base")
         self.base = base
-        start = dict(dataclasses.asdict(base.geometry))
+        start = lengths_of(base.geometry)
         bounds = dict(bounds)
         fixed_values = dict(fixed) if isinstance(fixed, Mapping) else {name: None for name in fixed}
         if STROKE in bounds or STROKE in fixed_values:
@@ -228,7 +233,7 @@ class DesignSpace:
         """
         if isinstance(rel, bool) or not isinstance(rel, int | float) or not 0.0 < rel < 1.0:
             raise ParameterError(f"rel must be a fraction in (0, 1), got {rel!r}", field="rel", value=rel)
-        start = dict(dataclasses.asdict(params.geometry))
+        start = lengths_of(params.geometry)
         if stroke:
             start[STROKE] = common_stroke(params.limits)
         skip = set(fixed)
@@ -262,7 +267,7 @@ class DesignSpace:
 
     def vector(self, params: Parameters) -> Array:
         """(n,) the free variables of a parameter set."""
-        values = dict(dataclasses.asdict(params.geometry))
+        values = lengths_of(params.geometry)
         if STROKE in self.names:
             values[STROKE] = common_stroke(params.limits)
         return np.array([values[n] for n in self.names])
@@ -287,7 +292,8 @@ class DesignSpace:
             ParameterError: The design cannot assemble (no level pose inside the limits).
         """
         vals = self.values(x)
-        geometry = Geometry(**{k: vals[k] for k in LENGTHS})
+        # the base's build errors, if any, are kept
+        geometry = Geometry(**{k: vals[k] for k in LENGTHS}, errors=self.base.geometry.errors)
         limits = self.base.limits
         if STROKE in vals:
             lo = limits.actuator_lower
