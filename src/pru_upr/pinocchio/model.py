@@ -33,7 +33,6 @@ to share between threads.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -45,6 +44,9 @@ from pru_upr.errors import InputError, ParameterError
 from pru_upr.parameters import Geometry, Parameters
 from pru_upr.pinocchio import closures, dynamics, simulate
 from pru_upr.pinocchio.loader import load_pinocchio
+from pru_upr.pinocchio.model_closures import ClosureMethods
+from pru_upr.pinocchio.model_closures import one as _one
+from pru_upr.pinocchio.model_closures import readonly as _readonly
 from pru_upr.results import MOTION_TOLERANCE, InverseDynamics, Mobility, Reactions, Simulation, TreeMotion
 
 Array = NDArray[np.float64]
@@ -72,17 +74,7 @@ __all__ = [
 ]
 
 
-def _readonly(*arrays: NDArray[Any]) -> None:
-    """Mark arrays read-only (results are never written to)."""
-    for a in arrays:
-        a.setflags(write=False)
-
-
-def _one(a: Array, single: bool) -> Array:
-    return a[0] if single else a
-
-
-class ClosedLoopModel:
+class ClosedLoopModel(ClosureMethods):
     """The 2PRU-UPR in Pinocchio: the tree, its two 6D welds and the actuation.
 
     Args:
@@ -233,124 +225,6 @@ class ClosedLoopModel:
         q = self.to_pinocchio(kin.joint_positions_batch(self.geometry, e), self.model.nq)
         _readonly(q)
         return _one(q, single)
-
-    def closure_residual(self, q_tree: ArrayLike) -> Array:
-        """Closure residual (N, 12): log6(oMc1^-1 oMc2) of each weld, (linear, angular) per weld.
-
-        Args:
-            q_tree: (nq,) or (N, nq) tree configurations (Pinocchio order).
-
-        Returns:
-            (12,) or (N, 12): weld 1 rows 0-5, weld 2 rows 6-11 (m and rad); zero when closed.
-        """
-        q, single = self.check_tree(q_tree, "q_tree", self.model.nq)
-        r = np.stack([closures.residual(self, qk) for qk in q])
-        _readonly(r)
-        return _one(r, single)
-
-    def closure_jacobian(self, q_tree: ArrayLike) -> Array:
-        """Exact Jacobian of :meth:`closure_residual`, (N, 12, nv) (frame Jacobians and Jlog6)."""
-        q, single = self.check_tree(q_tree, "q_tree", self.model.nq)
-        out = np.stack([closures.residual_and_jacobian(self, qk)[1] for qk in q])
-        _readonly(out)
-        return _one(out, single)
-
-    def configuration_from_actuators(
-        self,
-        q_act: ArrayLike,
-        guess: ArrayLike | None = None,
-        *,
-        tol: float = CLOSURE_TOLERANCE,
-        max_iter: int = 100,
-    ) -> Array:
-        """Constrained forward kinematics: the tree configuration that closes both welds.
-
-        Levenberg-Marquardt on the 12 closure residuals over the 9 passive joints
-        (:func:`pru_upr.pinocchio.closures.close`).
-
-        Args:
-            q_act: (3,) or (N, 3) actuated coordinates (q1, q2, q3) (m).
-            guess: (nq,) or (N, nq) starting tree configurations; by default the closed form at
-                the pose from :func:`pru_upr.kinematics.forward_kinematics`.
-            tol: Largest |closure residual| accepted (m, rad).
-            max_iter: Iterations at most per sample.
-
-        Returns:
-            (nq,) or (N, nq) tree configurations (Pinocchio order), closed to ``tol``.
-
-        Raises:
-            InputError: Bad shapes or non-finite values.
-            ConvergenceError: A sample cannot be closed; ``residual`` is its closure residual.
-        """
-        qa, single = kin.as_batch(q_act, "q_act")
-        n = qa.shape[0]
-        if guess is None:
-            q0 = closures.default_guess(self, qa)
-        else:
-            q0, _ = self.check_tree(guess, "guess", self.model.nq)
-            if q0.shape[0] == 1 and n > 1:
-                q0 = np.broadcast_to(q0, (n, self.model.nq))
-            if q0.shape[0] != n:
-                raise InputError(f"guess has {q0.shape[0]} samples but q_act has {n}", name="guess", shape=q0.shape)
-        out = np.empty((n, self.model.nq))
-        for k in range(n):
-            out[k] = closures.close(self, q0[k], qa[k], tol, max_iter, k if not single else None)
-        _readonly(out)
-        return _one(out, single)
-
-    def constraint_jacobian(self, q_tree: ArrayLike) -> Array:
-        """Pinocchio's constraint Jacobian J_c (N, 12, nv): weld velocity errors J_c v."""
-        q, single = self.check_tree(q_tree, "q_tree", self.model.nq)
-        out = np.stack([closures.constraint_jacobian(self, qk) for qk in q])
-        _readonly(out)
-        return _one(out, single)
-
-    def constraint_drift(self, q_tree: ArrayLike, v_tree: ArrayLike) -> Array:
-        """Constraint acceleration drift gamma (N, 12) with ``J_c a + gamma = d/dt (J_c v)``."""
-        q, v, single = self._tree_pair(q_tree, v_tree)
-        out = np.stack([closures.drift(self, qk, vk) for qk, vk in zip(q, v, strict=True)])
-        _readonly(out)
-        return _one(out, single)
-
-    def motion(self, eta: ArrayLike, eta_dot: ArrayLike, eta_ddot: ArrayLike) -> TreeMotion:
-        """Tree motion of a platform motion, checked against Pinocchio's closure kinematics.
-
-        v = G eta_dot and a = G eta_ddot + G_dot eta_dot (exact, from
-        :func:`pru_upr.kinematics.joint_motion`); the check evaluates |J_c v| and
-        |J_c a + gamma| with Pinocchio's constraint Jacobian and the drift gamma of
-        :meth:`constraint_drift`. Residuals above :data:`MOTION_TOLERANCE` are logged.
-
-        Raises:
-            InputError: Bad shapes.
-            WorkspaceError: A pose is out of reach or outside the limits.
-        """
-        e, ed, edd, single = self.check_motion(eta, eta_dot, eta_ddot)
-        tm = closures.motion(self, e, ed, edd)
-        return TreeMotion(
-            _one(tm.q, single),
-            _one(tm.v, single),
-            _one(tm.a, single),
-            _one(tm.velocity_residual, single),
-            _one(tm.acceleration_residual, single),
-        )
-
-    def mobility(self, eta: ArrayLike | None = None) -> Mobility:
-        """Mobility count at one pose from the rank of Pinocchio's constraint Jacobian.
-
-        At a regular pose of the 2PRU-UPR it reads 12 dof / 12 rows / rank 9 / mobility 3 /
-        3 redundant rows (:func:`pru_upr.pinocchio.closures.mobility`).
-
-        Args:
-            eta: (3,) pose; :meth:`home_pose` by default.
-
-        Raises:
-            InputError: eta is not a single pose.
-            WorkspaceError: The pose is out of reach.
-        """
-        e, single = kin.check_batch(self.geometry, self.home_pose() if eta is None else eta)
-        if not single:
-            raise InputError("mobility takes one pose of shape (3,)", name="eta", shape=e.shape)
-        return closures.mobility(self, e[0])
 
     # Dynamics -----------------------------------------------------------------------------------
     def inverse_dynamics(

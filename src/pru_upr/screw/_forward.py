@@ -62,15 +62,15 @@ from numba import njit
 from pru_upr import topology as _topology
 from pru_upr._jitcache import key_on_sources
 from pru_upr.screw import _kernel as _kernel_module
+from pru_upr.screw._kernel import JIT as _JIT
 from pru_upr.screw._kernel import (
-    _JIT,
     NONFINITE,
-    _inertia_sample,
-    _tau_eta,
-    _velocity_level,
     actuated_q,
     work_arrays,
 )
+from pru_upr.screw._kernel import inertia_sample as _inertia_sample
+from pru_upr.screw._kernel import tau_eta as _tau_eta
+from pru_upr.screw._kernel import velocity_level as _velocity_level
 
 #: Controller modes of :func:`run`.
 EXTERNAL, PD, FF_PD, COMPUTED_TORQUE = 0, 1, 2, 3

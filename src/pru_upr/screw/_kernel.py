@@ -828,3 +828,11 @@ def inertia_batch(
 
 # the cached code compiles in topology's index tables: key it on that file too
 key_on_sources(globals(), T)
+
+
+# Public names of the routines and settings the compiled loops of :mod:`pru_upr.screw._forward`
+# build on (the same dispatchers: numba inlines or calls them as before).
+JIT = _JIT
+velocity_level = _velocity_level
+tau_eta = _tau_eta
+inertia_sample = _inertia_sample

@@ -40,6 +40,7 @@ from pru_upr.drives import DriveArrays, friction_force
 from pru_upr.errors import InputError, PruUprError, single_state_message
 from pru_upr.parameters import Parameters
 from pru_upr.screw import pru_upr as _S
+from pru_upr.screw.pose import inertia_table
 from pru_upr.summary import summary_repr
 
 Array = NDArray[np.float64]
@@ -99,7 +100,7 @@ def compiled_module(backend: str, params: Parameters | None = None) -> ModuleTyp
     Raises:
         InputError: Unknown backend, or "compiled" without a working numba.
     """
-    _S._kernel_for(backend)  # validates the name and numba's availability the same way
+    _S.kernel_for(backend)  # validates the name and numba's availability the same way
     if params is not None and not params.geometry.is_ideal:
         return None
     return None if backend == "numpy" else _load()
@@ -132,9 +133,9 @@ def plant_tuple(
     Raises:
         InputError: A wrench that is not 6 finite numbers.
     """
-    mass, com, moments, nb = _S._inertia_table(params)
-    lo, hi, has_passive = _S._kernel_limits(params.limits if enforce_limits else None)
-    k = _S._kernel_constants(params)
+    mass, com, moments, nb = inertia_table(params)
+    lo, hi, has_passive = _S.kernel_limits(params.limits if enforce_limits else None)
+    k = _S.kernel_constants(params)
     if wrench is None:
         wr, has_wrench = _ro(np.zeros((1, 6))), False
     else:
@@ -199,8 +200,8 @@ def forward_dynamics(
     """
     e, single = K.as_batch(eta, "eta")
     n = e.shape[0]
-    ed = np.broadcast_to(_S._rows(eta_dot, n, "eta_dot"), (n, 3))
-    u = np.broadcast_to(_S._rows(tau, n, "tau"), (n, 3))
+    ed = np.broadcast_to(_S.check_rows(eta_dot, n, "eta_dot"), (n, 3))
+    u = np.broadcast_to(_S.check_rows(tau, n, "tau"), (n, 3))
     mod = compiled_module(backend, params)
     if mod is not None and (wrench is None or np.shape(wrench) == (6,)):
         P = plant_tuple(params, drives=drives, wrench=wrench, enforce_limits=enforce_limits)

@@ -814,3 +814,10 @@ def body_motion(
         q_dot=np.ascontiguousarray(mo.rates[_ACTUATED].T),
         q_ddot=np.ascontiguousarray(mo.accs[_ACTUATED].T),
     )
+
+
+# Public names of the kernel plumbing that :mod:`pru_upr.screw.forward` shares with this solver.
+kernel_for = _kernel_for
+kernel_constants = _kernel_constants
+kernel_limits = _kernel_limits
+check_rows = _rows
