@@ -48,6 +48,9 @@ def test_perturbed_is_seeded_compatible_and_sized() -> None:
     assert abs(p1 - p2) < 1e-15
     assert max(abs(v) for v in e.slider_1 + e.anchor_3) <= 1e-3
     assert max(abs(v) for v in e.piston_3_axis) <= np.radians(0.5)
+    for seed in (-1, 1.5, True):  # numpy's ValueError before; now the package's error, naming the seed
+        with pytest.raises(ParameterError, match=rf"seed must be None or a whole number >= 0, got {seed!r}"):
+            PAPER.perturbed(seed=seed)  # type: ignore[arg-type]
 
 
 def test_encoder_offsets_map_readings_to_q() -> None:

@@ -97,6 +97,24 @@ def test_bad_arguments(nominal, campaign):
         C.calibrate(nominal, campaign.q[:, :2], campaign.measured)
 
 
+def test_bad_seed_and_reflector(nominal, campaign, tmp_path, capsys):
+    """A negative seed or a NaN reflector guess: a package error with the value, not numpy's traceback."""
+    with pytest.raises(InputError, match=r"seed must be a whole number >= 0, got -1"):
+        C.calibration_poses(nominal, 30, candidates=300, seed=-1)
+    with pytest.raises(InputError, match=r"seed must be a whole number >= 0, got -1"):
+        C.simulate(nominal, campaign.eta, SIGMA, seed=-1)
+    with pytest.raises(InputError, match=r"reflector must be 3 finite numbers .*nan"):
+        C.calibrate(nominal, campaign.q, campaign.measured, reflector=[np.nan, 0.0, 0.0])
+    with pytest.raises(InputError, match=r"reflector must be 3 finite numbers"):
+        C.calibrate(nominal, campaign.q, campaign.measured, reflector=[0.0, 0.0])
+    assert main(["calibration-plan", "--n", "30", "--out", str(tmp_path / "p.csv"), "--seed", "-1"]) == 2
+    assert "seed must be a whole number >= 0, got -1" in capsys.readouterr().err
+    meas = tmp_path / "m.csv"
+    C.write_csv(meas, campaign.q, campaign.measured)
+    assert main(["calibrate", str(meas), "--out", str(tmp_path / "r"), "--reflector", "nan,0,0"]) == 2
+    assert "reflector must be 3 finite numbers" in capsys.readouterr().err
+
+
 def test_cli_end_to_end(tmp_path, capsys):
     plan = tmp_path / "plan.csv"
     assert main(["calibration-plan", "--n", "30", "--candidates", "300", "--out", str(plan), "--simulate", "demo"]) == 0

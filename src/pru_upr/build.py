@@ -237,7 +237,13 @@ class BuildErrors:
 
         The dependent offsets (``ujoint_2[0]``, ``anchor_2[0]``, ``anchor_2[2]``) are set so that
         the compatibility conditions hold; the tilts about z of the sliders are zero.
+
+        Raises:
+            ParameterError: Negative or non-finite sizes, a tilt above the limit, or a seed that
+                is not None or a whole number >= 0.
         """
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0):
+            raise ParameterError(f"seed must be None or a whole number >= 0, got {seed!r}", field="seed", value=seed)
         pos = _number("position", position)
         ang = _number("angle", angle)
         if pos < 0.0 or ang < 0.0:

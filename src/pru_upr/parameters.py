@@ -355,8 +355,8 @@ class Parameters:
         tests. The name gets the suffix ``-built``.
 
         Raises:
-            ParameterError: Negative or non-finite sizes, a tilt above the limit, or errors so
-                large that the robot cannot assemble.
+            ParameterError: Negative or non-finite sizes, a tilt above the limit, errors so
+                large that the robot cannot assemble, or a seed that is not None or >= 0.
         """
         errors = BuildErrors.random(position, angle, seed)
         return dataclasses.replace(

@@ -30,6 +30,28 @@ def check_measure(measure: str) -> Measure:
     return "position"
 
 
+def check_seed(seed: object, name: str = "seed") -> int:
+    """Refuse a random seed that is not a whole number >= 0 (numpy's generators need one)."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise InputError(f"{name} must be a whole number >= 0, got {seed!r}", name=name)
+    return int(seed)
+
+
+def point(x: ArrayLike, name: str) -> Array:
+    """A (3,) array of finite numbers (m), refusing anything else with the value."""
+    try:
+        a = np.array(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be 3 numbers (u, v, w) in m, got {x!r:.80}", name=name) from exc
+    if a.shape != (3,) or not np.isfinite(a).all():
+        raise InputError(
+            f"{name} must be 3 finite numbers (u, v, w) in m, got {np.array2string(a, precision=6)}",
+            name=name,
+            shape=a.shape,
+        )
+    return a
+
+
 def rows(x: ArrayLike, name: str, width: int = 3, first_row: int = 0) -> Array:
     """A (N, width) float array, refusing bad shapes and NaN or infinite rows (naming the first).
 

@@ -167,7 +167,8 @@ def calibrate(
         The :class:`~pru_upr.calibration.result.Calibration`.
 
     Raises:
-        InputError: Bad shapes, NaN rows (naming the row), measurements not in m ("units?").
+        InputError: Bad shapes, NaN rows (naming the row), measurements not in m ("units?"), a
+            reflector guess that is not 3 finite numbers.
         WorkspaceError: A reading is outside the actuator limits or reaches no pose (naming the row).
         SingularityError: A pose is too near a singularity (naming the row).
         IdentificationError: Fewer poses than the identifiable combinations need (saying how many).
@@ -188,7 +189,8 @@ def calibrate(
     ref = reference_identifiability(model)
     checks.enough_poses(qq.shape[0], ref.count, ref.build_errors)
 
-    guesses = [np.asarray(reflector, dtype=float) if reflector is not None else np.array([0, 0, nominal.geometry.H])]
+    guess0 = checks.point(reflector, "reflector") if reflector is not None else np.array([0, 0, nominal.geometry.H])
+    guesses = [guess0]
     guesses += [np.zeros(3), np.array([0.0, 0.0, 2.0 * nominal.geometry.H])]
     tried: list[str] = []
     best: tuple[Fit, Fit, cj.Identifiability] | None = None

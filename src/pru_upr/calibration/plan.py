@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from pru_upr import kinematics as kin
 from pru_upr.calibration import observability as cj
-from pru_upr.calibration.checks import check_measure, enough_poses
+from pru_upr.calibration.checks import check_measure, check_seed, enough_poses
 from pru_upr.calibration.frames import TrackerFrame
 from pru_upr.calibration.model import error_model
 from pru_upr.errors import InputError
@@ -42,10 +42,12 @@ def candidate_poses(params: Parameters, n: int, seed: int = 0) -> Array:
     """N random poses (n, 3) of the candidate box, reachable, inside the limits with a margin, regular.
 
     Raises:
-        InputError: n < 1, or the box holds too few usable poses for this geometry.
+        InputError: n < 1, a seed that is not a whole number >= 0, or the box holds too few
+            usable poses for this geometry.
     """
     if not isinstance(n, int | np.integer) or isinstance(n, bool) or n < 1:
         raise InputError(f"the number of poses must be a positive integer, got {n!r}", name="n")
+    check_seed(seed)
     g = params.geometry
     lo, hi = np.array(CANDIDATE_BOX).T
     scale = np.array([min(g.l1, g.l2), 1.0, 1.0])
@@ -131,7 +133,8 @@ def calibration_poses(
         seed: Seed of the candidates and of the random selections.
 
     Raises:
-        InputError: n < 1, n > candidates, or an unknown ``measure``.
+        InputError: n < 1, n > candidates, a seed that is not a whole number >= 0, or an
+            unknown ``measure``.
         IdentificationError: n is below what the identifiable combinations need.
     """
     check_measure(measure)

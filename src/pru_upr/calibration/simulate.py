@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pru_upr.calibration.checks import poses_inside, rows
+from pru_upr.calibration.checks import check_seed, poses_inside, rows
 from pru_upr.calibration.frames import TrackerFrame, measure
 from pru_upr.calibration.model import error_model
 from pru_upr.errors import InputError
@@ -88,10 +88,11 @@ def simulate(
         reflector: The reflector on the platform (m).
 
     Raises:
-        InputError: Bad shapes, NaN, or a negative sigma.
+        InputError: Bad shapes, NaN, a negative sigma, or a seed that is not a whole number >= 0.
         WorkspaceError: A pose is out of reach or outside the limits (naming the row).
     """
     eta = rows(poses, "poses")
+    check_seed(seed)
     if not (isinstance(sigma, int | float) and np.isfinite(sigma) and sigma >= 0):
         raise InputError(f"sigma must be a noise level >= 0 in m, got {sigma!r}", name="sigma")
     poses_inside(true_params, eta)
