@@ -55,3 +55,22 @@ def test_track_a_file_names_the_bad_line_and_runs_each_controller_once(tmp_path,
     err = capsys.readouterr().err
     assert f"{tmp_path / 'bad.csv'}: line 59: the reference's sample 57 eta" in err, err
 
+
+
+def test_computed_torque_with_a_built_model_is_refused_up_front(tmp_path, capsys):
+    """On solver='pinocchio' a built set runs pd and ff-pd; computed torque's compiled law is refused before any run."""
+    import pytest
+
+    from pru_upr import Parameters, control, paper_helix
+    from pru_upr.errors import InputError
+
+    built = Parameters.paper().perturbed(seed=0)
+    toml = tmp_path / "built.toml"
+    built.to_toml(toml)
+    args = ["track", "--params", str(toml), "--solver", "pinocchio", "--no-html", "--out", str(tmp_path / "o")]
+    assert main(args) == 2
+    cap = capsys.readouterr()
+    assert cap.out == ""  # refused before the pd and ff-pd runs, not after them
+    assert "computed torque's model 'paper-built' has build errors" in cap.err and "--model-params" in cap.err
+    with pytest.raises(InputError, match="computed torque's model 'paper-built' has build errors"):
+        control.track(built, paper_helix(samples=61), "computed-torque", solver="pinocchio")

@@ -201,6 +201,26 @@ def controller_from_name(name: str) -> PD | ComputedTorque:
     return table[name]()
 
 
+def refuse_built_computed_torque(controller: object, model: object, solver: str) -> None:
+    """Refuse computed torque with a built controller model on ``solver="pinocchio"``, before any work.
+
+    The computed-torque law runs in the compiled screw kernel, which holds the ideal geometry
+    only (the screw path refuses any built set, plant or model, by itself).
+
+    Raises:
+        InputError: ``controller`` is computed torque (its name or a :class:`ComputedTorque`),
+            ``solver`` is ``"pinocchio"`` and ``model`` has build errors.
+    """
+    ct = controller == "computed-torque" or isinstance(controller, ComputedTorque)
+    if ct and solver == "pinocchio" and isinstance(model, Parameters) and not model.geometry.is_ideal:
+        raise InputError(
+            f"track(solver='pinocchio'): computed torque's model {model.name!r} has build errors, which its "
+            "compiled law does not model (ideal geometry only); give it an ideal controller model (model=, "
+            "--model-params), or use the pd or ff-pd controller",
+            name="model",
+        )
+
+
 @dataclass(frozen=True)
 class Sensors:
     """What the controller measures.
@@ -628,8 +648,8 @@ def track(
         says why and the samples before are kept.
 
     Raises:
-        InputError: Bad gains, rate, step, sensors, controller, or a controller output that is
-            not 3 finite numbers.
+        InputError: Bad gains, rate, step, sensors, controller, a controller output that is
+            not 3 finite numbers, or computed torque with a built model on ``solver="pinocchio"``.
         BudgetError: More than ``max_samples`` control samples.
         WorkspaceError: The reference (or the initial pose) leaves the plant's workspace.
         SingularityError: A sample of the reference (its own, by its index, or one interpolated
@@ -637,6 +657,7 @@ def track(
     """
     if solver not in SOLVERS:
         raise InputError(f"solver must be 'screw' or 'pinocchio', got {solver!r}", name="solver")
+    refuse_built_computed_torque(controller, plant if model is None else model, solver)
     mod = F.compiled_module(backend) if solver == "screw" else None
     if mod is not None:  # the set-up's kernels (gains, reference) announce themselves when they compile
         announce_compile("the control loop", F.COMPILE_SECONDS["control loop"], mod.run)

@@ -58,7 +58,7 @@ def add_parser(subparsers: Any, parents: Sequence[argparse.ArgumentParser]) -> N
 def run(args: argparse.Namespace) -> int:
     """Track a trajectory with each controller: summaries, one CSV each, tool_error.png, track.html."""
     from pru_upr import budget, plots
-    from pru_upr.control import SAMPLE_COST, check_rate, scale_inertias
+    from pru_upr.control import SAMPLE_COST, check_rate, refuse_built_computed_torque, scale_inertias
     from pru_upr.parameters import Parameters
     from pru_upr.robot import Robot
     from pru_upr.trajectory import Trajectory, paper_helix
@@ -81,6 +81,8 @@ def run(args: argparse.Namespace) -> int:
         ref, lines = load_trajectory_with_lines(args.trajectory, 0, robot)
         est = budget.estimate(max(1.0, ref.duration * rate), SAMPLE_COST)
     names = list(dict.fromkeys(args.controller or CONTROLLERS))
+    for name in names:  # before any run: a refused controller is one line and exit 2
+        refuse_built_computed_torque(name, model, args.solver)
     total = budget.estimate(est.items * len(names), SAMPLE_COST)
     announce("track", f"{len(names)} run(s) of {est.items:,.0f} control samples", total)
     out = Path(args.out)
