@@ -205,6 +205,30 @@ def test_store_refuses_another_task_and_an_occupied_folder(paper, tiny, tmp_path
     assert Store(tmp_path, ident, resume=True).generations() == [0]
 
 
+def test_save_replaces_the_tomls_of_an_earlier_larger_front(paper, tiny, tmp_path):
+    """A save after one with a larger front (a resume to fewer generations, say) leaves no stale TOML."""
+    import pandas as pd
+
+    from pru_upr.design.study import DesignStudy
+
+    sp = DesignSpace.around(paper)
+    xs = [sp.start, sp.lower + 0.4 * (sp.upper - sp.lower)]
+    rows = [
+        {"generation": 0, "index": i, **dict(zip(sp.names, (float(v) for v in x), strict=True)),
+         **evaluate_design(sp, tiny, x)}
+        for i, x in enumerate(xs)
+    ]  # fmt: skip
+    study = DesignStudy(sp, tiny, ("omega_t_mean", "moving_mass"), pd.DataFrame(rows), 0, 2)
+    designs = tmp_path / "designs"
+    designs.mkdir()
+    for i in range(len(study.front), len(study.front) + 3):  # what a save of a larger front wrote
+        (designs / f"front-{i:03d}.toml").write_text("# stale\n")
+    study.save(tmp_path)
+    written = sorted(p.name for p in designs.glob("*.toml"))
+    assert written == [f"front-{i:03d}.toml" for i in range(len(study.front))]
+    assert Parameters.from_toml(designs / "front-000.toml") == study.params(0)
+
+
 def test_optimise_refuses_bad_input_before_starting_a_cluster(paper, tiny, tmp_path):
     sp = DesignSpace.around(paper)
     with pytest.raises(InputError, match=r"population must be a whole number >= 4 .*, got 3"):

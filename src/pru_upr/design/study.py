@@ -192,7 +192,8 @@ class DesignStudy:
         """Write the front (``front.csv``, ``front.parquet``), its figures and a TOML per front design.
 
         The figures are ``design_front.png`` (:meth:`figure`) and ``design_front.html`` (:meth:`page`);
-        the TOMLs ``designs/front-000.toml``, ... (:meth:`params`).
+        the TOMLs ``designs/front-000.toml``, ... (:meth:`params`), replacing every
+        ``front-*.toml`` an earlier save left there.
 
         Returns:
             The paths written.
@@ -205,6 +206,8 @@ class DesignStudy:
         self.front.to_parquet(paths[1])
         self.figure().savefig(paths[2], dpi=120)
         paths[3].write_text(self.page(), encoding="utf-8")
+        for stale in designs.glob("front-*.toml"):  # an earlier save's front (a larger one, say)
+            stale.unlink()
         for i in range(len(self.front)):
             p = designs / f"front-{i:03d}.toml"
             self.params(i).to_toml(p)
