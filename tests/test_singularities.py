@@ -221,3 +221,13 @@ def test_crossing_found_across_chunks(robot, monkeypatch):
     with pytest.raises(SingularityError) as e:
         robot.check_trajectory(Trajectory(np.arange(10.0), eta, np.zeros((10, 3)), np.zeros((10, 3))))
     assert e.value.index == 8 and e.value.kind == "crossing" and "samples 7 and 8" in str(e.value)
+
+
+def test_the_one_line_report_marks_the_measure_above_its_limit() -> None:
+    """At (0.2, 0, 0.9) cond(J_d) is above its limit (500), the wrench condition far below its own (1e8)."""
+    rep = kin.check(pru_upr.Parameters.paper().geometry, [0.2, 0.0, 0.9])
+    assert rep.singular and rep.actuator_condition > rep.limit and rep.parallel_condition < rep.parallel_limit
+    text = str(rep)
+    assert f"(limit {rep.limit:.4g}) (SINGULAR), " in text
+    assert text.count("SINGULAR") == 1
+    assert "(SINGULAR)" not in str(kin.check(pru_upr.Parameters.paper().geometry, [0.13, 0.05, 0.1]))

@@ -185,10 +185,13 @@ class PoseReport:
             return f"unreachable: {self.reason}"
         q = ", ".join(f"{x:.6f}" for x in self.q)
         mode = "the paper's" if self.assembly_mode == self.paper_mode else "NOT the paper's"
+        # the mark beside the measure that is above its limit (either makes the pose singular)
+        jd = " (SINGULAR)" if self.actuator_condition > self.limit else ""
+        pw = " (SINGULAR)" if self.parallel_condition > self.parallel_limit else ""
         return (
-            f"reachable, q = ({q}) m; cond(J_d) = {self.actuator_condition:.4g} (limit {self.limit:.4g}), "
+            f"reachable, q = ({q}) m; cond(J_d) = {self.actuator_condition:.4g} (limit {self.limit:.4g}){jd}, "
             f"cond(actuation + constraint wrenches) = {self.parallel_condition:.4g}"
-            f"{' (SINGULAR)' if self.singular else ''}; assembly mode: {mode} (sign of det J_d "
+            f"{pw}; assembly mode: {mode} (sign of det J_d "
             f"{self.assembly_mode:+.0f}, the paper's {self.paper_mode:+.0f})"
         )
 
