@@ -302,6 +302,15 @@ def test_report_and_figure(experiment):
     want = np.where(ident.used[:, 0], ident.data.tau[:, 0] - ident.predicted[:, 0], np.nan)
     assert np.allclose(res, want, equal_nan=True) and np.isnan(res).sum() == (~ident.used[:, 0]).sum() > 0
     assert "noise" in fig.axes[1].get_title() and len(fig.axes[1].patches) == 1
+    # the legend covers no panel (inside one, it hid force peaks and residuals)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig).draw()
+    legends = [*fig.legends, *(ax.get_legend() for ax in fig.axes if ax.get_legend() is not None)]
+    assert legends and {t.get_text() for t in legends[0].get_texts()} >= {"measured", "measured - predicted"}
+    for leg in legends:
+        box = leg.get_window_extent()
+        assert not any(box.overlaps(ax.get_window_extent()) for ax in fig.axes)
     # the noise level beside the residual is measured from the forces alone (no model): the simulated 2 N
     assert np.all(np.abs(ident.noise - NOISE) < 0.1 * NOISE), ident.noise
     assert f"{ident.noise[2]:.4g}" in text

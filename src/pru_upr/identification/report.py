@@ -160,8 +160,10 @@ def figure(ident: Identification) -> Figure:
         )
         rx.set_ylabel("residual [N]")
         rx.grid(alpha=0.3)
-    axes[0, 0].legend(loc="upper right", fontsize=8)
-    axes[0, 1].legend(loc="upper right", fontsize=8)
+    # one legend below the panels, outside them: inside, it hid force peaks and residuals
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    more = axes[0, 1].get_legend_handles_labels()
+    fig.legend(handles + more[0], labels + more[1], loc="outside lower center", ncols=6, fontsize=8)
     axes[-1, 0].set_xlabel("t [s]")
     axes[-1, 1].set_xlabel("t [s]")
     fig.suptitle("Identification: measured and predicted motor-side forces, and the residual")
