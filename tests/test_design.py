@@ -254,6 +254,9 @@ def test_a_scheduler_that_does_not_answer_fails_within_seconds_naming_it(paper, 
         optimise(DesignSpace.around(paper), tiny, population=8, generations=2, client=address, connect_timeout=2.0)
     assert time.perf_counter() - t0 < 10.0
     assert err.value.address == address
+    for bad in ("foo", "http://127.0.0.1:8787"):  # Dask's ValueError before: a traceback on the command line
+        with pytest.raises(InputError, match=rf"'{bad}' is not a Dask scheduler address .*tcp://HOST:PORT"):
+            optimise(DesignSpace.around(paper), tiny, population=8, generations=2, client=bad)
 
 
 def test_cli_bad_input_is_one_line_naming_the_value(capsys, tmp_path):

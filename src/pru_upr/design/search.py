@@ -84,6 +84,7 @@ def connect(client: Any = None, workers: int | None = None, timeout: float = CON
 
     Raises:
         ClusterError: The address does not answer within ``timeout`` s, or the workers do not join.
+        InputError: ``client`` is a string that is no scheduler address (no port, an unknown scheme).
         InputError: ``client`` is none of the above, or ``workers`` is not a whole number >= 1.
     """
     distributed = require("distributed", extra="design", package="dask[distributed]")
@@ -120,6 +121,12 @@ def connect(client: Any = None, workers: int | None = None, timeout: float = CON
                 "`dask scheduler` and give its address (tcp://HOST:PORT)",
                 address=client,
                 timeout=timeout,
+            ) from exc
+        except ValueError as exc:  # no port, an unknown scheme: Dask's parser, before any connection
+            raise InputError(
+                f"{client!r} is not a Dask scheduler address ({exc}); give tcp://HOST:PORT (`dask scheduler` "
+                "prints it)",
+                name="client",
             ) from exc
     elif hasattr(client, "scheduler_address"):
         own = distributed.Client(client)
