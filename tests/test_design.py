@@ -241,6 +241,31 @@ def test_optimise_refuses_bad_input_before_starting_a_cluster(paper, tiny, tmp_p
         optimise(sp, tiny, population=8, generations=2, resume=True)
 
 
+def test_an_oversized_search_is_refused_up_front_with_its_estimate(paper, tiny, tmp_path, capsys):
+    """Population x generations above the budget, or a population whose pairs pymoo could not hold: BudgetError.
+
+    ``client="foo"`` (no address): without the budget the search would fail there, not run for days.
+    """
+    from pru_upr.errors import BudgetError
+
+    sp = DesignSpace.around(paper)
+    with pytest.raises(BudgetError, match=r"needs 1,000,000 design evaluations, above the budget max_evaluations "
+                                          r"= 100,000: about .* and 1.7 days") as err:
+        optimise(sp, tiny, population=1000, generations=1000, store=tmp_path / "big", client="foo")
+    assert err.value.name == "generations" and not (tmp_path / "big").exists()  # before the store and the cluster
+    with pytest.raises(BudgetError, match=r"needs 1e\+10 design pairs, .*about 184 GB of memory"):
+        optimise(sp, tiny, population=100_000, generations=1, max_evaluations=10**9, client="foo")
+    big = ["--population", "100000", "--generations", "1000", "--scheduler", "foo", "--out", str(tmp_path / "d")]
+    assert main_design(big) == 2
+    assert "184 GB" in capsys.readouterr().err
+
+
+def main_design(args):
+    from pru_upr.cli import main
+
+    return main(["design", *args])
+
+
 def test_a_scheduler_that_does_not_answer_fails_within_seconds_naming_it(paper, tiny):
     import socket
     import time

@@ -55,6 +55,10 @@ def add_parser(subparsers: Any, parents: Sequence[argparse.ArgumentParser]) -> N
     )
     s.add_argument("--out", default="out/design", help="output folder and store (default out/design)")
     s.add_argument("--resume", action="store_true", help="continue the study stored in --out")
+    s.add_argument(
+        "--max-evaluations", type=int, default=100_000, metavar="N",
+        help="the budget: most designs evaluated (population x generations, default 100000)",
+    )
     s.set_defaults(func=run)
 
 
@@ -135,6 +139,7 @@ def run(args: argparse.Namespace) -> int:
         objectives=args.objectives,
         workers=args.workers,
         progress=_progress(args.generations),
+        max_evaluations=args.max_evaluations,
     )
     paths = study.save(out)
     head, rows = table_rows(study)

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from pru_upr import budget
 from pru_upr._extras import require
 from pru_upr.design.metrics import METRICS, evaluate_design
 from pru_upr.design.space import DesignSpace
@@ -48,6 +49,17 @@ Array = NDArray[np.float64]
 MIN_POPULATION = 4
 #: Seconds to wait for a scheduler address to answer.
 CONNECT_TIMEOUT = 5.0
+#: One design evaluation of ``Task.paper()``: 146.5 ms on one core (median, ``bench/design.py``,
+#: docs/design.md), and about 1.6 kB for its row (the dict and the DataFrame, tracemalloc over
+#: 20 000 rows of a stored study).
+EVALUATION_COST = budget.Cost("design evaluation", 1.6e3, 0.1465)
+#: Most evaluations (population x generations) a search accepts: about 4 hours on one core.
+MAX_EVALUATIONS = 100_000
+#: pymoo's duplicate elimination holds population x population arrays: 18.4 B per design pair (peak
+#: traced memory over three generations' ask and tell, populations 1000 and 2000, pymoo 0.6).
+PAIR_COST = budget.Cost("design pair", 18.4, 0.0)
+#: Most such pairs (population squared) accepted: population 10 000, about 1.8 GB.
+MAX_PAIRS = 10**8
 #: What an objective the evaluation could not compute counts as (the design is infeasible, so
 #: NSGA-II ranks it by its constraint violation; this only keeps pymoo's arrays finite).
 UNCOMPUTED = 1e6
@@ -227,6 +239,7 @@ def optimise(
     workers: int | None = None,
     progress: Progress | None = None,
     connect_timeout: float = CONNECT_TIMEOUT,
+    max_evaluations: int = MAX_EVALUATIONS,
 ) -> DesignStudy:
     """Multi-objective search of a design space for a task (NSGA-II, evaluations on Dask).
 
@@ -245,6 +258,8 @@ def optimise(
         workers: Worker processes of a local cluster, or the workers to wait for on another.
         progress: Called after each design of a generation: ``(generation, done, total)``.
         connect_timeout: Seconds to wait for a scheduler address.
+        max_evaluations: The budget: most evaluations (population x generations); more are
+            refused before any cluster starts, with the estimate (one core's time).
 
     Returns:
         The :class:`DesignStudy`.
@@ -254,6 +269,8 @@ def optimise(
             ``resume`` without a store.
         StoreError: The store holds another study (resume) or a study (no resume).
         ClusterError: The scheduler address does not answer, or a design kills every worker.
+        BudgetError: More than ``max_evaluations`` evaluations, or a population whose pairs
+            (:data:`MAX_PAIRS`) pymoo's duplicate check could not hold.
     """
     pd = require("pandas", extra="design")
     nsga2 = require("pymoo.algorithms.moo.nsga2", extra="design", package="pymoo")
@@ -274,6 +291,11 @@ def optimise(
     generations = _count("generations", generations, 1)
     seed = _count("seed", seed, 0)
     objectives = check_objectives(objectives)
+    job = f"optimise(population={population}, generations={generations})"
+    budget.check(job, float(population) ** 2, PAIR_COST, MAX_PAIRS, "pru_upr.design.search.MAX_PAIRS",
+                 "search a smaller population", name="population")  # fmt: skip
+    budget.check(job, float(population) * generations, EVALUATION_COST, max_evaluations, "max_evaluations",
+                 "search fewer generations or a smaller population", name="generations")  # fmt: skip
     if resume and store is None:
         raise InputError("resume=True needs the store of the study to resume", name="store")
     ident = study_identity(space, task, seed, population, objectives)
