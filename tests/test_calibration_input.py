@@ -115,6 +115,23 @@ def test_bad_seed_and_reflector(nominal, campaign, tmp_path, capsys):
     assert "reflector must be 3 finite numbers" in capsys.readouterr().err
 
 
+def test_too_many_candidates_are_refused_up_front(nominal, tmp_path, capsys):
+    """A million candidates: BudgetError with the estimate, before any is drawn.
+
+    ``seed=-1`` is refused when the candidates are drawn: the budget comes first (without it, the
+    draw's error, or hours of work).
+    """
+    from pru_upr.errors import BudgetError
+
+    with pytest.raises(BudgetError, match=r"needs 1,000,000 candidate poses, above the budget max_candidates "
+                                          r"= 100,000: about 5.9 GB of memory") as err:
+        C.calibration_poses(nominal, 60, candidates=10**6, seed=-1)
+    assert err.value.name == "candidates"
+    out = tmp_path / "p.csv"
+    assert main(["calibration-plan", "--candidates", "1000000", "--seed", "-1", "--out", str(out)]) == 2
+    assert "raise max_candidates" in capsys.readouterr().err and not out.exists()
+
+
 def test_cli_end_to_end(tmp_path, capsys):
     plan = tmp_path / "plan.csv"
     assert main(["calibration-plan", "--n", "30", "--candidates", "300", "--out", str(plan), "--simulate", "demo"]) == 0

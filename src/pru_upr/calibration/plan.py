@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from pru_upr import budget
 from pru_upr import kinematics as kin
 from pru_upr.calibration import observability as cj
 from pru_upr.calibration.checks import check_measure, check_seed, enough_poses
@@ -36,6 +37,13 @@ LIMIT_MARGIN = 2e-3
 CONDITION_FRACTION = 0.2
 #: Random selections the plan is compared with.
 RANDOM_SETS = 20
+#: Most candidates a plan accepts: about 590 MB (5.9 kB a candidate, tracemalloc peak of
+#: calibration_poses with 2000 and 8000 candidates; the identification Jacobian of each).
+MAX_CANDIDATES = 100_000
+#: Wall time per candidate: 0.8 ms, and 13 us for each pose chosen (the greedy pass over the
+#: candidates); from calibration_poses at (2000, 60), (2000, 240), (8000, 60) candidates and
+#: poses, 8.0, 12.6 and 12.8 s, on a loaded 2-core machine.
+SECONDS_PER_CANDIDATE = (8e-4, 1.3e-5)
 
 
 def candidate_poses(params: Parameters, n: int, seed: int = 0) -> Array:
@@ -121,7 +129,13 @@ def _indices(blocks: Array, sel: NDArray[np.intp]) -> tuple[float, float]:
 
 
 def calibration_poses(
-    params: Parameters, n: int, measure: str = "position", *, candidates: int = 1000, seed: int = 0
+    params: Parameters,
+    n: int,
+    measure: str = "position",
+    *,
+    candidates: int = 1000,
+    seed: int = 0,
+    max_candidates: int = MAX_CANDIDATES,
 ) -> CalibrationPlan:
     """N poses inside the workspace, away from singularities, chosen for observability.
 
@@ -131,15 +145,23 @@ def calibration_poses(
         measure: ``"position"`` (one reflector).
         candidates: Random candidates to choose from.
         seed: Seed of the candidates and of the random selections.
+        max_candidates: The budget: most candidates; more are refused before any is drawn,
+            with the estimate of memory and time.
 
     Raises:
         InputError: n < 1, n > candidates, a seed that is not a whole number >= 0, or an
             unknown ``measure``.
         IdentificationError: n is below what the identifiable combinations need.
+        BudgetError: More than ``max_candidates`` candidates.
     """
     check_measure(measure)
     if not isinstance(candidates, int) or candidates < 1:
         raise InputError(f"candidates must be a positive integer, got {candidates!r}", name="candidates")
+    per = SECONDS_PER_CANDIDATE[0] + SECONDS_PER_CANDIDATE[1] * (n if isinstance(n, int | np.integer) else 0)
+    budget.check(
+        f"calibration_poses(n={n!r}, candidates={candidates})", candidates, budget.Cost("candidate pose", 5.9e3, per),
+        max_candidates, "max_candidates", "choose from fewer candidates", name="candidates",
+    )  # fmt: skip
     eta_c = candidate_poses(params, candidates, seed=seed)
     if not isinstance(n, int | np.integer) or isinstance(n, bool) or n < 1 or n > candidates:
         raise InputError(f"n must be an integer from 1 to candidates = {candidates}, got {n!r}", name="n")

@@ -32,7 +32,9 @@ def run_plan(args: argparse.Namespace) -> int:
     from pru_upr.calibration import calibration_poses, simulate, write_csv
 
     nominal = load_params(args)
-    plan = calibration_poses(nominal, args.n, candidates=args.candidates, seed=args.seed)
+    plan = calibration_poses(
+        nominal, args.n, candidates=args.candidates, seed=args.seed, max_candidates=args.max_candidates
+    )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("w", newline="", encoding="utf-8") as f:
@@ -94,6 +96,7 @@ def add_parser(sub: Any, parents: Sequence[argparse.ArgumentParser]) -> None:
     s.add_argument("--simulate", metavar="TRUTH", help="'demo' or a TOML parameter set: also write the campaign")
     s.add_argument("--sigma", type=float, default=1e-5, help="tracker noise of --simulate (m per axis, default 1e-5)")
     s.add_argument("--measurements", metavar="FILE", help="campaign file of --simulate (default beside the plan)")
+    s.add_argument("--max-candidates", type=int, default=100_000, help="the budget: most candidates (default 100000)")
     s.set_defaults(func=run_plan)
 
     s = sub.add_parser("calibrate", parents=list(parents), help="kinematic calibration from laser-tracker data")
