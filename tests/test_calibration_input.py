@@ -132,6 +132,17 @@ def test_too_many_candidates_are_refused_up_front(nominal, tmp_path, capsys):
     assert "raise max_candidates" in capsys.readouterr().err and not out.exists()
 
 
+def test_a_bad_simulation_writes_no_plan(tmp_path, capsys):
+    """--sigma -1 or a missing --simulate file: exit 2 before the plan is written (it was, then the error)."""
+    for extra, said in ((["--sigma", "-1"], "sigma must be a noise level >= 0 in m, got -1.0"),
+                        ([], "does not exist")):  # fmt: skip
+        out = tmp_path / "p" / "plan.csv"
+        simulate = ["--simulate", "demo" if extra else str(tmp_path / "nope.toml")]
+        assert main(["calibration-plan", "--n", "30", "--out", str(out), *simulate, *extra]) == 2
+        assert said in capsys.readouterr().err
+        assert not out.exists()
+
+
 def test_cli_end_to_end(tmp_path, capsys):
     plan = tmp_path / "plan.csv"
     assert main(["calibration-plan", "--n", "30", "--candidates", "300", "--out", str(plan), "--simulate", "demo"]) == 0

@@ -37,6 +37,13 @@ def check_seed(seed: object, name: str = "seed") -> int:
     return int(seed)
 
 
+def check_noise(sigma: object) -> float:
+    """Refuse a simulated tracker noise that is not a finite number >= 0 (m per axis)."""
+    if isinstance(sigma, bool) or not (isinstance(sigma, int | float) and np.isfinite(sigma) and sigma >= 0):
+        raise InputError(f"sigma must be a noise level >= 0 in m, got {sigma!r}", name="sigma")
+    return float(sigma)
+
+
 def point(x: ArrayLike, name: str) -> Array:
     """A (3,) array of finite numbers (m), refusing anything else with the value."""
     try:

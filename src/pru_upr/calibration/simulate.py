@@ -11,10 +11,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pru_upr.calibration.checks import check_seed, poses_inside, rows
+from pru_upr.calibration.checks import check_noise, check_seed, poses_inside, rows
 from pru_upr.calibration.frames import TrackerFrame, measure
 from pru_upr.calibration.model import error_model
-from pru_upr.errors import InputError
 from pru_upr.parameters import Parameters
 from pru_upr.summary import summary_repr
 
@@ -93,8 +92,7 @@ def simulate(
     """
     eta = rows(poses, "poses")
     check_seed(seed)
-    if not (isinstance(sigma, int | float) and np.isfinite(sigma) and sigma >= 0):
-        raise InputError(f"sigma must be a noise level >= 0 in m, got {sigma!r}", name="sigma")
+    check_noise(sigma)
     poses_inside(true_params, eta)
     fr = frame if frame is not None else TrackerFrame.random(seed=seed)
     r = np.asarray(reflector, dtype=float).reshape(3)

@@ -30,8 +30,17 @@ DEMO_BUILD = (5e-4, math.radians(0.3))
 def run_plan(args: argparse.Namespace) -> int:
     """Write a calibration plan (and, with --simulate, the campaign it would give)."""
     from pru_upr.calibration import calibration_poses, simulate, write_csv
+    from pru_upr.calibration.checks import check_noise
 
     nominal = load_params(args)
+    truth = None
+    if args.simulate:  # before the plan: a bad --simulate or --sigma writes nothing
+        check_noise(args.sigma)
+        truth = (
+            nominal.perturbed(*DEMO_BUILD, seed=args.seed)
+            if args.simulate == "demo"
+            else Parameters.from_toml(args.simulate)
+        )
     plan = calibration_poses(
         nominal, args.n, candidates=args.candidates, seed=args.seed, max_candidates=args.max_candidates
     )
@@ -44,12 +53,7 @@ def run_plan(args: argparse.Namespace) -> int:
             w.writerow([repr(float(v)) for v in (*e, *q)])
     print(plan.summary())
     print(f"wrote {out}")
-    if args.simulate:
-        truth = (
-            nominal.perturbed(*DEMO_BUILD, seed=args.seed)
-            if args.simulate == "demo"
-            else Parameters.from_toml(args.simulate)
-        )
+    if truth is not None:
         camp = simulate(truth, plan.eta, args.sigma, seed=args.seed)
         path = Path(args.measurements) if args.measurements else out.with_name("measurements.csv")
         write_csv(path, camp.q, camp.measured)
