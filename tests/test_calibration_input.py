@@ -127,6 +127,10 @@ def test_too_many_candidates_are_refused_up_front(nominal, tmp_path, capsys):
                                           r"= 100,000: about 5.9 GB of memory") as err:
         C.calibration_poses(nominal, 60, candidates=10**6, seed=-1)
     assert err.value.name == "candidates"
+    from pru_upr import Robot
+
+    with pytest.raises(BudgetError, match=r"above the budget max_candidates = 500"):  # the facade passes it on
+        Robot(nominal).calibration_poses(60, candidates=1000, seed=-1, max_candidates=500)
     out = tmp_path / "p.csv"
     assert main(["calibration-plan", "--candidates", "1000000", "--seed", "-1", "--out", str(out)]) == 2
     assert "raise max_candidates" in capsys.readouterr().err and not out.exists()

@@ -342,18 +342,22 @@ class Robot(Analyses):
 
     # Calibration (issue 22) --------------------------------------------------------------------
     def calibration_poses(
-        self, n: int, measure: str = "position", *, candidates: int = 1000, seed: int = 0
+        self, n: int, measure: str = "position", *, candidates: int = 1000, seed: int = 0,
+        max_candidates: int = 100_000,
     ) -> CalibrationPlan:
         """Poses for a laser-tracker campaign, chosen for observability.
 
         See :func:`pru_upr.calibration.calibration_poses`. The plan's ``eta`` (n, 3) lies inside
         the workspace, away from singularities; its ``q`` are the readings to command; ``o1``
         and ``sigma_min`` are its observability indices, ``random_o1`` and
-        ``random_sigma_min`` those of random poses.
+        ``random_sigma_min`` those of random poses. More than ``max_candidates`` candidates are
+        refused up front with the estimate (``BudgetError``).
         """
         from pru_upr.calibration import calibration_poses
 
-        return calibration_poses(self.params, n, measure, candidates=candidates, seed=seed)
+        return calibration_poses(
+            self.params, n, measure, candidates=candidates, seed=seed, max_candidates=max_candidates
+        )
 
     def calibrate(
         self,
