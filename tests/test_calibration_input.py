@@ -97,6 +97,56 @@ def test_bad_arguments(nominal, campaign):
         C.calibrate(nominal, campaign.q[:, :2], campaign.measured)
 
 
+def test_bad_seed_and_reflector(nominal, campaign, tmp_path, capsys):
+    """A negative seed or a NaN reflector guess: a package error with the value, not numpy's traceback."""
+    with pytest.raises(InputError, match=r"seed must be a whole number >= 0, got -1"):
+        C.calibration_poses(nominal, 30, candidates=300, seed=-1)
+    with pytest.raises(InputError, match=r"seed must be a whole number >= 0, got -1"):
+        C.simulate(nominal, campaign.eta, SIGMA, seed=-1)
+    with pytest.raises(InputError, match=r"reflector must be 3 finite numbers .*nan"):
+        C.calibrate(nominal, campaign.q, campaign.measured, reflector=[np.nan, 0.0, 0.0])
+    with pytest.raises(InputError, match=r"reflector must be 3 finite numbers"):
+        C.calibrate(nominal, campaign.q, campaign.measured, reflector=[0.0, 0.0])
+    assert main(["calibration-plan", "--n", "30", "--out", str(tmp_path / "p.csv"), "--seed", "-1"]) == 2
+    assert "seed must be a whole number >= 0, got -1" in capsys.readouterr().err
+    meas = tmp_path / "m.csv"
+    C.write_csv(meas, campaign.q, campaign.measured)
+    assert main(["calibrate", str(meas), "--out", str(tmp_path / "r"), "--reflector", "nan,0,0"]) == 2
+    assert "reflector must be 3 finite numbers" in capsys.readouterr().err
+
+
+def test_too_many_candidates_are_refused_up_front(nominal, tmp_path, capsys):
+    """A million candidates: BudgetError with the estimate, before any is drawn.
+
+    ``seed=-1`` is refused when the candidates are drawn: the budget comes first (without it, the
+    draw's error, or hours of work).
+    """
+    from pru_upr.errors import BudgetError
+
+    with pytest.raises(BudgetError, match=r"needs 1,000,000 candidate poses, above the budget max_candidates "
+                                          r"= 100,000: about 5.9 GB of memory") as err:
+        C.calibration_poses(nominal, 60, candidates=10**6, seed=-1)
+    assert err.value.name == "candidates"
+    from pru_upr import Robot
+
+    with pytest.raises(BudgetError, match=r"above the budget max_candidates = 500"):  # the facade passes it on
+        Robot(nominal).calibration_poses(60, candidates=1000, seed=-1, max_candidates=500)
+    out = tmp_path / "p.csv"
+    assert main(["calibration-plan", "--candidates", "1000000", "--seed", "-1", "--out", str(out)]) == 2
+    assert "raise max_candidates" in capsys.readouterr().err and not out.exists()
+
+
+def test_a_bad_simulation_writes_no_plan(tmp_path, capsys):
+    """--sigma -1 or a missing --simulate file: exit 2 before the plan is written (it was, then the error)."""
+    for extra, said in ((["--sigma", "-1"], "sigma must be a noise level >= 0 in m, got -1.0"),
+                        ([], "does not exist")):  # fmt: skip
+        out = tmp_path / "p" / "plan.csv"
+        simulate = ["--simulate", "demo" if extra else str(tmp_path / "nope.toml")]
+        assert main(["calibration-plan", "--n", "30", "--out", str(out), *simulate, *extra]) == 2
+        assert said in capsys.readouterr().err
+        assert not out.exists()
+
+
 def test_cli_end_to_end(tmp_path, capsys):
     plan = tmp_path / "plan.csv"
     assert main(["calibration-plan", "--n", "30", "--candidates", "300", "--out", str(plan), "--simulate", "demo"]) == 0

@@ -205,6 +205,30 @@ def test_store_refuses_another_task_and_an_occupied_folder(paper, tiny, tmp_path
     assert Store(tmp_path, ident, resume=True).generations() == [0]
 
 
+def test_save_replaces_the_tomls_of_an_earlier_larger_front(paper, tiny, tmp_path):
+    """A save after one with a larger front (a resume to fewer generations, say) leaves no stale TOML."""
+    import pandas as pd
+
+    from pru_upr.design.study import DesignStudy
+
+    sp = DesignSpace.around(paper)
+    xs = [sp.start, sp.lower + 0.4 * (sp.upper - sp.lower)]
+    rows = [
+        {"generation": 0, "index": i, **dict(zip(sp.names, (float(v) for v in x), strict=True)),
+         **evaluate_design(sp, tiny, x)}
+        for i, x in enumerate(xs)
+    ]  # fmt: skip
+    study = DesignStudy(sp, tiny, ("omega_t_mean", "moving_mass"), pd.DataFrame(rows), 0, 2)
+    designs = tmp_path / "designs"
+    designs.mkdir()
+    for i in range(len(study.front), len(study.front) + 3):  # what a save of a larger front wrote
+        (designs / f"front-{i:03d}.toml").write_text("# stale\n")
+    study.save(tmp_path)
+    written = sorted(p.name for p in designs.glob("*.toml"))
+    assert written == [f"front-{i:03d}.toml" for i in range(len(study.front))]
+    assert Parameters.from_toml(designs / "front-000.toml") == study.params(0)
+
+
 def test_optimise_refuses_bad_input_before_starting_a_cluster(paper, tiny, tmp_path):
     sp = DesignSpace.around(paper)
     with pytest.raises(InputError, match=r"population must be a whole number >= 4 .*, got 3"):
@@ -215,6 +239,31 @@ def test_optimise_refuses_bad_input_before_starting_a_cluster(paper, tiny, tmp_p
         optimise(sp, tiny, population=8, generations=2, objectives=("speed", "moving_mass"))
     with pytest.raises(InputError, match="resume=True needs the store"):
         optimise(sp, tiny, population=8, generations=2, resume=True)
+
+
+def test_an_oversized_search_is_refused_up_front_with_its_estimate(paper, tiny, tmp_path, capsys):
+    """Population x generations above the budget, or a population whose pairs pymoo could not hold: BudgetError.
+
+    ``client="foo"`` (no address): without the budget the search would fail there, not run for days.
+    """
+    from pru_upr.errors import BudgetError
+
+    sp = DesignSpace.around(paper)
+    with pytest.raises(BudgetError, match=r"needs 1,000,000 design evaluations, above the budget max_evaluations "
+                                          r"= 100,000: about .* and 1.7 days") as err:
+        optimise(sp, tiny, population=1000, generations=1000, store=tmp_path / "big", client="foo")
+    assert err.value.name == "generations" and not (tmp_path / "big").exists()  # before the store and the cluster
+    with pytest.raises(BudgetError, match=r"needs 1e\+10 design pairs, .*about 184 GB of memory"):
+        optimise(sp, tiny, population=100_000, generations=1, max_evaluations=10**9, client="foo")
+    big = ["--population", "100000", "--generations", "1000", "--scheduler", "foo", "--out", str(tmp_path / "d")]
+    assert main_design(big) == 2
+    assert "184 GB" in capsys.readouterr().err
+
+
+def main_design(args):
+    from pru_upr.cli import main
+
+    return main(["design", *args])
 
 
 def test_a_scheduler_that_does_not_answer_fails_within_seconds_naming_it(paper, tiny):
@@ -230,6 +279,9 @@ def test_a_scheduler_that_does_not_answer_fails_within_seconds_naming_it(paper, 
         optimise(DesignSpace.around(paper), tiny, population=8, generations=2, client=address, connect_timeout=2.0)
     assert time.perf_counter() - t0 < 10.0
     assert err.value.address == address
+    for bad in ("foo", "http://127.0.0.1:8787"):  # Dask's ValueError before: a traceback on the command line
+        with pytest.raises(InputError, match=rf"'{bad}' is not a Dask scheduler address .*tcp://HOST:PORT"):
+            optimise(DesignSpace.around(paper), tiny, population=8, generations=2, client=bad)
 
 
 def test_cli_bad_input_is_one_line_naming_the_value(capsys, tmp_path):

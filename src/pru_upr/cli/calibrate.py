@@ -30,9 +30,20 @@ DEMO_BUILD = (5e-4, math.radians(0.3))
 def run_plan(args: argparse.Namespace) -> int:
     """Write a calibration plan (and, with --simulate, the campaign it would give)."""
     from pru_upr.calibration import calibration_poses, simulate, write_csv
+    from pru_upr.calibration.checks import check_noise
 
     nominal = load_params(args)
-    plan = calibration_poses(nominal, args.n, candidates=args.candidates, seed=args.seed)
+    truth = None
+    if args.simulate:  # before the plan: a bad --simulate or --sigma writes nothing
+        check_noise(args.sigma)
+        truth = (
+            nominal.perturbed(*DEMO_BUILD, seed=args.seed)
+            if args.simulate == "demo"
+            else Parameters.from_toml(args.simulate)
+        )
+    plan = calibration_poses(
+        nominal, args.n, candidates=args.candidates, seed=args.seed, max_candidates=args.max_candidates
+    )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("w", newline="", encoding="utf-8") as f:
@@ -42,12 +53,7 @@ def run_plan(args: argparse.Namespace) -> int:
             w.writerow([repr(float(v)) for v in (*e, *q)])
     print(plan.summary())
     print(f"wrote {out}")
-    if args.simulate:
-        truth = (
-            nominal.perturbed(*DEMO_BUILD, seed=args.seed)
-            if args.simulate == "demo"
-            else Parameters.from_toml(args.simulate)
-        )
+    if truth is not None:
         camp = simulate(truth, plan.eta, args.sigma, seed=args.seed)
         path = Path(args.measurements) if args.measurements else out.with_name("measurements.csv")
         write_csv(path, camp.q, camp.measured)
@@ -94,6 +100,7 @@ def add_parser(sub: Any, parents: Sequence[argparse.ArgumentParser]) -> None:
     s.add_argument("--simulate", metavar="TRUTH", help="'demo' or a TOML parameter set: also write the campaign")
     s.add_argument("--sigma", type=float, default=1e-5, help="tracker noise of --simulate (m per axis, default 1e-5)")
     s.add_argument("--measurements", metavar="FILE", help="campaign file of --simulate (default beside the plan)")
+    s.add_argument("--max-candidates", type=int, default=100_000, help="the budget: most candidates (default 100000)")
     s.set_defaults(func=run_plan)
 
     s = sub.add_parser("calibrate", parents=list(parents), help="kinematic calibration from laser-tracker data")
