@@ -48,13 +48,15 @@ def test_results_print_a_short_summary(robot):
     h = pru_upr.paper_helix()
     for result in (
         robot.reactions(h.eta, h.eta_dot, h.eta_ddot),
-        robot.size_drives(h),
         robot.motor_loads(h),
         robot.check(h.eta),
         robot.manipulability(h.eta),
     ):
         text = repr(result)
         assert len(text) < 1500 and "\n" not in text and "array(601" in text, text[:200]
+    sizing_text = repr(robot.size_drives(h))  # the sizing says its verdict in one line
+    assert len(sizing_text) < 300 and "\n" not in sizing_text, sizing_text
+    assert "fails: inertia ratio of q3" in sizing_text and "k = 2.72183 (set by the peak speed of q3)" in sizing_text
 
 
 def test_analysis_takes_a_mechanism_or_parameters_never_a_robot(robot, params):

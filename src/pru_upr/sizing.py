@@ -251,6 +251,11 @@ class LimitCheck:
         return self.value / self.rating
 
 
+def _triple(a: Array) -> str:
+    """Three numbers to 3 significant digits, joined by slashes."""
+    return "/".join(f"{x:.3g}" for x in a)
+
+
 @dataclass(frozen=True)
 class DriveSizing:
     """Servo sizing report of a trajectory (:func:`size_drives`).
@@ -278,7 +283,16 @@ class DriveSizing:
         drives: The drive figures used.
     """
 
-    __repr__ = summary_repr
+    def __repr__(self) -> str:
+        failed = [f"{c.name} of q{k + 1}" for c in self.checks for k in range(3) if not bool(c.passed[k])]
+        k = "none" if self.speed_up is None else f"{self.speed_up:.6g}"
+        by = "" if self.limiting is None else f" (set by the {self.limiting[0]} of q{self.limiting[1] + 1})"
+        return (
+            f"DriveSizing({self.duration:.4g} s; peak torque {_triple(self.peak_torque)} N m, "
+            f"peak speed {_triple(self.peak_speed)} rad/s; "
+            f"{'every limit passes' if not failed else 'fails: ' + ', '.join(failed)}; "
+            f"uniform speed-up k = {k}{by})"
+        )
 
     loads: MotorLoads
     peak_torque: Array
