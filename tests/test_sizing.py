@@ -451,3 +451,17 @@ def test_scale_model_first_crossings_against_a_scan(rng):
                 mid = 0.5 * (lo + hi)
                 lo, hi = (mid, hi) if model.uses(mid)[name][j] < 1.0 else (lo, mid)
             assert found[name][j] == pytest.approx(hi, rel=1e-9), (name, j)
+
+
+def test_the_sizing_figures_legends_cover_no_data(robot):
+    """The legends sit beside the panels: inside, they hid the peak-torque and max-speed lines."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from pru_upr.plots import plot_drive_sizing
+
+    fig = plot_drive_sizing(robot.size_drives(pru_upr.paper_helix(samples=121)))
+    FigureCanvasAgg(fig).draw()
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    assert len(legends) == 2
+    for leg in legends:
+        assert not any(leg.get_window_extent().overlaps(ax.get_window_extent()) for ax in fig.axes)

@@ -158,7 +158,7 @@ def plot_drive_sizing(report: DriveSizing) -> Figure:
     Args:
         report: A sizing report (:meth:`pru_upr.robot.Robot.size_drives`).
     """
-    fig = Figure(figsize=(9.0, 6.5), layout="constrained")
+    fig = Figure(figsize=(10.0, 6.5), layout="constrained")
     ax_t, ax_s = fig.subplots(2, 1, sharex=True)
     t = report.loads.t
     colours = ("tab:blue", "tab:orange", "tab:green")
@@ -184,7 +184,7 @@ def plot_drive_sizing(report: DriveSizing) -> Figure:
     ax_t.set_title(title)
     for ax in (ax_t, ax_s):
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize="small", ncol=3)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")  # beside the axes, over no data
     return fig
 
 
