@@ -25,7 +25,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
             "pru_upr._extras", "pru_upr._jitcache", "pru_upr._meshes", "pru_upr.threads", "pru_upr.summary",
             # a parameter set's build errors, and the closed form its assembly check needs (on jets)
             "pru_upr.build", "pru_upr._built", "pru_upr._jets",
-            "pru_upr.budget", "pru_upr.inertial_parameters",
+            "pru_upr.budget", "pru_upr.inertial_parameters", "pru_upr.column_csv",
         ),
     ),
     (
