@@ -61,7 +61,8 @@ TILT_FIELDS: dict[str, str] = {
 ENCODER_FIELD = "encoder_offset"
 
 
-def _number(name: str, value: Any) -> float:
+def finite_number(name: str, value: Any) -> float:
+    """``value`` as a finite float, or ParameterError naming ``name`` (booleans are refused, not converted)."""
     if isinstance(value, bool | np.bool_):
         raise ParameterError(f"{name} must be a number, got the boolean {value!r}", field=name, value=value)
     try:
@@ -79,7 +80,7 @@ def _vector(name: str, value: Any, n: int) -> tuple[float, ...]:
     items = list(value)
     if len(items) != n:
         raise ParameterError(f"{name} must have {n} entries, got {len(items)}", field=name, value=value)
-    return tuple(_number(f"{name}[{i}]", v) for i, v in enumerate(items))
+    return tuple(finite_number(f"{name}[{i}]", v) for i, v in enumerate(items))
 
 
 def slider_axis(tilt: tuple[float, ...]) -> np.ndarray:
@@ -244,8 +245,8 @@ class BuildErrors:
         """
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0):
             raise ParameterError(f"seed must be None or a whole number >= 0, got {seed!r}", field="seed", value=seed)
-        pos = _number("position", position)
-        ang = _number("angle", angle)
+        pos = finite_number("position", position)
+        ang = finite_number("angle", angle)
         if pos < 0.0 or ang < 0.0:
             raise ParameterError(
                 f"position ({pos} m) and angle ({ang} rad) are error sizes and must be >= 0",

@@ -22,6 +22,7 @@ import numpy as np
 import tomllib
 
 from pru_upr.build import BuildErrors
+from pru_upr.build import finite_number as _finite
 from pru_upr.drives import PROTOTYPE_STROKE, Drive, check_drives, drives_from_list, prototype_drives
 from pru_upr.errors import ParameterError
 from pru_upr.topology import BODY_NAMES, PASSIVE_JOINT_NAMES
@@ -32,18 +33,6 @@ from pru_upr.topology import BODY_NAMES, PASSIVE_JOINT_NAMES
 #: within +-40 deg) have at least 5,600 (5,600 to 89,000). 500 is the round number nearest their
 #: geometric mean (490): about 11x of margin on each side.
 ACTUATOR_CONDITION_LIMIT: float = 500.0
-
-
-def _finite(name: str, value: float) -> float:
-    if isinstance(value, bool) or type(value).__name__ == "bool_":
-        raise ParameterError(f"{name} must be a number, got the boolean {value!r}", field=name, value=value)
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{name} must be a number, got {value!r}", field=name, value=value) from exc
-    if not math.isfinite(x):
-        raise ParameterError(f"{name} must be finite, got {x}", field=name, value=x)
-    return x
 
 
 def _vector3(name: str, value: Any) -> tuple[float, float, float]:
