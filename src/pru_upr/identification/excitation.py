@@ -27,6 +27,7 @@ import scipy.linalg
 import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 
+from pru_upr import budget
 from pru_upr import kinematics as kin
 from pru_upr.drives import DriveArrays, motor_speed, motor_torque
 from pru_upr.errors import IdentificationError, InputError, TrajectoryError
@@ -61,8 +62,7 @@ CHECK_CHUNK = 20_000
 #: the estimate a refused excitation reports. Measured as the slope of peak RSS and wall time
 #: between ``pru-upr excitation --simulate demo`` runs of 10 and 100 s (590 B and 98 us a
 #: sample, on the loaded 2-core development machine).
-_BYTES_PER_SAMPLE = 700.0
-_SECONDS_PER_SAMPLE = 1e-4
+SAMPLE_COST = budget.Cost("sample", bytes_per_item=700.0, seconds_per_item=1e-4)
 
 
 def _null_basis(weights: Array) -> Array:
@@ -423,28 +423,14 @@ def check_arguments(
         )
     n = round(duration * rate) + 1
     if n > max_samples:
+        est = budget.estimate(n, SAMPLE_COST)
         raise InputError(
             f"excitation(duration={duration:g} s, rate={rate:g} Hz) has {n:.3g} samples, above the budget "
-            f"max_samples = {max_samples:,}: about {human_bytes(n * _BYTES_PER_SAMPLE)} of memory and "
-            f"{human_seconds(n * _SECONDS_PER_SAMPLE)} to check, simulate and write it; record a shorter "
+            f"max_samples = {max_samples:,}: about {budget.human_bytes(est.bytes)} of memory and "
+            f"{budget.human_seconds(est.seconds)} to check, simulate and write it; record a shorter "
             "excitation (its periods repeat: 10 s give the figures of docs/identification.md), or raise max_samples",
             name="duration",
         )
     return H, period, n
 
 
-def human_bytes(x: float) -> str:
-    """``x`` bytes as text with a decimal unit (kB, MB, GB, TB)."""
-    for unit in ("B", "kB", "MB", "GB", "TB"):
-        if x < 1000:
-            return f"{x:.3g} {unit}"
-        x /= 1000
-    return f"{x:.3g} PB"
-
-
-def human_seconds(x: float) -> str:
-    """``x`` seconds as text in the largest fitting unit."""
-    for unit, size in (("years", 3.15576e7), ("days", 86400.0), ("hours", 3600.0), ("min", 60.0)):
-        if x >= size:
-            return f"{x / size:.3g} {unit}"
-    return f"{x:.3g} s"
